@@ -1,0 +1,98 @@
+"""Argument checks shared by the public boundaries.
+
+Each helper names the argument in its message, says what was wrong and what
+is accepted, and never modifies the caller's data.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .errors import InvalidArgumentError
+
+
+def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
+    """Return ``value`` as a finite 1-D float64 array (a copy when converted).
+
+    Raises
+    ------
+    InvalidArgumentError
+        If ``value`` is not numeric, not 1-D (scalars are accepted when
+        ``size == 1``), has the wrong length, or holds NaN or inf.
+    """
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidArgumentError(
+            f"{name} must be a numeric array, got {type(value).__name__}: {exc}"
+        ) from None
+    if arr.ndim == 0 and size == 1:
+        arr = arr.reshape(1)
+    if arr.ndim != 1:
+        expected = f"shape ({size},)" if size is not None else "a 1-D array"
+        raise InvalidArgumentError(f"{name} must be {expected}, got shape {arr.shape}")
+    if size is not None and arr.shape[0] != size:
+        raise InvalidArgumentError(f"{name} must have length {size}, got length {arr.shape[0]}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidArgumentError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def as_matrix(name: str, value: Any, shape: tuple[int | None, int | None]) -> np.ndarray:
+    """Return ``value`` as a finite 2-D float64 array of the given shape (None: any)."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidArgumentError(
+            f"{name} must be a numeric matrix, got {type(value).__name__}: {exc}"
+        ) from None
+    if arr.ndim != 2 or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+        want = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"
+        raise InvalidArgumentError(f"{name} must have shape {want}, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidArgumentError(f"{name} must be finite")
+    return arr
+
+
+def positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
+    """Return ``value`` as a finite float that is > 0 (or >= 0 with ``allow_zero``)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(f"{name} must be a real number, got {value!r}") from None
+    ok = v >= 0.0 if allow_zero else v > 0.0
+    if not math.isfinite(v) or not ok:
+        bound = ">= 0" if allow_zero else "> 0"
+        raise InvalidArgumentError(f"{name} must be a finite number {bound}, got {value!r}")
+    return v
+
+
+def in_range(name: str, value: Any, low: float, high: float, *, low_open: bool = True) -> float:
+    """Return ``value`` as a float in ``(low, high]`` (or ``[low, high]``)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(f"{name} must be a real number, got {value!r}") from None
+    ok = (v > low if low_open else v >= low) and v <= high
+    if not math.isfinite(v) or not ok:
+        lb = "(" if low_open else "["
+        raise InvalidArgumentError(f"{name} must lie in {lb}{low}, {high}], got {value!r}")
+    return v
+
+
+def positive_definite(name: str, matrix: np.ndarray, *, semi: bool = False) -> np.ndarray:
+    """Check that a square matrix is symmetric and positive (semi-)definite."""
+    if matrix.shape[0] != matrix.shape[1]:
+        raise InvalidArgumentError(f"{name} must be square, got shape {matrix.shape}")
+    if not np.allclose(matrix, matrix.T, rtol=1e-10, atol=1e-12):
+        raise InvalidArgumentError(f"{name} must be symmetric")
+    eig = np.linalg.eigvalsh(matrix)
+    if (eig.min() < -1e-12 * max(1.0, eig.max())) if semi else (eig.min() <= 0.0):
+        kind = "positive semidefinite" if semi else "positive definite"
+        raise InvalidArgumentError(
+            f"{name} must be {kind}, got smallest eigenvalue {eig.min():.6g}"
+        )
+    return matrix

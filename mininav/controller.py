@@ -1,0 +1,223 @@
+"""The dynamic path-following controller (eqs. 17-19) around the QP of Remark 5.
+
+One direction, no back and forth::
+
+    tau -> z_e = s(tau) -> V, grad V, u_ze -> d(x, z_e) -> tau' (eq. 19)
+        -> nu(t, x) -> QP filter (or the explicit law) -> u, tau', StepInfo
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from ._validation import as_vector
+from .errors import InfeasibleError, InvalidArgumentError, SolverError
+from .filter import MinimallyInvasiveFilter
+from .geometry import Circles, Path
+from .governor import Governor
+from .info import StepInfo
+from .safety import make_safe_level
+
+__all__ = ["PathFollowingController"]
+
+_NAN = float("nan")
+
+
+class PathFollowingController:
+    """The paper's controller: a reference governor on a path, with a safe tube.
+
+    ``u = u_{s(tau)}(x)`` (eq. 17) or, with a solver, the minimally invasive
+    QP around a nominal controller (Remark 5); ``tau' = max{0, min{c (d - V),
+    2T - tau}}`` (eq. 19, NOTES E1).
+
+    Parameters
+    ----------
+    system : ControlAffineSystem
+    path : Path
+        Normalized path with endpoint (Def. 1), in the output space.
+    obstacles : Circles
+    certificate : Certificate, optional
+        Default: the system's certified pair.
+    c : float
+        Governor gain (10 in the paper).
+    nominal : callable, optional
+        ``nu(t, x) -> u`` of length m; None: the explicit law itself.
+    solver : str or None
+        A backend name (``"osqp"``, ``"clarabel"``, ``"closed-form"``,
+        ``"daqp"``, ``"qpsolvers:<name>"``), or None for the explicit law with
+        no QP.
+    safe_level : "exact", "sampled", "sampled-raw" or callable
+        How ``d`` is computed (:func:`mininav.safety.make_safe_level`).
+    alpha3, sigma, bounds, slack, rtol, time_limit, solver_options
+        Passed to :class:`MinimallyInvasiveFilter`.
+    strict : bool
+        Raise on a solver or nominal failure instead of falling back.
+    points_per_circle : int
+        Boundary samples per circle for the sampled levels (eq. 23).
+
+    Raises
+    ------
+    InfeasibleError
+        The path touches or crosses an obstacle (the message gives the arc
+        length and the circle).
+    """
+
+    def __init__(
+        self,
+        system,
+        path: Path,
+        obstacles: Circles,
+        certificate=None,
+        c: float = 10.0,
+        nominal: Callable | None = None,
+        solver: str | None = "osqp",
+        *,
+        safe_level="exact",
+        alpha3="sigma",
+        sigma: float = 0.5,
+        bounds=None,
+        slack: float | None = None,
+        rtol: float = 1e-6,
+        time_limit: float | None = None,
+        strict: bool = False,
+        solver_options: dict | None = None,
+        points_per_circle: int = 180,
+    ) -> None:
+        if not isinstance(path, Path):
+            raise InvalidArgumentError(f"path must be a mininav.Path, got {type(path).__name__}")
+        if not isinstance(obstacles, Circles):
+            raise InvalidArgumentError(f"obstacles must be mininav.Circles, got {type(obstacles).__name__}")
+        if not hasattr(system, "lie_derivatives"):
+            raise InvalidArgumentError(
+                f"system must be a mininav.ControlAffineSystem, got {type(system).__name__}"
+            )
+        if path.dim != system.p:
+            raise InvalidArgumentError(f"path lives in R^{path.dim}, but the system's output z is in R^{system.p}")
+        if len(obstacles) and obstacles.dim != system.p:
+            raise InvalidArgumentError(
+                f"obstacles live in R^{obstacles.dim}, but the system's output z is in R^{system.p}"
+            )
+        if nominal is not None and not callable(nominal):
+            raise InvalidArgumentError(f"nominal must be a callable nu(t, x) or None, got {type(nominal).__name__}")
+        clearance, arc, idx = obstacles.path_clearance(path)
+        if clearance <= 0.0:
+            raise InfeasibleError(
+                f"path passes through obstacle {idx} (center {obstacles.centers[idx].tolist()}, "
+                f"radius {obstacles.radii[idx]:g}) at arc length {arc:.4g}: the safe level d is 0 there; "
+                "the path must keep a positive clearance"
+            )
+        self.system = system
+        self.path = path
+        self.obstacles = obstacles
+        self.certificate = system.default_certificate() if certificate is None else certificate
+        if self.certificate.system is not None and self.certificate.system.n != system.n:
+            raise InvalidArgumentError(
+                f"certificate is for a system with n={self.certificate.system.n}, got system with n={system.n}"
+            )
+        self.governor = Governor(c, path.length)
+        self.c = self.governor.c
+        self.level = make_safe_level(self.certificate, obstacles, safe_level, points_per_circle)
+        self.nominal = nominal
+        self.strict = bool(strict)
+        self.solver = solver
+        self.filter = None
+        if solver is not None:
+            self.filter = MinimallyInvasiveFilter(
+                system, self.certificate, solver, alpha3=alpha3, sigma=sigma, bounds=bounds,
+                slack=slack, rtol=rtol, time_limit=time_limit, strict=strict,
+                solver_options=solver_options,
+            )
+        elif bounds is not None or slack is not None:
+            raise InvalidArgumentError("bounds and slack need a QP: give solver= (e.g. 'osqp'), not None")
+        self._n, self._m = system.n, system.m
+        self._evaluate = self.certificate.evaluate
+        self.clearance = clearance
+
+    # ---------------------------------------------------------------- checks
+    def _check_tau(self, tau) -> float:
+        try:
+            tau = float(tau)
+        except (TypeError, ValueError):
+            raise InvalidArgumentError(f"tau must be a real number, got {tau!r}") from None
+        if not math.isfinite(tau) or tau < 0.0:
+            raise InvalidArgumentError(f"tau must be finite and >= 0 (the path parameter), got {tau!r}")
+        return tau
+
+    def _nominal(self, t, x, u_ze):
+        """``nu(t, x)``, checked.  Returns ``(nu, failure_reason)``."""
+        try:
+            raw = self.nominal(t, x)
+        except Exception as exc:
+            if self.strict:
+                raise
+            return u_ze, f"nominal raised {type(exc).__name__}: {exc}"
+        nu = np.asarray(raw, dtype=float)
+        if nu.shape != (self._m,):
+            nu = nu.reshape(-1) if nu.size == self._m else None
+            if nu is None:
+                raise InvalidArgumentError(
+                    f"nominal(t, x) must return an input of shape ({self._m},), "
+                    f"got shape {np.shape(raw)}"
+                )
+        if not (math.isfinite(nu[0]) and np.all(np.isfinite(nu))):
+            if self.strict:
+                raise InvalidArgumentError(f"nominal(t, x) returned a non-finite input {nu.tolist()}")
+            return u_ze, "nominal returned a non-finite input"
+        return nu, None
+
+    # ------------------------------------------------------------------ step
+    def _control(self, t, x, tau):
+        """One step without argument checks: ``(u, tau_dot, V, d, ze, nu, filter_out)``."""
+        ze = self.path(tau)
+        V, grad, u_ze = self._evaluate(x, ze)
+        d = self.level(x, ze)
+        tau_dot = self.governor.rate(V, d, tau)
+        if self.filter is None:
+            return u_ze, tau_dot, V, d, ze, None, None
+        if self.nominal is None:
+            nu, bad = u_ze, None
+        else:
+            nu, bad = self._nominal(t, x, u_ze)
+        if bad is not None:
+            return u_ze, tau_dot, V, d, ze, nu, (u_ze, "fallback", False, True, bad, 0.0, 0.0, _NAN, None)
+        out = self.filter._filter(x, nu, V, grad, u_ze)
+        return out[0], tau_dot, V, d, ze, nu, out
+
+    def step(self, t: float, x, tau: float) -> tuple[np.ndarray, float, StepInfo]:
+        """One control step at time ``t`` [s], state ``x`` and path parameter ``tau``.
+
+        Returns
+        -------
+        u : ndarray (m,)
+            The input to apply.
+        tau_dot : float
+            The governor's rate (eq. 19), to integrate ``tau``.
+        info : StepInfo
+            Status, whether the row is active, slack, solve time, fallback and
+            its reason, ``V``, ``d``.
+        """
+        x = as_vector("x", x, self._n)
+        tau = self._check_tau(tau)
+        u, tau_dot, V, d, ze, nu, out = self._control(t, x, tau)
+        if out is None:
+            info = StepInfo("explicit", False, False, None, None, 0.0, 0.0, _NAN, None, V, d, tau, tau_dot, ze, None)
+        else:
+            info = StepInfo(out[1], out[2], out[3], out[4], self.solver, out[5], out[6], out[7], out[8],
+                            V, d, tau, tau_dot, ze, nu)
+        return u, tau_dot, info
+
+    def tube(self, x, tau: float) -> tuple[float, float]:
+        """``(V, d)`` at the state and path parameter: the state is in the safe tube iff ``V <= d``."""
+        x = as_vector("x", x, self._n)
+        ze = self.path(self._check_tau(tau))
+        return self._evaluate(x, ze)[0], self.level(x, ze)
+
+    def __repr__(self) -> str:
+        return (f"PathFollowingController(system={self.system.name}, solver={self.solver!r}, "
+                f"c={self.c}, nominal={'explicit law' if self.nominal is None else 'user'})")
+
+
+

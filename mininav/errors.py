@@ -1,0 +1,53 @@
+"""Exception hierarchy.
+
+Every error that mininav raises derives from :class:`MininavError` *and* from
+the matching builtin, so ``except ValueError`` keeps working in users' code.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "MininavError",
+    "InvalidArgumentError",
+    "InfeasibleError",
+    "SolverError",
+    "SolverNotInstalledError",
+    "MininavWarning",
+    "OutsideTubeWarning",
+]
+
+
+class MininavError(Exception):
+    """Root of every error raised by mininav."""
+
+
+class InvalidArgumentError(MininavError, ValueError):
+    """An argument has the wrong shape, dtype, sign or value.
+
+    The message names the argument, what was wrong, and what is accepted.
+    """
+
+
+class InfeasibleError(MininavError, ValueError):
+    """A problem set up by the user cannot be solved as posed (for example a
+    path that runs through an obstacle, or an unstabilizable pair (A, B))."""
+
+
+class SolverError(MininavError, RuntimeError):
+    """A QP backend failed inside the control loop and ``strict=True`` was asked for."""
+
+
+class SolverNotInstalledError(MininavError, ValueError):
+    """A QP backend was asked for by name but its package is not installed."""
+
+
+class MininavWarning(UserWarning):
+    """Root of the warnings that mininav emits."""
+
+
+class OutsideTubeWarning(MininavWarning):
+    """The initial state lies outside the safe tube ``V <= d``.
+
+    This is allowed (Fig. 3 of the paper starts there): the governor holds the
+    reference still until the state enters the tube.
+    """

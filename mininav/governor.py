@@ -1,0 +1,38 @@
+"""The reference governor: the dynamics of the path parameter ``tau`` (eq. 19)."""
+
+from __future__ import annotations
+
+from ._validation import positive
+
+__all__ = ["Governor"]
+
+
+class Governor:
+    """``tau' = max{0, min{c (d - V), 2T - tau}}`` (eq. 19, with the sign of NOTES E1).
+
+    The reference ``s(tau)`` advances only while the state is strictly inside
+    the safe sublevel set (``V < d``), at a rate proportional to the margin;
+    ``tau`` is monotone and stays in ``[0, 2T]`` (Remark 4).
+
+    Parameters
+    ----------
+    c : float
+        Governor gain, ``> 0`` (the paper uses 10), in [1/s per unit of V].
+    length : float
+        ``T``, the path length.
+    """
+
+    def __init__(self, c: float, length: float) -> None:
+        self.c = positive("c", c)
+        self.T = float(length)
+        self._2T = 2.0 * self.T
+
+    def rate(self, V: float, d: float, tau: float) -> float:
+        """``tau'`` for the current ``V``, ``d`` and ``tau`` (eq. 19)."""
+        r = self.c * (d - V)
+        cap = self._2T - tau
+        if cap < r:
+            r = cap
+        return r if r > 0.0 else 0.0
+
+    __call__ = rate

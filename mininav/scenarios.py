@@ -1,0 +1,238 @@
+"""The paper's scenes (Fig. 1-3) and seeded random clutter.
+
+``paper("double_integrator")`` and ``paper("extended_unicycle")`` give the
+reconstructed Fig. 1 scene of NOTES: the zig-zag path of eq. (21), 13 circles
+at clearance 0.300 from the path, ``x0 = [-0.25, 0.25, 0, ...]``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .errors import InvalidArgumentError
+from .geometry import Circles, Path
+from .systems import DoubleIntegrator, ExtendedUnicycle
+
+__all__ = [
+    "Scenario",
+    "paper",
+    "paper_obstacles",
+    "random_scene",
+    "pd_to_goal",
+    "go_to_goal",
+    "naive_nominal",
+    "PAPER_SCENES",
+]
+
+#: (center, radius) of the reconstructed Fig. 1 obstacles (NOTES).
+_PAPER_CIRCLES = [
+    ((1, 0), 0.30), ((2, 1), 0.30), ((3, 0), 0.30), ((4, 1), 0.30),
+    ((1, 1.5), 0.20), ((2, -0.5), 0.20), ((3, 1.5), 0.20), ((4, -0.5), 0.20),
+    ((0, 1), 0.30), ((5, 0), 0.30), ((6, 1), 0.30), ((-1, -0.2), 0.30), ((5.6, 1.9), 0.25),
+]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A scene: a system, a path, obstacles, an initial state and a horizon.
+
+    Attributes
+    ----------
+    name : str
+    system : ControlAffineSystem
+    path : Path
+    obstacles : Circles
+    x0 : ndarray
+    t_final : float
+        Horizon [s].
+    certificate : Certificate or None
+        None: the system's default.
+    safe_level : str
+        How ``d`` is computed for this scene.
+    """
+
+    name: str
+    system: object
+    path: Path
+    obstacles: Circles
+    x0: np.ndarray
+    t_final: float
+    certificate: object = None
+    safe_level: str = "exact"
+    options: dict = field(default_factory=dict)
+
+    def nominal(self) -> Callable:
+        """The naive nominal of this scene's system: it ignores the obstacles."""
+        return naive_nominal(self.system, self.path.endpoint)
+
+    def controller(self, **kwargs):
+        """A :class:`PathFollowingController` for the scene (keyword arguments override)."""
+        from .controller import PathFollowingController
+
+        opts = dict(certificate=self.certificate, safe_level=self.safe_level)
+        opts.update(self.options)
+        opts.update(kwargs)
+        return PathFollowingController(self.system, self.path, self.obstacles, **opts)
+
+
+def paper_obstacles() -> Circles:
+    """The 13 circles reconstructed for Fig. 1 (NOTES); the path's clearance to them is 0.300."""
+    return Circles([c for c, _ in _PAPER_CIRCLES], [r for _, r in _PAPER_CIRCLES])
+
+
+PAPER_SCENES = ("double_integrator", "extended_unicycle", "extended_unicycle_paper")
+
+
+def paper(name: str = "double_integrator") -> Scenario:
+    """The paper's scene for a system.
+
+    Parameters
+    ----------
+    name : {"double_integrator", "extended_unicycle", "extended_unicycle_paper"}
+        ``"extended_unicycle"`` uses the certified backstepping law with the
+        heading-free level ``d_rot`` (NOTES E5, E6); ``"extended_unicycle_paper"``
+        uses the printed law with the heading-dependent level of eq. (30), as
+        in Fig. 3.
+    """
+    from .certificates import ExtendedUnicycleCertificate
+
+    path, obstacles = Path.paper(), paper_obstacles()
+    if name == "double_integrator":
+        return Scenario(name, DoubleIntegrator(), path, obstacles, np.array([-0.25, 0.25, 0.0, 0.0]), 60.0)
+    if name == "extended_unicycle":
+        return Scenario(name, ExtendedUnicycle(), path, obstacles, np.array([-0.25, 0.25, 0.0, 0.0, 0.0]), 300.0)
+    if name == "extended_unicycle_paper":
+        return Scenario(
+            name, ExtendedUnicycle(), path, obstacles, np.array([-0.25, 0.25, 0.0, 0.0, 0.0]), 400.0,
+            certificate=ExtendedUnicycleCertificate(law="paper"), safe_level="sampled-raw",
+        )
+    raise InvalidArgumentError(f"name must be one of {', '.join(PAPER_SCENES)}, got {name!r}")
+
+
+# ---------------------------------------------------------------------------
+# Naive nominal controllers (they ignore the obstacles)
+# ---------------------------------------------------------------------------
+def pd_to_goal(goal, kp: float = 4.0, kd: float = 4.0, dim: int | None = None) -> Callable:
+    """``u = -kp (p - goal) - kd v`` for a double integrator (the acceptance's naive PD)."""
+    goal = np.asarray(goal, dtype=float).copy()
+    k = goal.shape[0] if dim is None else dim
+
+    def nu(t, x):
+        return -kp * (x[:k] - goal) - kd * x[k:]
+
+    return nu
+
+
+def go_to_goal(goal, kv: float = 1.0, kw: float = 2.0, ka: float = 2.0, kq: float = 4.0) -> Callable:
+    """Go-to-goal in the body frame for the extended unicycle.
+
+    The desired speed is ``kv`` times the goal's forward offset and the
+    desired turn rate ``kw`` times its bearing; ``a`` and ``q`` track them
+    with gains ``ka`` and ``kq``.
+    """
+    gx, gy = (float(v) for v in np.asarray(goal, dtype=float))
+
+    def nu(t, x):
+        c, s = math.cos(x[2]), math.sin(x[2])
+        ex, ey = gx - x[0], gy - x[1]
+        fwd, lat = c * ex + s * ey, -s * ex + c * ey
+        v_des = kv * fwd
+        w_des = kw * math.atan2(lat, fwd) if (fwd or lat) else 0.0
+        return np.array([ka * (v_des - x[3]), kq * (w_des - x[4])])
+
+    return nu
+
+
+def naive_nominal(system, goal) -> Callable:
+    """The naive nominal of a shipped system: :func:`pd_to_goal` or :func:`go_to_goal`."""
+    if isinstance(system, DoubleIntegrator):
+        return pd_to_goal(goal, dim=system.dim)
+    if isinstance(system, ExtendedUnicycle):
+        return go_to_goal(goal)
+    raise InvalidArgumentError(f"system: no naive nominal is shipped for {type(system).__name__}")
+
+
+# ---------------------------------------------------------------------------
+# Random clutter
+# ---------------------------------------------------------------------------
+def random_scene(
+    seed: int,
+    system: str = "double_integrator",
+    n_segments: int | tuple[int, int] = (4, 6),
+    n_circles: int | tuple[int, int] = (7, 13),
+    clearance: float = 0.25,
+    max_turn_deg: float = 90.0,
+    segment_length: tuple[float, float] = (0.8, 1.6),
+    radius: tuple[float, float] = (0.1, 0.35),
+    t_final: float | None = None,
+) -> Scenario:
+    """A seeded random polyline with circles at least ``clearance`` from it.
+
+    The polyline starts at the origin heading along +x, turns by at most
+    ``max_turn_deg`` at each corner, and never folds back on itself.  Circles
+    are placed near the path (so that they matter) by rejection sampling.
+    ``x0`` is the path's start at rest.
+    """
+    rng = np.random.default_rng(seed)
+
+    def pick(v):
+        return int(rng.integers(v[0], v[1] + 1)) if isinstance(v, tuple) else int(v)
+
+    nseg, ncirc = pick(n_segments), pick(n_circles)
+    for _ in range(1000):
+        heading = rng.uniform(-0.5, 0.5)
+        pts = [np.zeros(2)]
+        for k in range(nseg):
+            if k:
+                heading += math.radians(rng.uniform(-max_turn_deg, max_turn_deg))
+            L = rng.uniform(*segment_length)
+            pts.append(pts[-1] + L * np.array([math.cos(heading), math.sin(heading)]))
+        path = Path.polyline(np.array(pts))
+        # reject self-approaching paths: non-adjacent segments must stay apart
+        ts, ps = path.sample(0.05)
+        dd = np.linalg.norm(ps[:, None] - ps[None], axis=2)
+        far = np.abs(ts[:, None] - ts[None]) > 3.0 * clearance + 1.0
+        if np.any(dd[far] < 2.0 * clearance + 0.6):
+            continue
+        centers, radii = [], []
+        tries = 0
+        while len(centers) < ncirc and tries < 20000:
+            tries += 1
+            r = rng.uniform(*radius)
+            t = rng.uniform(-0.3, path.length + 0.3)
+            base = path(float(np.clip(t, 0.0, path.length)))
+            off = rng.uniform(clearance + r, clearance + r + 0.6)
+            ang = rng.uniform(0, 2 * math.pi)
+            c = base + off * np.array([math.cos(ang), math.sin(ang)])
+            cand = Circles([c], [r])
+            if cand.path_clearance(path)[0] < clearance:
+                continue
+            if np.linalg.norm(c - path.start) < r + 0.45 or np.linalg.norm(c - path.endpoint) < r + 0.3:
+                continue
+            if centers and np.min(np.linalg.norm(np.array(centers) - c, axis=1) - np.array(radii)) < r:
+                continue
+            centers.append(c)
+            radii.append(r)
+        if len(centers) < ncirc:
+            continue
+        obstacles = Circles(np.array(centers), np.array(radii))
+        if system == "double_integrator":
+            sys_, x0, tf = DoubleIntegrator(), np.zeros(4), 60.0
+        elif system == "extended_unicycle":
+            sys_, x0, tf = ExtendedUnicycle(), np.array([0.0, 0.0, heading_at_start(path), 0.0, 0.0]), 300.0
+        else:
+            raise InvalidArgumentError(
+                f"system must be 'double_integrator' or 'extended_unicycle', got {system!r}"
+            )
+        return Scenario(f"random-{system}-{seed}", sys_, path, obstacles, x0, tf if t_final is None else t_final)
+    raise RuntimeError(f"random_scene: could not place a scene for seed {seed}")  # pragma: no cover
+
+
+def heading_at_start(path: Path) -> float:
+    """The heading of the path's first segment [rad]."""
+    d = path.points[1] - path.points[0]
+    return math.atan2(d[1], d[0])

@@ -1,0 +1,252 @@
+"""Closed-loop simulation of ``[x; tau]`` (eq. 19) with the controller in the right-hand side."""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ._validation import as_vector, positive
+from .errors import InvalidArgumentError, OutsideTubeWarning
+
+__all__ = ["simulate", "Trajectory"]
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A simulated closed loop, one row per output sample.
+
+    Attributes
+    ----------
+    t : ndarray (N,)
+        Sample times [s].
+    x : ndarray (N, n)
+        States.
+    z : ndarray (N, p)
+        Outputs ``h(x)``.
+    tau : ndarray (N,)
+        Path parameter.
+    u : ndarray (N, m)
+        Inputs the controller applies at the samples.
+    V, d : ndarray (N,)
+        The certificate and the safe level: ``V <= d`` is the safe tube.
+    clearance : ndarray (N,)
+        Signed distance from ``z`` to the obstacles (negative: collision).
+    status : ndarray (N,) of str
+        :attr:`StepInfo.status` at each sample.
+    fallback : ndarray (N,) of bool
+        Whether the explicit law took over at each sample.
+    solve_time : ndarray (N,)
+        Backend time at each sample [s].
+    fallback_count : int
+        Fallbacks over every controller call of the run (integrator stages
+        included), with ``fallback_reasons`` counting them by reason.
+    rhs_calls : int
+        Right-hand-side evaluations of the integrator.
+    wall_time : float
+        Seconds for the whole simulation (integration and sampling).
+    success : bool
+        The integrator reached ``t_final``.
+    message : str
+        The integrator's message.
+    endpoint : ndarray (p,)
+        The path's endpoint ``s*``.
+    path_length : float
+        ``T``.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    z: np.ndarray
+    tau: np.ndarray
+    u: np.ndarray
+    V: np.ndarray
+    d: np.ndarray
+    clearance: np.ndarray
+    status: np.ndarray
+    fallback: np.ndarray
+    solve_time: np.ndarray
+    fallback_count: int
+    fallback_reasons: dict = field(default_factory=dict)
+    rhs_calls: int = 0
+    wall_time: float = 0.0
+    success: bool = True
+    message: str = ""
+    endpoint: np.ndarray | None = None
+    path_length: float = float("nan")
+    mode: str = "continuous"
+
+    @property
+    def error(self) -> np.ndarray:
+        """``|z(t) - s*|`` per sample."""
+        return np.linalg.norm(self.z - self.endpoint, axis=1)
+
+    @property
+    def final_error(self) -> float:
+        """``|z(t_final) - s*|``."""
+        return float(self.error[-1])
+
+    @property
+    def min_clearance(self) -> float:
+        """The smallest signed distance to the obstacles over the run."""
+        return float(np.min(self.clearance))
+
+    def time_to_goal(self, tol: float = 0.01) -> float:
+        """First time with ``|z - s*| < tol`` (``nan`` if never)."""
+        idx = np.flatnonzero(self.error < tol)
+        return float(self.t[idx[0]]) if len(idx) else float("nan")
+
+    def time_tau_reached(self, value: float | None = None) -> float:
+        """First time with ``tau >= value`` (default ``T``; ``nan`` if never)."""
+        value = self.path_length if value is None else value
+        idx = np.flatnonzero(self.tau >= value * (1 - 1e-9))
+        return float(self.t[idx[0]]) if len(idx) else float("nan")
+
+    def first_in_tube(self) -> float:
+        """First sample time with ``V <= d`` (``nan`` if never)."""
+        idx = np.flatnonzero(self.V <= self.d)
+        return float(self.t[idx[0]]) if len(idx) else float("nan")
+
+    def tube_violation(self) -> float:
+        """``max (V - d)`` over the samples after ``V <= d`` first held (<= 0: the tube held)."""
+        idx = np.flatnonzero(self.V <= self.d)
+        if not len(idx):
+            return float("inf")
+        return float(np.max((self.V - self.d)[idx[0]:]))
+
+    def summary(self) -> dict:
+        """Headline numbers of the run."""
+        return dict(
+            converged=bool(self.final_error < 0.01),
+            final_error=self.final_error,
+            time_to_goal=self.time_to_goal(0.01),
+            min_clearance=self.min_clearance,
+            tau_reached_T=self.time_tau_reached(),
+            first_in_tube=self.first_in_tube(),
+            fallbacks=self.fallback_count,
+            rhs_calls=self.rhs_calls,
+            wall_time=self.wall_time,
+        )
+
+
+def simulate(
+    controller,
+    x0,
+    t_final: float = 60.0,
+    *,
+    tau0: float = 0.0,
+    dt: float | None = None,
+    sample_dt: float = 0.01,
+    method: str = "LSODA",
+    rtol: float = 1e-7,
+    atol: float = 1e-9,
+    max_step: float = 0.05,
+) -> Trajectory:
+    """Simulate the closed loop (19) from ``x0``, ``tau(0) = tau0``, on ``[0, t_final]``.
+
+    Parameters
+    ----------
+    controller : PathFollowingController
+    x0 : array (n,)
+    t_final : float
+        Horizon [s].
+    tau0 : float
+        Initial path parameter (0).
+    dt : float, optional
+        Sampled-data mode: hold each input constant for ``dt`` [s] (a digital
+        controller with zero-order hold), see :mod:`mininav.sampled`.
+        None (default): continuous time, the controller inside the
+        right-hand side.
+    sample_dt : float
+        Spacing of the output samples [s] (continuous mode).
+    method, rtol, atol, max_step
+        Passed to :func:`scipy.integrate.solve_ivp`.  LSODA switches to a
+        stiff method when it must: the extended unicycle under the filter is
+        stiff, and RK45 can take millions of steps on it.
+
+    Warns
+    -----
+    OutsideTubeWarning
+        ``x0`` lies outside the safe tube; the governor then waits until the
+        state enters it (Fig. 3 starts so).
+    """
+    x0 = as_vector("x0", x0, controller.system.n)
+    t_final = positive("t_final", t_final)
+    tau0 = controller._check_tau(tau0)
+    if tau0 > 2 * controller.path.length:
+        raise InvalidArgumentError(f"tau0 must lie in [0, 2T] = [0, {2 * controller.path.length:.4g}], got {tau0}")
+    V0, d0 = controller.tube(x0, tau0)
+    if V0 > d0:
+        warnings.warn(
+            f"x0 lies outside the safe tube (V = {V0:.4g} > d = {d0:.4g}); the governor holds the "
+            "reference until the state enters it", OutsideTubeWarning, stacklevel=2,
+        )
+    if dt is not None:
+        from .sampled import simulate_sampled
+
+        return simulate_sampled(controller, x0, t_final, tau0=tau0, dt=positive("dt", dt))
+    sample_dt = positive("sample_dt", sample_dt)
+    system = controller.system
+    n = system.n
+    control = controller._control
+    f, g = system.f, system.g
+    reasons: Counter = Counter()
+    calls = [0]
+
+    def rhs(t, y):
+        calls[0] += 1
+        x = y[:n]
+        u, tau_dot, _, _, _, _, out = control(t, x, y[n])
+        if out is not None and out[3]:
+            reasons[out[4]] += 1
+        dy = np.empty(n + 1)
+        dy[:n] = f(x) + g(x) @ u
+        dy[n] = tau_dot
+        return dy
+
+    start = time.perf_counter()
+    n_samples = int(math.floor(t_final / sample_dt + 1e-9)) + 1
+    t_eval = np.linspace(0.0, (n_samples - 1) * sample_dt, n_samples)
+    if t_eval[-1] < t_final:
+        t_eval = np.append(t_eval, t_final)
+    sol = solve_ivp(rhs, (0.0, t_final), np.append(x0, tau0), method=method, t_eval=t_eval,
+                    rtol=rtol, atol=atol, max_step=max_step)
+    traj = _assemble(controller, sol.t, sol.y.T, reasons, calls[0], sol.success, sol.message, start)
+    return traj
+
+
+def _assemble(controller, t, Y, reasons, rhs_calls, success, message, start, u=None, mode="continuous"):
+    """Evaluate the controller at every sample and pack a :class:`Trajectory`."""
+    system = controller.system
+    n, m = system.n, system.m
+    X, tau = Y[:, :n], Y[:, n]
+    N = len(t)
+    U = np.empty((N, m)) if u is None else u
+    V = np.empty(N)
+    D = np.empty(N)
+    status = np.empty(N, dtype=object)
+    fb = np.zeros(N, dtype=bool)
+    st = np.zeros(N)
+    for i in range(N):
+        ui, _, Vi, di, _, _, out = controller._control(t[i], X[i], tau[i])
+        if u is None:
+            U[i] = ui
+        V[i], D[i] = Vi, di
+        if out is None:
+            status[i] = "explicit"
+        else:
+            status[i], fb[i], st[i] = out[1], out[3], out[5]
+    Z = system.h_batch(X)
+    clearance = controller.obstacles.distance(Z) if len(controller.obstacles) else np.full(N, np.inf)
+    return Trajectory(
+        t=t, x=X, z=Z, tau=tau, u=U, V=V, d=D, clearance=clearance, status=status.astype(str),
+        fallback=fb, solve_time=st, fallback_count=int(sum(reasons.values())),
+        fallback_reasons=dict(reasons), rhs_calls=int(rhs_calls),
+        wall_time=time.perf_counter() - start, success=bool(success), message=str(message),
+        endpoint=controller.path.endpoint.copy(), path_length=controller.path.length, mode=mode,
+    )

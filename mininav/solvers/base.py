@@ -1,0 +1,85 @@
+"""The interface every QP backend implements.
+
+A backend solves, many times over, QPs of one fixed structure::
+
+    minimize    1/2 y' P y + q' y
+    subject to  G y <= h,   lb <= y <= ub
+
+``P`` (diagonal, positive), the number of rows of ``G`` and which variables
+are bounded are fixed when the backend is made; ``q``, ``G``, ``h`` and the
+bound values change at every call.
+That lets native backends set up a workspace once and ``update()`` it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Backend", "BackendResult"]
+
+
+@dataclass(frozen=True, slots=True)
+class BackendResult:
+    """What a backend returns.
+
+    Attributes
+    ----------
+    x : ndarray or None
+        The solution (None when the solver gave none).
+    status : str
+        The solver's own status, lower case (``"solved"`` on success).
+    ok : bool
+        True when the solver reports an optimal solution.
+    iterations : int or None
+        Iterations, when the solver reports them.
+    """
+
+    x: np.ndarray | None
+    status: str
+    ok: bool
+    iterations: int | None = None
+
+
+class Backend:
+    """Base class of the QP backends.
+
+    Parameters
+    ----------
+    P : ndarray (k, k)
+        The (diagonal, positive) cost matrix.
+    n_rows : int
+        Rows of ``G``.
+    lb, ub : ndarray (k,) or None
+        Box bounds (``-inf``/``inf`` entries allowed); None for no bounds.
+    options : dict
+        Backend settings passed through to the solver.
+    """
+
+    name = "base"
+    supports_bounds = True
+
+    def __init__(self, P, n_rows, lb=None, ub=None, **options) -> None:
+        self.P = np.asarray(P, dtype=float)
+        self.k = self.P.shape[0]
+        self.n_rows = int(n_rows)
+        self.lb = None if lb is None else np.asarray(lb, dtype=float)
+        self.ub = None if ub is None else np.asarray(ub, dtype=float)
+        self.options = options
+
+    @property
+    def has_bounds(self) -> bool:
+        return self.lb is not None or self.ub is not None
+
+    def solve(self, q: np.ndarray, G: np.ndarray, h: np.ndarray, lb=None, ub=None) -> BackendResult:
+        """Solve one QP of the fixed structure (``G`` has shape ``(n_rows, k)``).
+
+        ``lb``/``ub`` are given (possibly rescaled) exactly when the structure
+        has bounds; infinite entries mean no bound.
+        """
+        raise NotImplementedError
+
+    def raw_call(self):  # pragma: no cover - used by the benchmark
+        """A zero-argument callable timing the bare solver on the last problem, for ``mininav bench``."""
+        return None

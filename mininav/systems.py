@@ -1,0 +1,272 @@
+"""Control-affine systems ``xdot = f(x) + g(x) u`` with output ``z = h(x)`` (eq. 2).
+
+Arrays in, arrays out: states are 1-D float64 arrays of length ``n``, inputs of
+length ``m`` and outputs of length ``p``.  The shipped systems are the paper's
+double integrator (eq. 4), unicycle (eq. 6) and extended unicycle (eq. 28).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from ._validation import as_vector
+from .errors import InvalidArgumentError
+
+__all__ = ["ControlAffineSystem", "LinearSystem", "DoubleIntegrator", "Unicycle", "ExtendedUnicycle"]
+
+ArrayFn = Callable[[np.ndarray], np.ndarray]
+
+
+class ControlAffineSystem:
+    """A control-affine system ``xdot = f(x) + g(x) u``, ``z = h(x)`` (eq. 2).
+
+    Parameters
+    ----------
+    f : callable
+        Drift, ``f(x) -> (n,)``.
+    g : callable
+        Input matrix, ``g(x) -> (n, m)``.
+    h : callable
+        Output of interest, ``h(x) -> (p,)`` (the position that must avoid the
+        obstacles).
+    n, m, p : int
+        State, input and output dimensions.
+    name : str, optional
+        A label used in summaries.
+
+    The callables are checked once, at a zero state, for shape and finiteness.
+    """
+
+    def __init__(
+        self,
+        f: ArrayFn,
+        g: ArrayFn,
+        h: ArrayFn,
+        n: int,
+        m: int,
+        p: int,
+        *,
+        name: str | None = None,
+    ) -> None:
+        for label, dim in (("n", n), ("m", m), ("p", p)):
+            if isinstance(dim, bool) or not isinstance(dim, (int, np.integer)) or dim < 1:
+                raise InvalidArgumentError(f"{label} must be a positive integer, got {dim!r}")
+        for label, fn in (("f", f), ("g", g), ("h", h)):
+            if not callable(fn):
+                raise InvalidArgumentError(f"{label} must be callable, got {type(fn).__name__}")
+        self.n, self.m, self.p = int(n), int(m), int(p)
+        self._f, self._g, self._h = f, g, h
+        self.name = name or type(self).__name__
+        if type(self) is ControlAffineSystem:
+            self._check_callables()
+
+    def _check_callables(self) -> None:
+        x = np.zeros(self.n)
+        for label, fn, shape in (
+            ("f", self._f, (self.n,)),
+            ("g", self._g, (self.n, self.m)),
+            ("h", self._h, (self.p,)),
+        ):
+            try:
+                out = np.asarray(fn(x), dtype=np.float64)
+            except Exception as exc:  # the user's callable failed: say which one
+                raise InvalidArgumentError(f"{label}(x) raised {type(exc).__name__}: {exc}") from exc
+            if out.shape != shape:
+                raise InvalidArgumentError(
+                    f"{label}(x) must return shape {shape}, got shape {out.shape}"
+                )
+
+    # --- the model -------------------------------------------------------------
+    def f(self, x: np.ndarray) -> np.ndarray:
+        """Drift ``f(x)``, shape ``(n,)``."""
+        return np.asarray(self._f(x), dtype=np.float64)
+
+    def g(self, x: np.ndarray) -> np.ndarray:
+        """Input matrix ``g(x)``, shape ``(n, m)``."""
+        return np.asarray(self._g(x), dtype=np.float64)
+
+    def h(self, x: np.ndarray) -> np.ndarray:
+        """Output ``z = h(x)``, shape ``(p,)``."""
+        return np.asarray(self._h(x), dtype=np.float64)
+
+    def h_batch(self, X: np.ndarray) -> np.ndarray:
+        """Outputs of the rows of ``X`` (shape ``(N, n)``), shape ``(N, p)``."""
+        return np.array([self.h(x) for x in X]).reshape(len(X), self.p)
+
+    def dynamics(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``xdot = f(x) + g(x) u`` for a checked state and input."""
+        x = as_vector("x", x, self.n)
+        u = as_vector("u", u, self.m)
+        return self.f(x) + self.g(x) @ u
+
+    def lie_derivatives(self, x: np.ndarray, grad: np.ndarray) -> tuple[float, np.ndarray]:
+        """``(L_f V, L_g V) = (<grad, f(x)>, grad' g(x))`` for a gradient ``grad``."""
+        return float(grad @ self.f(x)), grad @ self.g(x)
+
+    def default_certificate(self):  # pragma: no cover - overridden by the shipped systems
+        """The system's certified Lyapunov pair (Assumption 2), when it ships one."""
+        raise InvalidArgumentError(
+            f"certificate must be given for {self.name}: it ships no default certificate "
+            "(use mininav.QuadraticCertificate.lqr for a linear system, or write a Certificate)"
+        )
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(n={self.n}, m={self.m}, p={self.p})"
+
+
+class LinearSystem(ControlAffineSystem):
+    """A linear system ``xdot = A x + B u``, ``z = C x``.
+
+    Its default certificate is the LQR one from CARE (eq. 11) with ``Q = I``
+    and ``R = r I`` (``r = 1e-3`` unless given).
+    """
+
+    def __init__(self, A, B, C, *, R: float | np.ndarray = 1e-3, Q=None, name: str | None = None):
+        from ._validation import as_matrix
+
+        A = as_matrix("A", A, (None, None))
+        n = A.shape[0]
+        if A.shape != (n, n):
+            raise InvalidArgumentError(f"A must be square, got shape {A.shape}")
+        B = as_matrix("B", B, (n, None))
+        C = as_matrix("C", C, (None, n))
+        self.A, self.B, self.C = A.copy(), B.copy(), C.copy()
+        m, p = B.shape[1], C.shape[0]
+        self._R = R
+        self._Q = Q
+        super().__init__(
+            f=lambda x: self.A @ x, g=lambda x: self.B, h=lambda x: self.C @ x,
+            n=n, m=m, p=p, name=name,
+        )
+
+    def f(self, x):
+        return self.A @ x
+
+    def g(self, x):
+        return self.B
+
+    def h(self, x):
+        return self.C @ x
+
+    def h_batch(self, X):
+        return np.asarray(X) @ self.C.T
+
+    def lie_derivatives(self, x, grad):
+        return float(grad @ (self.A @ x)), grad @ self.B
+
+    def default_certificate(self):
+        from .certificates import QuadraticCertificate
+
+        R = self._R * np.eye(self.m) if np.isscalar(self._R) else self._R
+        Q = np.eye(self.n) if self._Q is None else self._Q
+        return QuadraticCertificate.lqr(self, Q=Q, R=R)
+
+
+class DoubleIntegrator(LinearSystem):
+    """The double integrator of Example 1 (eq. 4) in ``dim`` dimensions.
+
+    ``x = [p, v]`` (positions then velocities), ``u`` = acceleration,
+    ``z = p``.  The default certificate is the paper's LQR with ``Q = I`` and
+    ``R = 1e-3 I`` (Sec. IV-B).
+    """
+
+    def __init__(self, dim: int = 2, *, R: float | np.ndarray = 1e-3, Q=None):
+        if isinstance(dim, bool) or not isinstance(dim, (int, np.integer)) or dim < 1:
+            raise InvalidArgumentError(f"dim must be a positive integer, got {dim!r}")
+        k = int(dim)
+        eye, zero = np.eye(k), np.zeros((k, k))
+        A = np.block([[zero, eye], [zero, zero]])
+        B = np.vstack([zero, eye])
+        C = np.hstack([eye, zero])
+        self.dim = k
+        super().__init__(A, B, C, R=R, Q=Q, name=f"DoubleIntegrator({k}D)")
+
+    def f(self, x):
+        k = self.dim
+        out = np.zeros(2 * k)
+        out[:k] = x[k:]
+        return out
+
+    def h(self, x):
+        return x[: self.dim].copy()
+
+    def h_batch(self, X):
+        return np.asarray(X)[:, : self.dim].copy()
+
+    def lie_derivatives(self, x, grad):
+        k = self.dim
+        return float(grad[:k] @ x[k:]), grad[k:].copy()
+
+
+class Unicycle(ControlAffineSystem):
+    """The kinematic unicycle of Example 2 (eq. 6).
+
+    ``x = [p1, p2, theta]``, ``u = [v, w]`` (speed in [m/s], turn rate in
+    [rad/s]), ``z = [p1, p2]``.  The default certificate is the pair (12)/(13)
+    as corrected in NOTES E4.
+    """
+
+    def __init__(self) -> None:
+        super().__init__(f=self.f, g=self.g, h=self.h, n=3, m=2, p=2, name="Unicycle")
+
+    def f(self, x):
+        return np.zeros(3)
+
+    def g(self, x):
+        c, s = math.cos(x[2]), math.sin(x[2])
+        return np.array([[c, 0.0], [s, 0.0], [0.0, 1.0]])
+
+    def h(self, x):
+        return np.array([x[0], x[1]])
+
+    def h_batch(self, X):
+        return np.asarray(X)[:, :2].copy()
+
+    def lie_derivatives(self, x, grad):
+        c, s = math.cos(x[2]), math.sin(x[2])
+        return 0.0, np.array([grad[0] * c + grad[1] * s, grad[2]])
+
+    def default_certificate(self):
+        from .certificates import UnicycleCertificate
+
+        return UnicycleCertificate()
+
+
+class ExtendedUnicycle(ControlAffineSystem):
+    """The dynamic extension of the unicycle (eq. 28).
+
+    ``x = [p1, p2, theta, v, w]``, ``u = [a, q]`` (linear acceleration in
+    [m/s^2], angular acceleration in [rad/s^2]), ``z = [p1, p2]``.  The
+    default certificate is the certified backstepping law of NOTES E5.
+    """
+
+    def __init__(self) -> None:
+        super().__init__(f=self.f, g=self.g, h=self.h, n=5, m=2, p=2, name="ExtendedUnicycle")
+
+    def f(self, x):
+        th, v = x[2], x[3]
+        return np.array([v * math.cos(th), v * math.sin(th), x[4], 0.0, 0.0])
+
+    def g(self, x):
+        out = np.zeros((5, 2))
+        out[3, 0] = out[4, 1] = 1.0
+        return out
+
+    def h(self, x):
+        return np.array([x[0], x[1]])
+
+    def h_batch(self, X):
+        return np.asarray(X)[:, :2].copy()
+
+    def lie_derivatives(self, x, grad):
+        th, v = x[2], x[3]
+        lf = v * (grad[0] * math.cos(th) + grad[1] * math.sin(th)) + grad[2] * x[4]
+        return lf, np.array([grad[3], grad[4]])
+
+    def default_certificate(self):
+        from .certificates import ExtendedUnicycleCertificate
+
+        return ExtendedUnicycleCertificate(law="backstepping")
