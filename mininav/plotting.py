@@ -1,0 +1,402 @@
+"""Figures in the spirit of Fig. 1-3 of the paper (needs the ``plot`` extra: matplotlib).
+
+matplotlib is imported inside the functions, so ``import mininav`` never needs it.
+
+* :func:`plot_trajectory` - the figure of Fig. 2/3: obstacles (black), path
+  (red), the output trajectory ``z(t)`` (blue), the safe level sets (cyan) at a
+  few instants, and below it the inputs, ``tau`` and the tube ``V <= d`` over
+  time.
+* :func:`plot_comparison` - several runs on the same scene, side by side, with
+  their clearances over time (for instance a naive nominal and its filtered
+  version).
+* :func:`plot_scene` and :func:`plot_level_sets` - the building blocks, to draw
+  into your own axes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import InvalidArgumentError, MininavError
+
+__all__ = ["plot_trajectory", "plot_comparison", "plot_scene", "plot_level_sets", "level_set_times"]
+
+#: Colours of the paper's figures.
+OBSTACLE, PATH, TRAJECTORY, LEVEL_SET = "black", "tab:red", "tab:blue", "c"
+
+#: Input labels [units] of the shipped systems, by class name.
+_INPUT_LABELS = {
+    "DoubleIntegrator": lambda m: [f"$u_{i + 1}$ [m/s$^2$]" for i in range(m)],
+    "Unicycle": lambda m: ["$v$ [m/s]", r"$\omega$ [rad/s]"],
+    "ExtendedUnicycle": lambda m: ["$a$ [m/s$^2$]", "$q$ [rad/s$^2$]"],
+}
+
+
+def _pyplot():
+    try:
+        import matplotlib.pyplot as plt
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ImportError(f"mininav.plotting needs matplotlib: pip install 'mininav[plot]' ({exc})") from exc
+    return plt
+
+
+def _check_planar(obstacles, path) -> None:
+    if path.dim != 2 or (len(obstacles) and obstacles.dim != 2):
+        raise InvalidArgumentError(
+            f"the scene must be planar (p = 2) to be drawn in the plane, got a path in R^{path.dim}; "
+            "plot the trajectory's coordinates yourself for p != 2"
+        )
+
+
+def _bounds(path, obstacles, z=None, margin: float = 0.35):
+    pts = [path.points]
+    if len(obstacles):
+        r = obstacles.radii[:, None]
+        pts += [obstacles.centers - r, obstacles.centers + r]
+    if z is not None:
+        pts.append(np.asarray(z)[:, :2])
+    allp = np.vstack(pts)
+    allp = allp[np.all(np.isfinite(allp), axis=1)]
+    lo, hi = allp.min(axis=0) - margin, allp.max(axis=0) + margin
+    return lo, hi
+
+
+def plot_scene(ax, path, obstacles, *, label: bool = True, bounds=None) -> None:
+    """Draw the obstacles (black discs), the path (red) and its endpoint ``s*`` (Fig. 1).
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    path : Path
+        Planar (p = 2).
+    obstacles : Circles
+        Planar discs.
+    label : bool
+        Add legend labels.
+    bounds : ((xmin, ymin), (xmax, ymax)), optional
+        Axis limits; default: the scene with a margin.
+    """
+    _pyplot()
+    from matplotlib.patches import Circle
+
+    _check_planar(obstacles, path)
+    for i, (c, r) in enumerate(zip(obstacles.centers, obstacles.radii, strict=True)):
+        ax.add_patch(
+            Circle(
+                tuple(c),
+                r,
+                facecolor=OBSTACLE,
+                edgecolor=OBSTACLE,
+                zorder=3,
+                label="obstacles" if (label and i == 0) else None,
+            )
+        )
+    ax.plot(
+        path.points[:, 0],
+        path.points[:, 1],
+        color=PATH,
+        lw=1.6,
+        zorder=2,
+        label="path $s(\\tau)$" if label else None,
+    )
+    ax.plot(
+        *path.endpoint,
+        marker="*",
+        ms=11,
+        color=PATH,
+        zorder=4,
+        ls="none",
+        label="endpoint $s^*$" if label else None,
+    )
+    lo, hi = _bounds(path, obstacles) if bounds is None else (np.asarray(bounds[0]), np.asarray(bounds[1]))
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("$z_1$ [m]")
+    ax.set_ylabel("$z_2$ [m]")
+
+
+def level_set_times(traj, n: int = 6) -> np.ndarray:
+    """Sample indices of ``n`` instants spread over the interesting part of a run.
+
+    The instants are evenly spaced from 0 to the time ``tau`` first reaches
+    ``T`` (or the end of the run if it never does), as the paper's snapshots
+    "taken once every couple of seconds".
+    """
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+        raise InvalidArgumentError(f"n_level_sets must be an integer >= 0, got {n!r}")
+    if n == 0:
+        return np.zeros(0, dtype=int)
+    t_end = traj.time_tau_reached() if hasattr(traj, "time_tau_reached") else float("nan")
+    if not math.isfinite(t_end) or t_end <= traj.t[0]:
+        t_end = float(traj.t[-1])
+    targets = np.linspace(float(traj.t[0]), t_end, n)
+    idx = np.searchsorted(traj.t, targets).clip(0, len(traj.t) - 1)
+    return np.unique(idx)
+
+
+def plot_level_sets(ax, traj, controller, indices, *, resolution: int = 300, label: bool = True) -> int:
+    """Draw the safe sets ``{q : eta_ze(q) <= d}`` (cyan) at the samples ``indices`` (Def. 2).
+
+    At sample ``i`` the reference is ``ze = s(tau_i)``, and the contour
+    ``eta_ze(q) = d_i`` of the certificate's projection (eq. 25; eq. 27 for
+    the quadratic certificate, eq. 30 at the state's heading for the
+    unicycles) is drawn with the reference point as a cyan dot.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+        Its current limits set the grid.
+    traj : Trajectory
+    controller : PathFollowingController
+        Gives ``path`` and ``certificate``.
+    indices : sequence of int
+        Sample indices of ``traj``.
+    resolution : int
+        Grid points along the longer side.
+    label : bool
+        Add a legend label.
+
+    Returns
+    -------
+    int
+        The number of level sets drawn (an infinite ``d``, with no obstacles,
+        is skipped).
+    """
+    cert, path = controller.certificate, controller.path
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    nx = int(resolution)
+    ny = max(20, int(round(nx * (y1 - y0) / max(x1 - x0, 1e-12))))
+    gx, gy = np.meshgrid(np.linspace(x0, x1, nx), np.linspace(y0, y1, ny))
+    grid = np.column_stack([gx.ravel(), gy.ravel()])
+    drawn = 0
+    for i in indices:
+        d = float(traj.d[i])
+        if not math.isfinite(d) or d <= 0.0:
+            continue
+        ze = path(float(traj.tau[i]))
+        eta = np.asarray(cert.eta(grid, ze, traj.x[i]), dtype=float).reshape(gx.shape)
+        ax.contour(gx, gy, eta, levels=[d], colors=LEVEL_SET, linewidths=1.2, zorder=1)
+        ax.plot(*ze, "o", color=LEVEL_SET, ms=3.5, zorder=1)
+        drawn += 1
+    if drawn and label:
+        ax.plot([], [], color=LEVEL_SET, lw=1.2, label=r"safe sets $\eta_{z_e}(q) \leq d$")
+    return drawn
+
+
+def _input_labels(system, m: int) -> list[str]:
+    fn = _INPUT_LABELS.get(type(system).__name__)
+    labels = fn(m) if fn is not None else None
+    if labels is None or len(labels) != m:
+        labels = [f"$u_{i + 1}$" for i in range(m)]
+    return labels
+
+
+def _collisions(ax, z, clearance) -> None:
+    bad = np.asarray(clearance) < 0
+    if np.any(bad):
+        k = int(np.flatnonzero(bad)[0])
+        ax.plot(z[k, 0], z[k, 1], "X", color="magenta", mec="black", ms=11, zorder=6, label="first collision")
+
+
+def plot_trajectory(
+    traj,
+    controller,
+    path: str | None = None,
+    *,
+    n_level_sets: int = 6,
+    ax=None,
+    title: str | None = None,
+    resolution: int = 300,
+    dpi: int = 130,
+):
+    """The figure of Fig. 2/3: the run in the plane, then the inputs, ``tau`` and the tube over time.
+
+    Top: obstacles (black), path (red), ``z(t)`` (blue) and the safe level
+    sets ``{q : eta_ze(q) <= d}`` (cyan, Def. 2) at ``n_level_sets`` instants
+    (see :func:`level_set_times`).  Bottom: the inputs ``u(t)``, the path
+    parameter ``tau(t)`` with its target ``T`` (eq. 19), and ``V`` against the
+    safe level ``d`` (the state is in the safe tube while ``V <= d``).
+
+    Parameters
+    ----------
+    traj : Trajectory
+        From :func:`mininav.simulate`.
+    controller : PathFollowingController
+        The controller that produced ``traj`` (its path, obstacles and
+        certificate are drawn).
+    path : str or path-like, optional
+        Write the figure there (PNG, or any format matplotlib infers from the
+        suffix).
+    n_level_sets : int
+        How many cyan level sets (6); 0 draws none.
+    ax : matplotlib Axes, optional
+        Draw only the plane panel into these axes (no time panels).
+    title : str, optional
+        Figure title; default: the system's name and the controller's mode.
+    resolution : int
+        Grid points along the longer side for the level sets.
+    dpi : int
+        Resolution of the written file.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    InvalidArgumentError
+        The scene is not planar, or ``n_level_sets`` is not an integer >= 0.
+    """
+    plt = _pyplot()
+    for name in ("path", "obstacles", "certificate", "system"):
+        if not hasattr(controller, name):
+            raise InvalidArgumentError(
+                "controller must be the PathFollowingController that produced traj, "
+                f"got {type(controller).__name__}"
+            )
+    if not hasattr(traj, "z") or len(traj.t) == 0:
+        raise InvalidArgumentError("traj must be a non-empty Trajectory from mininav.simulate")
+    idx = level_set_times(traj, n_level_sets)
+    _check_planar(controller.obstacles, controller.path)
+    lo, hi = _bounds(controller.path, controller.obstacles, traj.z)
+    if ax is None:
+        span = hi - lo
+        width = 11.0
+        top = min(max((width - 2.6) * span[1] / span[0], 2.4), 6.5) + 0.7
+        fig = plt.figure(figsize=(width, top + 3.0), layout="constrained")
+        grid = fig.add_gridspec(2, 3, height_ratios=[top, 3.0])
+        ax = fig.add_subplot(grid[0, :])
+        time_axes = [fig.add_subplot(grid[1, k]) for k in range(3)]
+    else:
+        fig, time_axes = ax.figure, None
+    plot_scene(ax, controller.path, controller.obstacles, bounds=(lo, hi))
+    plot_level_sets(ax, traj, controller, idx, resolution=resolution)
+    ax.plot(traj.z[:, 0], traj.z[:, 1], color=TRAJECTORY, lw=1.6, zorder=5, label="trajectory $z(t)$")
+    ax.plot(*traj.z[0, :2], "o", color=TRAJECTORY, ms=5, zorder=5)
+    _collisions(ax, traj.z, traj.clearance)
+    if time_axes is None:
+        ax.legend(loc="best", fontsize=8, framealpha=0.9)
+    else:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9, borderaxespad=0.0)
+    if title is None:
+        mode = (
+            "explicit law"
+            if getattr(controller, "solver", None) is None
+            else f"QP filter ({controller.solver})"
+        )
+        title = (
+            f"{controller.system.name}: {mode}, min clearance {np.min(traj.clearance):.3f} m, "
+            f"final error {np.linalg.norm(traj.z[-1] - controller.path.endpoint):.2g} m"
+        )
+    if time_axes is None:
+        ax.set_title(title, fontsize=10)
+    else:
+        fig.suptitle(title, fontsize=11)
+        _time_panels(time_axes, traj, controller)
+    if path is not None:
+        fig.savefig(path, dpi=dpi)
+    return fig
+
+
+def _time_panels(axes, traj, controller) -> None:
+    ax_u, ax_tau, ax_v = axes
+    labels = _input_labels(controller.system, traj.u.shape[1])
+    for k in range(traj.u.shape[1]):
+        ax_u.plot(traj.t, traj.u[:, k], lw=1.1, label=labels[k])
+    ax_u.set_xlabel("t [s]")
+    ax_u.set_title("inputs $u(t)$", fontsize=10)
+    ax_u.legend(fontsize=8)
+    ax_u.grid(alpha=0.3)
+    T = controller.path.length
+    ax_tau.plot(traj.t, traj.tau, color="tab:green", lw=1.4, label=r"$\tau(t)$")
+    ax_tau.axhline(T, color="gray", ls="--", lw=1, label=f"T = {T:.3g} (path length)")
+    ax_tau.axhline(2 * T, color="gray", ls=":", lw=1, label="2T (cap of eq. 19)")
+    ax_tau.set_xlabel("t [s]")
+    ax_tau.set_title(r"path parameter $\tau(t)$ (eq. 19)", fontsize=10)
+    ax_tau.legend(fontsize=8, loc="center right")
+    ax_tau.grid(alpha=0.3)
+    V, d = np.asarray(traj.V, float), np.asarray(traj.d, float)
+    floor = 1e-12
+    ax_v.semilogy(traj.t, np.maximum(V, floor), color="tab:purple", lw=1.2, label="$V_{z_e}(x)$")
+    ax_v.semilogy(traj.t, np.maximum(d, floor), color=LEVEL_SET, lw=1.2, ls="--", label="safe level $d$")
+    ax_v.set_xlabel("t [s]")
+    ax_v.set_title(r"safe tube: $V \leq d$", fontsize=10)
+    ax_v.legend(fontsize=8)
+    ax_v.grid(alpha=0.3, which="both")
+
+
+def plot_comparison(runs, path: str | None = None, *, labels=None, title: str | None = None, dpi: int = 130):
+    """Several runs on one scene, side by side, with their clearances over time.
+
+    Parameters
+    ----------
+    runs : sequence of (traj, controller)
+        ``traj`` needs ``t``, ``z`` and ``clearance`` (a :class:`Trajectory`
+        or any object with those arrays, e.g. an unfiltered run you
+        integrated yourself); ``controller`` needs ``path`` and ``obstacles``
+        (and ``certificate`` to draw level sets; pass ``traj`` with ``V``,
+        ``d`` and ``tau`` for that).
+    path : str, optional
+        Write the figure there.
+    labels : sequence of str, optional
+        One title per run.
+    title : str, optional
+        Figure title.
+    dpi : int
+        Resolution of the written file.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    plt = _pyplot()
+    runs = list(runs)
+    if not runs:
+        raise InvalidArgumentError("runs must hold at least one (traj, controller) pair")
+    labels = [f"run {k + 1}" for k in range(len(runs))] if labels is None else list(labels)
+    if len(labels) != len(runs):
+        raise InvalidArgumentError(
+            f"labels must have one entry per run: got {len(labels)} for {len(runs)} runs"
+        )
+    zs = np.vstack([np.asarray(tr.z)[:, :2] for tr, _ in runs])
+    lo, hi = _bounds(runs[0][1].path, runs[0][1].obstacles, zs)
+    k = len(runs)
+    width = 5.6 * k
+    span = hi - lo
+    top = min(max(5.6 * span[1] / span[0], 2.2), 5.0) + 0.9
+    fig = plt.figure(figsize=(width, top + 3.6), layout="constrained")
+    grid = fig.add_gridspec(2, k, height_ratios=[top + 0.8, 2.8])
+    ax_c = fig.add_subplot(grid[1, :])
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for j, ((tr, ctrl), lab) in enumerate(zip(runs, labels, strict=True)):
+        ax = fig.add_subplot(grid[0, j])
+        plot_scene(ax, ctrl.path, ctrl.obstacles, bounds=(lo, hi))
+        if all(hasattr(tr, a) for a in ("V", "d", "tau", "x")) and hasattr(ctrl, "certificate"):
+            try:
+                plot_level_sets(ax, tr, ctrl, level_set_times(tr, 4), resolution=200)
+            except MininavError:  # pragma: no cover - a certificate without eta
+                pass
+        color = colors[j % len(colors)]
+        ax.plot(tr.z[:, 0], tr.z[:, 1], color=color, lw=1.6, zorder=5, label="trajectory $z(t)$")
+        ax.plot(*tr.z[0, :2], "o", color=color, ms=5, zorder=5)
+        _collisions(ax, tr.z, tr.clearance)
+        cmin = float(np.min(tr.clearance))
+        ax.set_title(
+            f"{lab}\nmin clearance {cmin:+.3f} m ({'collides' if cmin < 0 else 'safe'})", fontsize=10
+        )
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.24), ncol=3, fontsize=8)
+        ax_c.plot(tr.t, tr.clearance, color=color, lw=1.3, label=lab)
+    ax_c.axhline(0.0, color="black", lw=1)
+    ax_c.set_xlabel("t [s]")
+    ax_c.set_ylabel("clearance [m]")
+    ax_c.set_title("signed distance from $z(t)$ to the obstacles (below 0: collision)", fontsize=10)
+    ax_c.legend(fontsize=8)
+    ax_c.grid(alpha=0.3)
+    if title is not None:
+        fig.suptitle(title, fontsize=11)
+    if path is not None:
+        fig.savefig(path, dpi=dpi)
+    return fig
