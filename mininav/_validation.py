@@ -23,6 +23,8 @@ def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
         If ``value`` is not numeric, not 1-D (scalars are accepted when
         ``size == 1``), has the wrong length, or holds NaN or inf.
     """
+    if np.iscomplexobj(value):
+        raise InvalidArgumentError(f"{name} must be real (float64), got a complex array")
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -43,6 +45,8 @@ def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
 
 def as_matrix(name: str, value: Any, shape: tuple[int | None, int | None]) -> np.ndarray:
     """Return ``value`` as a finite 2-D float64 array of the given shape (None: any)."""
+    if np.iscomplexobj(value):
+        raise InvalidArgumentError(f"{name} must be real (float64), got a complex matrix")
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:

@@ -59,17 +59,25 @@ class Certificate:
         """Return ``(V_ze(x), grad_x V_ze(x), u_ze(x))`` in one pass."""
         raise NotImplementedError
 
+    def _checked(self, x, ze) -> tuple[np.ndarray, np.ndarray]:
+        """``x`` and ``ze`` as finite vectors of the certified system's sizes."""
+        from ._validation import as_vector
+
+        sys_ = self.system
+        return (as_vector("x", x, None if sys_ is None else sys_.n),
+                as_vector("ze", ze, None if sys_ is None else sys_.p))
+
     def value(self, x, ze) -> float:
         """``V_ze(x)`` (Assumption 2)."""
-        return self.evaluate(np.asarray(x, float), np.asarray(ze, float))[0]
+        return self.evaluate(*self._checked(x, ze))[0]
 
     def gradient(self, x, ze) -> np.ndarray:
         """``grad_x V_ze(x)``, shape ``(n,)``."""
-        return self.evaluate(np.asarray(x, float), np.asarray(ze, float))[1]
+        return self.evaluate(*self._checked(x, ze))[1]
 
     def law(self, x, ze) -> np.ndarray:
         """The explicit law ``u_ze(x)``, shape ``(m,)`` (eq. 17)."""
-        return self.evaluate(np.asarray(x, float), np.asarray(ze, float))[2]
+        return self.evaluate(*self._checked(x, ze))[2]
 
     def alpha3(self, V: float) -> float:
         """The certified decay ``alpha3(V)`` of eq. (8)."""

@@ -119,6 +119,9 @@ class PathFollowingController:
             )
         self.governor = Governor(c, path.length)
         self.c = self.governor.c
+        if isinstance(points_per_circle, bool) or not isinstance(points_per_circle, (int, np.integer)) \
+                or points_per_circle < 3:
+            raise InvalidArgumentError(f"points_per_circle must be an integer >= 3, got {points_per_circle!r}")
         self.level = make_safe_level(self.certificate, obstacles, safe_level, points_per_circle)
         self.nominal = nominal
         self.strict = bool(strict)
@@ -137,14 +140,24 @@ class PathFollowingController:
         self.clearance = clearance
 
     # ---------------------------------------------------------------- checks
-    def _check_tau(self, tau) -> float:
+    def _check_tau(self, tau, name: str = "tau") -> float:
         try:
             tau = float(tau)
         except (TypeError, ValueError):
-            raise InvalidArgumentError(f"tau must be a real number, got {tau!r}") from None
+            raise InvalidArgumentError(f"{name} must be a real number, got {tau!r}") from None
         if not math.isfinite(tau) or tau < 0.0:
-            raise InvalidArgumentError(f"tau must be finite and >= 0 (the path parameter), got {tau!r}")
+            raise InvalidArgumentError(f"{name} must be finite and >= 0 (the path parameter), got {tau!r}")
         return tau
+
+    @staticmethod
+    def _check_time(t) -> float:
+        try:
+            t = float(t)
+        except (TypeError, ValueError):
+            raise InvalidArgumentError(f"t must be a real number (time in s), got {t!r}") from None
+        if not math.isfinite(t):
+            raise InvalidArgumentError(f"t must be finite (time in s), got {t!r}")
+        return t
 
     def _nominal(self, t, x, u_ze):
         """``nu(t, x)``, checked.  Returns ``(nu, failure_reason)``."""
@@ -201,6 +214,7 @@ class PathFollowingController:
         """
         x = as_vector("x", x, self._n)
         tau = self._check_tau(tau)
+        t = self._check_time(t)
         u, tau_dot, V, d, ze, nu, out = self._control(t, x, tau)
         if out is None:
             info = StepInfo("explicit", False, False, None, None, 0.0, 0.0, _NAN, None, V, d, tau, tau_dot, ze, None)

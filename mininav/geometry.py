@@ -84,6 +84,8 @@ class Path:
                 return self.endpoint.copy()
             if t <= 0.0:
                 return self.start.copy()
+            if t != t:
+                raise InvalidArgumentError("t must be a finite arc length, got nan")
             i = bisect.bisect_right(self._b, t) - 1
             ds = t - self._b[i]
             p, d = self._p[i], self._d[i]
@@ -164,6 +166,8 @@ class Circles:
             raise InvalidArgumentError(
                 f"z must have {self.dim} coordinates per point, got shape {z.shape}"
             )
+        if not np.all(np.isfinite(z)):
+            raise InvalidArgumentError("z must be finite (points in the output space)")
         if len(self.radii) == 0:
             return math.inf if z.ndim == 1 else np.full(z.shape[0], np.inf)
         if z.ndim == 1:
@@ -182,6 +186,10 @@ class Circles:
 
     def boundary(self, points_per_circle: int = 180) -> np.ndarray:
         """Points on the circles' boundaries, ``q^i`` of eq. (23); shape ``(N * M, 2)``."""
+        if isinstance(points_per_circle, bool) or not isinstance(points_per_circle, (int, np.integer)):
+            raise InvalidArgumentError(
+                f"points_per_circle must be an integer >= 3, got {points_per_circle!r}"
+            )
         M = int(points_per_circle)
         if M < 3:
             raise InvalidArgumentError(f"points_per_circle must be >= 3, got {points_per_circle!r}")

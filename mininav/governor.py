@@ -24,7 +24,7 @@ class Governor:
 
     def __init__(self, c: float, length: float) -> None:
         self.c = positive("c", c)
-        self.T = float(length)
+        self.T = positive("length", length)
         self._2T = 2.0 * self.T
 
     def rate(self, V: float, d: float, tau: float) -> float:

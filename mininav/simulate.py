@@ -175,9 +175,13 @@ def simulate(
         ``x0`` lies outside the safe tube; the governor then waits until the
         state enters it (Fig. 3 starts so).
     """
+    if not hasattr(controller, "_control"):
+        raise InvalidArgumentError(
+            f"controller must be a mininav.PathFollowingController, got {type(controller).__name__}"
+        )
     x0 = as_vector("x0", x0, controller.system.n)
     t_final = positive("t_final", t_final)
-    tau0 = controller._check_tau(tau0)
+    tau0 = controller._check_tau(tau0, "tau0")
     if tau0 > 2 * controller.path.length:
         raise InvalidArgumentError(f"tau0 must lie in [0, 2T] = [0, {2 * controller.path.length:.4g}], got {tau0}")
     V0, d0 = controller.tube(x0, tau0)

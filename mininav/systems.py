@@ -78,6 +78,10 @@ class ControlAffineSystem:
                 raise InvalidArgumentError(
                     f"{label}(x) must return shape {shape}, got shape {out.shape}"
                 )
+            if not np.all(np.isfinite(out)):
+                raise InvalidArgumentError(
+                    f"{label}(x) must return finite values, got {out.tolist()} at the zero state"
+                )
 
     # --- the model -------------------------------------------------------------
     def f(self, x: np.ndarray) -> np.ndarray:

@@ -1,0 +1,204 @@
+"""Sampled-data closed loop: a digital controller with zero-order hold.
+
+At each sample ``t_k = k dt`` the controller reads the state and computes
+``u_k, tau_dot_k = step(t_k, x_k, tau_k)``.  Both are held constant over
+``[t_k, t_k + dt)``:
+
+* the plant ``xdot = f(x) + g(x) u_k`` is integrated *exactly enough* between
+  samples: by the exact discretization ``expm([[A, B], [0, 0]] h)`` for a
+  linear system (machine precision), else by :func:`scipy.integrate.solve_ivp`
+  (DOP853, ``rtol = 1e-10``) on each interval, so the only error left is the
+  hold itself;
+* the path parameter follows the held rate, ``tau(t) = clip(tau_k + tau_dot_k
+  (t - t_k), 0, 2T)``.  Eq. (19) caps the rate at ``2T - tau_k``, so a held
+  rate can overshoot ``2T`` only when ``dt > 1`` s; the clip keeps Remark 4's
+  ``tau in [0, 2T]`` (it is the only change made to what the controller asked
+  for).  ``tau`` stays monotone, since ``tau_dot_k >= 0``.
+
+How the margin depends on ``dt``
+--------------------------------
+The continuous guarantees (``V <= d`` invariant, hence no collision) hold
+only for ``dt -> 0``: during a hold the state drifts away from where the
+input was computed, and the governor advances ``tau`` on a stale ``V - d``.
+For small ``dt`` the loss of clearance grows roughly linearly in ``dt``
+(the drift ``|x(t) - x_k| = O(dt)``), and past a scene-dependent ``dt``
+the loop goes unstable (the explicit laws have high gains: the LQR's
+``|K| ~ 32`` and the backstepping's ``gain = 20``).  The largest safe ``dt``
+of the paper scenes is measured by ``scripts/sampled_dt.py`` and reported in
+``docs`` / the reliability notes; ``tests/test_sampled.py`` checks the trend.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter
+
+import numpy as np
+import scipy.linalg
+from scipy.integrate import solve_ivp
+
+from ._validation import as_vector, positive
+from .systems import LinearSystem
+
+__all__ = ["simulate_sampled"]
+
+
+def _linear_propagators(system, h: float):
+    """``(Ad, Bd)`` with ``x(t + h) = Ad x(t) + Bd u`` for a held ``u`` (exact ZOH)."""
+    n, m = system.n, system.m
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = system.A
+    M[:n, n:] = system.B
+    E = scipy.linalg.expm(M * h)
+    return E[:n, :n], E[:n, n:]
+
+
+def simulate_sampled(
+    controller,
+    x0,
+    t_final: float,
+    *,
+    tau0: float = 0.0,
+    dt: float,
+    sample_dt: float = 0.01,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+):
+    """Simulate the loop with a zero-order hold of period ``dt`` [s] on ``[0, t_final]``.
+
+    Parameters
+    ----------
+    controller : PathFollowingController
+    x0 : array (n,)
+        Initial state.
+    t_final : float
+        Horizon [s]; the last hold is shortened to end there.
+    tau0 : float
+        Initial path parameter, in ``[0, 2T]``.
+    dt : float
+        Sampling period of the controller [s], ``> 0``.
+    sample_dt : float
+        Largest spacing of the output rows [s]: each hold is cut into
+        ``ceil(dt / sample_dt)`` rows, so that the clearance is seen between
+        the samples too (a collision can happen mid-hold).
+    rtol, atol : float
+        Tolerances of the between-sample integration (nonlinear plants).
+
+    Returns
+    -------
+    Trajectory
+        ``mode="sampled"``.  ``u`` is the input held at each row, and
+        ``status``, ``fallback`` and ``solve_time`` are those of the step that
+        computed it; ``fallback_count`` counts the controller steps (one per
+        hold, plus the last row at ``t_final``) where the explicit law took
+        over, by reason in ``fallback_reasons``; ``rhs_calls`` counts
+        the plant evaluations of the integrator.
+    """
+    from .simulate import Trajectory
+
+    system = controller.system
+    n = system.n
+    x = as_vector("x0", x0, n).copy()
+    t_final = positive("t_final", t_final)
+    dt = positive("dt", dt)
+    sample_dt = positive("sample_dt", sample_dt)
+    tau = controller._check_tau(tau0, "tau0")
+    two_T = 2.0 * controller.path.length
+    sub = max(1, int(math.ceil(dt / sample_dt - 1e-9)))
+    n_holds = max(1, int(math.ceil(t_final / dt - 1e-9)))
+    linear = isinstance(system, LinearSystem)
+    props: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+    T_rows, X_rows, tau_rows, U_rows = [], [], [], []
+    status_rows, fb_rows, st_rows = [], [], []
+    reasons: Counter = Counter()
+    nfev = 0
+    success, message = True, "reached t_final"
+    start = time.perf_counter()
+    f, g = system.f, system.g
+    for k in range(n_holds):
+        tk = k * dt
+        h_k = min(dt, t_final - tk)
+        u, tau_dot, info = controller.step(tk, x, tau)
+        u = np.array(u, dtype=float)
+        if info.fallback:
+            reasons[info.reason] += 1
+        times = tk + h_k * np.arange(sub) / sub
+        # Rows inside the hold [tk, tk + h_k).
+        if linear:
+            h = h_k / sub
+            key = round(h, 15)
+            if key not in props:
+                props[key] = _linear_propagators(system, h)
+            Ad, Bd = props[key]
+            xs = np.empty((sub, n))
+            xs[0] = x
+            bu = Bd @ u
+            for j in range(1, sub):
+                xs[j] = Ad @ xs[j - 1] + bu
+            x_next = Ad @ xs[-1] + bu
+        else:
+            ui = u
+
+            def plant(t, y, ui=ui):
+                return f(y) + g(y) @ ui
+
+            sol = solve_ivp(plant, (tk, tk + h_k), x, method="DOP853", rtol=rtol, atol=atol,
+                            t_eval=np.append(times, tk + h_k))
+            nfev += sol.nfev
+            if not sol.success or not np.all(np.isfinite(sol.y)):
+                success, message = False, f"integration failed on [{tk:.6g}, {tk + h_k:.6g}]: {sol.message}"
+                break
+            xs = sol.y[:, :-1].T
+            x_next = sol.y[:, -1].copy()
+        T_rows.append(times)
+        X_rows.append(xs)
+        tau_rows.append(np.clip(tau + tau_dot * (times - tk), 0.0, two_T))
+        U_rows.append(np.broadcast_to(u, (sub, len(u))))
+        status_rows += [info.status] * sub
+        fb_rows += [info.fallback] * sub
+        st_rows += [info.solve_time] * sub
+        if not np.all(np.isfinite(x_next)):
+            success, message = False, f"state became non-finite at t = {tk + h_k:.6g}"
+            break
+        x = x_next
+        tau = float(min(max(tau + tau_dot * h_k, 0.0), two_T))
+    else:
+        # The last row, at t_final, carries the input the controller would apply there.
+        u, _, info = controller.step(t_final, x, tau)
+        if info.fallback:
+            reasons[info.reason] += 1
+        T_rows.append(np.array([t_final]))
+        X_rows.append(x[None, :])
+        tau_rows.append(np.array([tau]))
+        U_rows.append(np.asarray(u, float)[None, :])
+        status_rows.append(info.status)
+        fb_rows.append(info.fallback)
+        st_rows.append(info.solve_time)
+
+    t = np.concatenate(T_rows)
+    X = np.vstack(X_rows)
+    tau_arr = np.concatenate(tau_rows)
+    U = np.vstack(U_rows)
+    bad = np.flatnonzero(~np.all(np.isfinite(X), axis=1))
+    if len(bad):  # a diverged hold: keep the rows before the state left the floats
+        keep = int(bad[0])
+        t, X, tau_arr, U = t[:keep], X[:keep], tau_arr[:keep], U[:keep]
+        status_rows, fb_rows, st_rows = status_rows[:keep], fb_rows[:keep], st_rows[:keep]
+        success, message = False, f"state became non-finite at t = {t[-1] if keep else 0.0:.6g}"
+    V = np.empty(len(t))
+    D = np.empty(len(t))
+    for i in range(len(t)):
+        V[i], D[i] = controller.tube(X[i], tau_arr[i])
+    Z = system.h_batch(X)
+    obstacles = controller.obstacles
+    clearance = obstacles.distance(Z) if len(obstacles) else np.full(len(t), np.inf)
+    return Trajectory(
+        t=t, x=X, z=Z, tau=tau_arr, u=U, V=V, d=D, clearance=clearance,
+        status=np.array(status_rows, dtype=str), fallback=np.array(fb_rows, dtype=bool),
+        solve_time=np.array(st_rows, dtype=float), fallback_count=int(sum(reasons.values())),
+        fallback_reasons=dict(reasons), rhs_calls=int(nfev),
+        wall_time=time.perf_counter() - start, success=success, message=message,
+        endpoint=controller.path.endpoint.copy(), path_length=controller.path.length, mode="sampled",
+    )
