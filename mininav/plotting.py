@@ -143,7 +143,10 @@ def plot_level_sets(ax, traj, controller, indices, *, resolution: int = 300, lab
     At sample ``i`` the reference is ``ze = s(tau_i)``, and the contour
     ``eta_ze(q) = d_i`` of the certificate's projection (eq. 25; eq. 27 for
     the quadratic certificate, eq. 30 at the state's heading for the
-    unicycles) is drawn with the reference point as a cyan dot.
+    unicycles) is drawn with the reference point as a cyan dot.  With the
+    heading-free level ``d_rot`` of NOTES E6 this is the set of positions at
+    the current heading; the projection over every heading is the disc of
+    radius ``dist(ze, O)``, which contains it.
 
     Parameters
     ----------
