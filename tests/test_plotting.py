@@ -1,0 +1,164 @@
+"""mininav.plotting: the figures show what they claim (Fig. 2/3), and bad input is refused."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+matplotlib = pytest.importorskip("matplotlib")
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+import mininav as mn  # noqa: E402
+from mininav.plotting import (  # noqa: E402
+    level_set_times,
+    plot_comparison,
+    plot_level_sets,
+    plot_scene,
+    plot_trajectory,
+)
+
+
+@pytest.fixture(scope="module")
+def di_run():
+    scene = mn.scenarios.paper("double_integrator")
+    ctrl = scene.controller(nominal=scene.nominal(), solver="closed-form")
+    return ctrl, mn.simulate(ctrl, scene.x0, 15.0)
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+def _cyan_contours(ax):
+    """Vertices of each contour line drawn in the level-set colour."""
+    out = []
+    for coll in ax.collections:
+        if type(coll).__name__ not in ("QuadContourSet", "ContourSet"):
+            continue
+        for path in coll.get_paths():
+            if len(path.vertices):
+                out.append(path.vertices)
+    return out
+
+
+def test_import_mininav_does_not_import_matplotlib():
+    code = "import sys, mininav; print('matplotlib' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_plot_trajectory_writes_png_with_scene_and_time_panels(di_run, tmp_path):
+    ctrl, traj = di_run
+    out = tmp_path / "fig2.png"
+    fig = plot_trajectory(traj, ctrl, path=out, n_level_sets=5)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert len(fig.axes) == 4  # plane, inputs, tau, V and d
+    plane, ax_u, ax_tau, _ = fig.axes
+    assert len(plane.patches) == len(ctrl.obstacles)  # one black disc per obstacle
+    np.testing.assert_allclose(plane.lines[0].get_xydata(), ctrl.path.points)  # the red path
+    assert len(ax_u.lines) == ctrl.system.m
+    tau_line = ax_tau.lines[0].get_ydata()
+    np.testing.assert_allclose(tau_line, traj.tau)
+    labels = [t.get_text() for t in plane.get_legend().get_texts()]
+    assert "trajectory $z(t)$" in labels and any("safe sets" in s for s in labels)
+
+
+def test_level_sets_are_the_circles_of_eq_27_and_miss_the_obstacles(di_run):
+    """eta_ze(q) = 1.00047 |q - ze|^2 (NOTES E3): each cyan set is a circle of radius sqrt(d / 1.00047)."""
+    ctrl, traj = di_run
+    fig, ax = plt.subplots()
+    plot_scene(ax, ctrl.path, ctrl.obstacles)
+    idx = level_set_times(traj, 4)
+    drawn = plot_level_sets(ax, traj, ctrl, idx, resolution=500)
+    assert drawn == len(idx) == 4
+    contours = _cyan_contours(ax)
+    assert len(contours) == 4
+    spacing = np.diff(ax.get_xlim())[0] / 500
+    for i, verts in zip(idx, contours, strict=True):
+        ze = ctrl.path(float(traj.tau[i]))
+        radius = np.sqrt(traj.d[i] / 1.00047)
+        np.testing.assert_allclose(np.linalg.norm(verts - ze, axis=1), radius, atol=2 * spacing)
+        # Def. 2: the safe set does not reach into an obstacle (it may touch it).
+        assert ctrl.obstacles.distance(verts).min() > -2 * spacing
+
+
+def test_unicycle_level_sets_lie_in_the_heading_free_disc():
+    """With d_rot (NOTES E6) the set at the current heading is inside the disc of radius dist(ze, O)."""
+    scene = mn.scenarios.paper("extended_unicycle")
+    ctrl = scene.controller(solver=None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mn.OutsideTubeWarning)
+        traj = mn.simulate(ctrl, scene.x0, 6.0)
+    fig, ax = plt.subplots()
+    plot_scene(ax, ctrl.path, ctrl.obstacles)
+    idx = level_set_times(traj, 3)
+    assert plot_level_sets(ax, traj, ctrl, idx, resolution=400) == len(idx)
+    spacing = np.diff(ax.get_xlim())[0] / 400
+    for i, verts in zip(idx, _cyan_contours(ax), strict=True):
+        ze = ctrl.path(float(traj.tau[i]))
+        dist = ctrl.obstacles.distance(ze)
+        assert np.linalg.norm(verts - ze, axis=1).max() <= dist + 2 * spacing
+
+
+def test_level_set_times_span_the_run_until_tau_reaches_T(di_run):
+    _, traj = di_run
+    idx = level_set_times(traj, 6)
+    assert idx[0] == 0 and np.all(np.diff(idx) > 0)
+    assert traj.t[idx[-1]] == pytest.approx(traj.time_tau_reached(), abs=0.011)
+    assert len(level_set_times(traj, 0)) == 0
+
+
+def test_plot_trajectory_into_given_axes_draws_only_the_plane(di_run):
+    ctrl, traj = di_run
+    fig, ax = plt.subplots()
+    out = plot_trajectory(traj, ctrl, ax=ax, n_level_sets=0)
+    assert out is fig and len(fig.axes) == 1
+    assert _cyan_contours(ax) == []
+    (blue,) = [line for line in ax.lines if line.get_label() == "trajectory $z(t)$"]
+    np.testing.assert_allclose(blue.get_xydata(), traj.z)
+
+
+def test_plot_comparison_marks_the_collision_of_the_unfiltered_run(di_run, tmp_path):
+    ctrl, safe = di_run
+    scene = mn.scenarios.paper("double_integrator")
+    # A straight line through the circle at (4, 1): a run that collides.
+    t = np.linspace(0.0, 5.0, 51)
+    z = np.column_stack([np.linspace(-0.25, 5.0, 51), np.linspace(0.25, 1.0, 51)])
+    naive = type("Run", (), dict(t=t, z=z, clearance=scene.obstacles.distance(z)))()
+    assert naive.clearance.min() < 0
+    fig = plot_comparison([(naive, ctrl), (safe, ctrl)], path=tmp_path / "cmp.png",
+                          labels=["naive", "filtered"])
+    assert (tmp_path / "cmp.png").stat().st_size > 10_000
+    left, right = fig.axes[1], fig.axes[2]
+    assert "collides" in left.get_title() and "safe" in right.get_title()
+    assert any(line.get_label() == "first collision" for line in left.lines)
+    assert not any(line.get_label() == "first collision" for line in right.lines)
+
+
+def test_non_planar_scene_is_refused():
+    system = mn.DoubleIntegrator(dim=3)
+    path = mn.Path.polyline([[0, 0, 0], [1, 1, 1]])
+    balls = mn.Circles([[2, 2, 2]], [0.3])
+    ctrl = mn.PathFollowingController(system, path, balls, solver=None)
+    traj = mn.simulate(ctrl, np.zeros(6), 0.5)
+    with pytest.raises(mn.InvalidArgumentError, match="scene must be planar"):
+        plot_trajectory(traj, ctrl)
+
+
+def test_bad_arguments_are_refused(di_run):
+    ctrl, traj = di_run
+    with pytest.raises(mn.InvalidArgumentError, match="n_level_sets must be an integer >= 0"):
+        plot_trajectory(traj, ctrl, n_level_sets=-1)
+    with pytest.raises(mn.InvalidArgumentError, match="controller must be the PathFollowingController"):
+        plot_trajectory(traj, object())
+    with pytest.raises(mn.InvalidArgumentError, match="labels must have one entry per run"):
+        plot_comparison([(traj, ctrl)], labels=["a", "b"])
+    with pytest.raises(mn.InvalidArgumentError, match="runs must hold at least one"):
+        plot_comparison([])
