@@ -319,7 +319,7 @@ def _time_panels(axes, traj, controller) -> None:
     ax_tau.axhline(2 * T, color="gray", ls=":", lw=1, label="2T (cap of eq. 19)")
     ax_tau.set_xlabel("t [s]")
     ax_tau.set_title(r"path parameter $\tau(t)$ (eq. 19)", fontsize=10)
-    ax_tau.legend(fontsize=8, loc="center right")
+    ax_tau.legend(fontsize=8, loc="lower right" if traj.tau[-1] > T else "upper left")
     ax_tau.grid(alpha=0.3)
     V, d = np.asarray(traj.V, float), np.asarray(traj.d, float)
     floor = 1e-12
