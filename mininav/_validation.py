@@ -14,8 +14,15 @@ import numpy as np
 from .errors import InvalidArgumentError
 
 
+_F64 = np.dtype(np.float64)
+
+
 def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     """Return ``value`` as a finite 1-D float64 array (a copy when converted).
+
+    A float64 array of the right shape is returned as is (it is never
+    modified), after a cheap finiteness check: this is the hot path of a
+    control loop.
 
     Raises
     ------
@@ -23,6 +30,11 @@ def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
         If ``value`` is not numeric, not 1-D (scalars are accepted when
         ``size == 1``), has the wrong length, or holds NaN or inf.
     """
+    if type(value) is np.ndarray and value.dtype is _F64 and value.ndim == 1 and (
+        size is None or value.shape[0] == size
+    ):
+        if math.isfinite(float(value @ value)):
+            return value
     if np.iscomplexobj(value):
         raise InvalidArgumentError(f"{name} must be real (float64), got a complex array")
     try:

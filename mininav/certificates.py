@@ -238,6 +238,8 @@ class QuadraticCertificate(Certificate):
 
     def radial_level(self, r):
         """``lambda_min(S) r^2``: exact when S is isotropic (``s I``), a lower bound otherwise."""
+        if type(r) is float:
+            return self._eta_min * r * r
         r = np.asarray(r, dtype=float)
         return self._eta_min * r * r
 
@@ -247,7 +249,6 @@ class QuadraticCertificate(Certificate):
 # ---------------------------------------------------------------------------
 _P1 = np.array([[1.0, 1.0], [1.0, 2.0]])
 _P1_MAX = float(np.linalg.eigvalsh(_P1)[-1])
-_PSI_GRID = np.linspace(0.0, 2.0 * np.pi, 64, endpoint=False)
 
 
 def _zbar(e1, e2, c, s):
@@ -260,30 +261,51 @@ def _unicycle_V(b1, b2):
     return 0.5 * (b1 * b1 + 2.0 * b1 * b2 + 2.0 * b2 * b2) + 0.25 * (b1**4 + b2**4)
 
 
+_PSI_LO = 1.5 * math.pi  # h'(psi) < 0 here for every r > 0
+_PSI_HI = 2.0 * math.pi - math.atan(2.0)  # the quadratic's minimizer: h'(psi) > 0 here for every r > 0
+
+
+def _radial_scalar(r: float) -> float:
+    """``g(r)`` for one radius: safeguarded Newton on ``h'(psi) = 0`` over the bracket."""
+    if r <= 0.0:
+        return 0.0
+    r2 = r * r
+    r4 = r2 * r2
+    lo, hi = _PSI_LO, _PSI_HI
+    ps = 0.5 * (lo + hi)
+    cos, sin = math.cos, math.sin
+    for _ in range(60):
+        c1, s1, c2, s2 = cos(ps), sin(ps), cos(2.0 * ps), sin(2.0 * ps)
+        d1 = 0.5 * r2 * (0.5 * s1 + c1) - 0.125 * r4 * s2
+        if d1 > 0.0:
+            hi = ps
+        else:
+            lo = ps
+        d2 = 0.5 * r2 * (0.5 * c1 - s1) - 0.25 * r4 * c2
+        nxt = ps - d1 / d2 if d2 > 0.0 else 0.5 * (lo + hi)
+        if not lo < nxt < hi:
+            nxt = 0.5 * (lo + hi)
+        if abs(nxt - ps) <= 1e-15 * ps:
+            ps = nxt
+            break
+        ps = nxt
+    return 0.5 * r2 * (1.5 - 0.5 * cos(ps) + sin(ps)) + 0.25 * r4 * (0.75 + 0.25 * cos(2.0 * ps))
+
+
 def unicycle_radial_level(r):
     """Heading-free level ``g(r) = min over phi of V`` at ``|zb| = r`` (NOTES E6).
 
     With ``zb = r (cos phi, sin phi)``, ``zb' P1 zb = r^2 (3/2 - 1/2 cos 2phi + sin 2phi)``
-    and ``zb1^4 + zb2^4 = r^4 (3/4 + 1/4 cos 4phi)``.  The minimum over
-    ``psi = 2 phi`` is found on a grid and refined by Newton's method, to
-    machine precision.  ``g`` is increasing, and ``g(0.3) = 0.0184``.
+    and ``zb1^4 + zb2^4 = r^4 (3/4 + 1/4 cos 4phi)``.  In ``psi = 2 phi`` the
+    global minimizer lies in ``[3 pi/2, 2 pi - atan 2]`` for every ``r`` (the
+    derivative is negative at the left end and positive at the right end),
+    where a safeguarded Newton iteration finds it to machine precision.
+    ``g`` is increasing, and ``g(0.3) = 0.0184``.
     """
+    if type(r) is float or isinstance(r, (int, np.floating)):
+        return _radial_scalar(float(r))
     r_in = np.asarray(r, dtype=float)
-    r2 = (r_in.reshape(-1) ** 2)[:, None]
-    r4 = r2 * r2
-
-    def h(ps):
-        return 0.5 * r2 * (1.5 - 0.5 * np.cos(ps) + np.sin(ps)) + 0.25 * r4 * (0.75 + 0.25 * np.cos(2 * ps))
-
-    vals = h(_PSI_GRID[None, :])
-    ps = _PSI_GRID[np.argmin(vals, axis=1)][:, None]
-    for _ in range(6):
-        d1 = 0.5 * r2 * (0.5 * np.sin(ps) + np.cos(ps)) - 0.125 * r4 * np.sin(2 * ps)
-        d2 = 0.5 * r2 * (0.5 * np.cos(ps) - np.sin(ps)) - 0.25 * r4 * np.cos(2 * ps)
-        safe = np.where(d2 > 0, d2, 1.0)
-        ps = ps - np.clip(np.where(d2 > 0, d1 / safe, 0.0), -0.1, 0.1)
-    best = np.minimum(h(ps)[:, 0], vals.min(axis=1))
-    return float(best[0]) if r_in.ndim == 0 else best.reshape(r_in.shape)
+    return np.vectorize(_radial_scalar, otypes=[float])(r_in)
 
 
 class _UnicycleEta:

@@ -13,7 +13,7 @@ from typing import Callable
 
 import numpy as np
 
-from ._validation import as_vector
+from ._validation import as_vector, in_range, positive
 from .errors import InfeasibleError, InvalidArgumentError, SolverError
 from .filter import MinimallyInvasiveFilter
 from .geometry import Circles, Path
@@ -57,6 +57,20 @@ class PathFollowingController:
         Raise on a solver or nominal failure instead of falling back.
     points_per_circle : int
         Boundary samples per circle for the sampled levels (eq. 23).
+    floor : float
+        Relative floor ``phi`` in ``[0, 1)`` of the filter's CLF row
+        (default 1e-4).  Inside the small set ``V < phi d`` the row is relaxed
+        to ``<grad V, f(x, u)> <= -alpha3 + floor_rate (phi d - V)``, so the
+        nominal acts freely very near the reference.  Without it the QP's
+        answer is discontinuous at ``V = 0`` (the row ``L_g V u <= b``
+        vanishes there, but its direction depends on the direction of
+        ``x - x_e``): a start at rest on the path then chatters and stalls
+        an adaptive integrator.  The tube is unaffected (at ``V >= phi d``
+        the row is exact, and ``phi < 1``); convergence becomes practical, to
+        ``V <= phi d(s*)``, inside which the nominal acts.  ``floor=0`` gives
+        the unrelaxed QP of Remark 5.
+    floor_rate : float
+        Rate [1/s] of the relaxation (default 10).
 
     Raises
     ------
@@ -85,6 +99,8 @@ class PathFollowingController:
         strict: bool = False,
         solver_options: dict | None = None,
         points_per_circle: int = 180,
+        floor: float = 1e-4,
+        floor_rate: float = 10.0,
     ) -> None:
         if not isinstance(path, Path):
             raise InvalidArgumentError(f"path must be a mininav.Path, got {type(path).__name__}")
@@ -135,6 +151,10 @@ class PathFollowingController:
             )
         elif bounds is not None or slack is not None:
             raise InvalidArgumentError("bounds and slack need a QP: give solver= (e.g. 'osqp'), not None")
+        self._floor = in_range("floor", floor, 0.0, 1.0, low_open=False)
+        self._floor_rate = positive("floor_rate", floor_rate)
+        if self._floor >= 1.0:
+            raise InvalidArgumentError(f"floor must lie in [0, 1), got {floor!r}")
         self._n, self._m = system.n, system.m
         self._evaluate = self.certificate.evaluate
         self.clearance = clearance
@@ -167,15 +187,15 @@ class PathFollowingController:
             if self.strict:
                 raise
             return u_ze, f"nominal raised {type(exc).__name__}: {exc}"
-        nu = np.asarray(raw, dtype=float)
+        nu = raw if type(raw) is np.ndarray and raw.dtype == np.float64 else np.asarray(raw, dtype=float)
         if nu.shape != (self._m,):
-            nu = nu.reshape(-1) if nu.size == self._m else None
-            if nu is None:
+            if nu.size != self._m or nu.dtype == object:
                 raise InvalidArgumentError(
                     f"nominal(t, x) must return an input of shape ({self._m},), "
                     f"got shape {np.shape(raw)}"
                 )
-        if not (math.isfinite(nu[0]) and np.all(np.isfinite(nu))):
+            nu = nu.reshape(-1)
+        if not math.isfinite(float(nu @ nu)) and not np.all(np.isfinite(nu)):
             if self.strict:
                 raise InvalidArgumentError(f"nominal(t, x) returned a non-finite input {nu.tolist()}")
             return u_ze, "nominal returned a non-finite input"
@@ -196,7 +216,8 @@ class PathFollowingController:
             nu, bad = self._nominal(t, x, u_ze)
         if bad is not None:
             return u_ze, tau_dot, V, d, ze, nu, (u_ze, "fallback", False, True, bad, 0.0, 0.0, _NAN, None)
-        out = self.filter._filter(x, nu, V, grad, u_ze)
+        relax = self._floor * d - V
+        out = self.filter._filter(x, nu, V, grad, u_ze, self._floor_rate * relax if relax > 0.0 else 0.0)
         return out[0], tau_dot, V, d, ze, nu, out
 
     def step(self, t: float, x, tau: float) -> tuple[np.ndarray, float, StepInfo]:

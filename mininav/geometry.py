@@ -151,6 +151,9 @@ class Circles:
         self.radii.setflags(write=False)
         self._cx = self.centers[:, 0].copy() if len(c) else np.zeros(0)
         self._cy = self.centers[:, 1].copy() if len(c) and self.dim > 1 else np.zeros(0)
+        # Python floats for the scalar fast path: a plain loop beats numpy below ~30 circles.
+        self._small = list(zip(self._cx.tolist(), self._cy.tolist(), self.radii.tolist())) \
+            if self.dim == 2 and 0 < len(self.radii) <= 32 else None
 
     def __len__(self) -> int:
         return len(self.radii)
@@ -161,6 +164,16 @@ class Circles:
         ``z`` of shape ``(p,)`` gives a float; shape ``(N, p)`` gives ``(N,)``.
         With no circles the distance is ``inf``.
         """
+        if self._small is not None and type(z) is np.ndarray and z.shape == (2,):
+            z0, z1 = z.tolist()
+            best = math.inf
+            hypot = math.hypot
+            for cx, cy, r in self._small:
+                v = hypot(cx - z0, cy - z1) - r
+                if v < best:
+                    best = v
+            if best < math.inf:  # else z is not finite: the checks below say so
+                return best
         z = np.asarray(z, dtype=float)
         if z.shape[-1] != self.dim:
             raise InvalidArgumentError(
