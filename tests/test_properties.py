@@ -74,10 +74,14 @@ def check_closed_loop(seed: int, system: str, filtered: bool, slow: bool) -> mn.
         assert traj.tau[-1] > 0.0  # the reference moved
     if filtered:
         checked = 0
-        for x, tau, u, status in zip(traj.x, traj.tau, traj.u, traj.status):
+        # Inside V < floor d the controller relaxes the row by floor_rate (floor d - V) (its
+        # documented regularization at V = 0); elsewhere the row is exact.
+        floor, rate = getattr(ctrl, "_floor", 0.0), getattr(ctrl, "_floor_rate", 0.0)
+        for x, tau, u, status, V, d in zip(traj.x, traj.tau, traj.u, traj.status, traj.V, traj.d):
             if status == "fallback":
                 continue  # the explicit law, which meets the row by construction
             a, b = ctrl.filter.constraint(x, ctrl.path(float(tau)))
+            b = float(b) + rate * max(0.0, floor * d - V)
             scale = 1.0 + float(np.linalg.norm(a) * np.linalg.norm(u)) + abs(float(b))
             assert float(a @ u) <= float(b) + 1e-5 * scale, f"seed {seed}: CLF row violated at tau={tau}"
             checked += 1
