@@ -144,8 +144,15 @@ def simulate_sampled(
             def plant(t, y, ui=ui):
                 return f(y) + g(y) @ ui
 
-            sol = solve_ivp(plant, (tk, tk + h_k), x, method="DOP853", rtol=rtol, atol=atol,
-                            t_eval=np.append(times, tk + h_k))
+            sol = solve_ivp(
+                plant,
+                (tk, tk + h_k),
+                x,
+                method="DOP853",
+                rtol=rtol,
+                atol=atol,
+                t_eval=np.append(times, tk + h_k),
+            )
             nfev += sol.nfev
             if not sol.success or not np.all(np.isfinite(sol.y)):
                 success, message = False, f"integration failed on [{tk:.6g}, {tk + h_k:.6g}]: {sol.message}"
@@ -195,10 +202,24 @@ def simulate_sampled(
     obstacles = controller.obstacles
     clearance = obstacles.distance(Z) if len(obstacles) else np.full(len(t), np.inf)
     return Trajectory(
-        t=t, x=X, z=Z, tau=tau_arr, u=U, V=V, d=D, clearance=clearance,
-        status=np.array(status_rows, dtype=str), fallback=np.array(fb_rows, dtype=bool),
-        solve_time=np.array(st_rows, dtype=float), fallback_count=int(sum(reasons.values())),
-        fallback_reasons=dict(reasons), rhs_calls=int(nfev),
-        wall_time=time.perf_counter() - start, success=success, message=message,
-        endpoint=controller.path.endpoint.copy(), path_length=controller.path.length, mode="sampled",
+        t=t,
+        x=X,
+        z=Z,
+        tau=tau_arr,
+        u=U,
+        V=V,
+        d=D,
+        clearance=clearance,
+        status=np.array(status_rows, dtype=str),
+        fallback=np.array(fb_rows, dtype=bool),
+        solve_time=np.array(st_rows, dtype=float),
+        fallback_count=int(sum(reasons.values())),
+        fallback_reasons=dict(reasons),
+        rhs_calls=int(nfev),
+        wall_time=time.perf_counter() - start,
+        success=success,
+        message=message,
+        endpoint=controller.path.endpoint.copy(),
+        path_length=controller.path.length,
+        mode="sampled",
     )

@@ -11,8 +11,9 @@ keeps a positive clearance at every output row (rows every <= 0.01 s, inside
 the holds too) and still converges (final error below the acceptance's 0.01
 for the double integrator, 0.05 for the extended unicycle): past the
 stability limit of the sampled loop a run can stay clear of the circles for a
-while and diverge afterwards, which is not safe.  The script scans a geometric grid of dt, then bisects between
-the last safe and the first unsafe value to a relative width of 2 %.  It also
+while and diverge afterwards, which is not safe.  The script scans a geometric
+grid of dt, then bisects between the last safe and the first unsafe value to a
+relative width of 2 %.  It also
 prints, for each dt tried, the min clearance, the worst tube violation
 ``max(V - d)`` after the tube first held, and the final error.
 """
@@ -51,9 +52,12 @@ def trial(scene, opts, dt):
         warnings.simplefilter("ignore", mn.OutsideTubeWarning)
         tr = mn.simulate(ctrl, scene.x0, scene.t_final, dt=dt)
     safe = bool(tr.success and tr.min_clearance > 0.0 and tr.final_error < TOL[scene.name])
-    print(f"    dt={dt:<8.4g} safe={safe!s:5} min_clearance={tr.min_clearance:+.4f} "
-          f"tube_violation={tr.tube_violation():+.2e} final_error={tr.final_error:.3g} "
-          f"tau_reached_T={tr.time_tau_reached():.4g} fallbacks={tr.fallback_count}", flush=True)
+    print(
+        f"    dt={dt:<8.4g} safe={safe!s:5} min_clearance={tr.min_clearance:+.4f} "
+        f"tube_violation={tr.tube_violation():+.2e} final_error={tr.final_error:.3g} "
+        f"tau_reached_T={tr.time_tau_reached():.4g} fallbacks={tr.fallback_count}",
+        flush=True,
+    )
     return safe
 
 

@@ -46,7 +46,11 @@ BAD_INPUTS = [
     ("x0-nan", lambda c: mn.simulate(c, [np.nan, 0, 0, 0], 1.0), r"x0 must be finite, got \[nan"),
     ("x0-inf", lambda c: mn.simulate(c, [0, -np.inf, 0, 0], 1.0), r"x0 must be finite, got \[0.0, -inf"),
     ("x0-complex", lambda c: mn.simulate(c, np.zeros(4) + 1j, 1.0), r"x0 must be real"),
-    ("x0-2d", lambda c: mn.simulate(c, np.zeros((2, 2)), 1.0), r"x0 must be shape \(4,\), got shape \(2, 2\)"),
+    (
+        "x0-2d",
+        lambda c: mn.simulate(c, np.zeros((2, 2)), 1.0),
+        r"x0 must be shape \(4,\), got shape \(2, 2\)",
+    ),
     ("x0-str", lambda c: mn.simulate(c, "abcd", 1.0), r"x0 must be a numeric array, got str"),
     ("x0-sampled-nan", lambda c: mn.simulate(c, [0, 0, np.nan, 0], 1.0, dt=0.01), r"x0 must be finite"),
     ("step-x-short", lambda c: c.step(0.0, [0.0, 0.0], 0.0), r"x must have length 4, got length 2"),
@@ -58,91 +62,192 @@ BAD_INPUTS = [
     ("step-t-nan", lambda c: c.step(np.nan, X0, 0.0), r"t must be finite \(time in s\)"),
     ("step-t-str", lambda c: c.step("now", X0, 0.0), r"t must be a real number \(time in s\)"),
     ("tube-x-nan", lambda c: c.tube([np.nan, 0, 0, 0], 0.0), r"x must be finite"),
-    ("dynamics-u-long", lambda c: DI.dynamics(np.zeros(4), [1.0, 2.0, 3.0]), r"u must have length 2, got length 3"),
+    (
+        "dynamics-u-long",
+        lambda c: DI.dynamics(np.zeros(4), [1.0, 2.0, 3.0]),
+        r"u must have length 2, got length 3",
+    ),
     ("dynamics-u-nan", lambda c: DI.dynamics(np.zeros(4), [1.0, np.nan]), r"u must be finite"),
     ("dynamics-x-short", lambda c: DI.dynamics(np.zeros(3), [1.0, 2.0]), r"x must have length 4"),
-    ("filter-nu-long", lambda c: c.filter.solve(X0, [0, 0], [1, 2, 3]), r"nu must have length 2, got length 3"),
+    (
+        "filter-nu-long",
+        lambda c: c.filter.solve(X0, [0, 0], [1, 2, 3]),
+        r"nu must have length 2, got length 3",
+    ),
     ("filter-nu-nan", lambda c: c.filter.solve(X0, [0, 0], [1, np.nan]), r"nu must be finite"),
     ("filter-ze-long", lambda c: c.filter.solve(X0, [0, 0, 0], [1, 2]), r"ze must have length 2"),
     ("cert-value-x-short", lambda c: c.certificate.value([0.0, 0.0], [0.0, 0.0]), r"x must have length 4"),
     ("cert-law-nan", lambda c: c.certificate.law([np.nan, 0, 0, 0], [0.0, 0.0]), r"x must be finite"),
     ("tau0-negative", lambda c: mn.simulate(c, X0, 1.0, tau0=-1.0), r"tau0 must be finite and >= 0"),
     ("tau0-above-2T", lambda c: mn.simulate(c, X0, 1.0, tau0=100.0), r"tau0 must lie in \[0, 2T\]"),
-    ("t_final-negative", lambda c: mn.simulate(c, X0, -1.0), r"t_final must be a finite number > 0, got -1.0"),
+    (
+        "t_final-negative",
+        lambda c: mn.simulate(c, X0, -1.0),
+        r"t_final must be a finite number > 0, got -1.0",
+    ),
     ("t_final-nan", lambda c: mn.simulate(c, X0, np.nan), r"t_final must be a finite number > 0"),
     ("dt-zero", lambda c: mn.simulate(c, X0, 1.0, dt=0.0), r"dt must be a finite number > 0, got 0"),
     ("dt-negative", lambda c: mn.simulate(c, X0, 1.0, dt=-0.1), r"dt must be a finite number > 0"),
-    ("sample_dt-zero", lambda c: mn.simulate(c, X0, 1.0, sample_dt=0.0), r"sample_dt must be a finite number > 0"),
-    ("simulate-not-a-controller", lambda c: mn.simulate("ctrl", X0, 1.0), r"controller must be a mininav.Path"),
+    (
+        "sample_dt-zero",
+        lambda c: mn.simulate(c, X0, 1.0, sample_dt=0.0),
+        r"sample_dt must be a finite number > 0",
+    ),
+    (
+        "simulate-not-a-controller",
+        lambda c: mn.simulate("ctrl", X0, 1.0),
+        r"controller must be a mininav.Path",
+    ),
     # --- bad geometry
     ("radius-zero", lambda c: mn.Circles([[0, 0]], [0.0]), r"radii must be finite and > 0, got radii\[0\]"),
     ("radius-negative", lambda c: mn.Circles([[0, 0], [1, 1]], [0.2, -1.0]), r"radii\[1\] = .*-1.0"),
     ("radius-nan", lambda c: mn.Circles([[0, 0]], [np.nan]), r"radii must be finite and > 0"),
-    ("radii-count", lambda c: mn.Circles([[0, 0], [1, 1]], [0.3]), r"radii must have one entry per center: got 1"),
+    (
+        "radii-count",
+        lambda c: mn.Circles([[0, 0], [1, 1]], [0.3]),
+        r"radii must have one entry per center: got 1",
+    ),
     ("centers-nan", lambda c: mn.Circles([[np.nan, 0]], [0.3]), r"centers must be finite"),
     ("path-one-point", lambda c: mn.Path.polyline([[0, 0]]), r"points must hold at least 2 distinct"),
-    ("path-repeated-point", lambda c: mn.Path.polyline([[1, 1], [1, 1], [1, 1]]),
-     r"at least 2 distinct consecutive points, got 1 after dropping repeats"),
+    (
+        "path-repeated-point",
+        lambda c: mn.Path.polyline([[1, 1], [1, 1], [1, 1]]),
+        r"at least 2 distinct consecutive points, got 1 after dropping repeats",
+    ),
     ("path-nan", lambda c: mn.Path.polyline([[0, 0], [np.nan, 1]]), r"points must be finite"),
-    ("path-1d", lambda c: mn.Path.polyline([0.0, 1.0, 2.0]), r"points must have shape \(any, any\), got shape \(3,\)"),
+    (
+        "path-1d",
+        lambda c: mn.Path.polyline([0.0, 1.0, 2.0]),
+        r"points must have shape \(any, any\), got shape \(3,\)",
+    ),
     ("path-eval-nan", lambda c: mn.Path.paper()(float("nan")), r"t must be a finite arc length"),
     ("path-eval-nan-array", lambda c: mn.Path.paper()(np.array([0.0, np.nan])), r"t must be finite"),
     ("distance-nan", lambda c: c.obstacles.distance(np.array([np.nan, 1.0])), r"z must be finite"),
     ("distance-dim", lambda c: c.obstacles.distance([1.0, 2.0, 3.0]), r"z must have 2 coordinates per point"),
-    ("path-dim", lambda c: mn.PathFollowingController(DI, mn.Path.polyline([[0, 0, 0], [1, 1, 1]]),
-                                                      mn.Circles([[5, 5]], [0.1])), r"path lives in R\^3"),
-    ("path-type", lambda c: mn.PathFollowingController(DI, [[0, 0], [1, 1]], c.obstacles), r"path must be a mininav.Path"),
-    ("obstacles-type", lambda c: mn.PathFollowingController(DI, c.path, [[1, 1]]), r"obstacles must be mininav.Circles"),
-    ("system-type", lambda c: mn.PathFollowingController("di", c.path, c.obstacles), r"system must be a mininav.Control"),
+    (
+        "path-dim",
+        lambda c: mn.PathFollowingController(
+            DI, mn.Path.polyline([[0, 0, 0], [1, 1, 1]]), mn.Circles([[5, 5]], [0.1])
+        ),
+        r"path lives in R\^3",
+    ),
+    (
+        "path-type",
+        lambda c: mn.PathFollowingController(DI, [[0, 0], [1, 1]], c.obstacles),
+        r"path must be a mininav.Path",
+    ),
+    (
+        "obstacles-type",
+        lambda c: mn.PathFollowingController(DI, c.path, [[1, 1]]),
+        r"obstacles must be mininav.Circles",
+    ),
+    (
+        "system-type",
+        lambda c: mn.PathFollowingController("di", c.path, c.obstacles),
+        r"system must be a mininav.Control",
+    ),
     # --- a path through an obstacle: the arc length and the circle
-    ("path-through-obstacle",
-     lambda c: mn.PathFollowingController(DI, mn.Path.polyline([[0, 0], [2, 0]]),
-                                          mn.Circles([[5, 5], [1.0, 0.1]], [0.2, 0.3])),
-     r"path passes through obstacle 1 \(center \[1.0, 0.1\], radius 0.3\) at arc length 1\b"),
-    ("path-through-paper-obstacle",
-     lambda c: mn.PathFollowingController(DI, mn.Path.paper(), mn.Circles([[2.5, 0.5]], [0.1])),
-     r"obstacle 0 .* at arc length 3.53[56]"),
+    (
+        "path-through-obstacle",
+        lambda c: mn.PathFollowingController(
+            DI, mn.Path.polyline([[0, 0], [2, 0]]), mn.Circles([[5, 5], [1.0, 0.1]], [0.2, 0.3])
+        ),
+        r"path passes through obstacle 1 \(center \[1.0, 0.1\], radius 0.3\) at arc length 1\b",
+    ),
+    (
+        "path-through-paper-obstacle",
+        lambda c: mn.PathFollowingController(DI, mn.Path.paper(), mn.Circles([[2.5, 0.5]], [0.1])),
+        r"obstacle 0 .* at arc length 3.53[56]",
+    ),
     # --- bad certificates
-    ("not-stabilizable",
-     lambda c: mn.QuadraticCertificate.lqr(mn.LinearSystem(np.eye(2), [[1.0], [0.0]], np.eye(2))),
-     r"\(A, B\) must be stabilizable"),
+    (
+        "not-stabilizable",
+        lambda c: mn.QuadraticCertificate.lqr(mn.LinearSystem(np.eye(2), [[1.0], [0.0]], np.eye(2))),
+        r"\(A, B\) must be stabilizable",
+    ),
     ("Q-not-pd", lambda c: _lqr(Q=-np.eye(4)), r"Q must be positive definite, got smallest eigenvalue -1"),
     ("Q-singular", lambda c: _lqr(Q=np.diag([1.0, 1.0, 0.0, 1.0])), r"Q must be positive definite"),
     ("Q-not-symmetric", lambda c: _lqr(Q=np.eye(4) + np.triu(np.ones((4, 4)), 1)), r"Q must be symmetric"),
     ("Q-nan", lambda c: _lqr(Q=np.full((4, 4), np.nan)), r"Q must be finite"),
     ("Q-shape", lambda c: _lqr(Q=np.eye(3)), r"Q must have shape \(4, 4\), got shape \(3, 3\)"),
-    ("R-not-pd", lambda c: _lqr(R=np.zeros((2, 2))), r"R must be positive definite, got smallest eigenvalue 0"),
+    (
+        "R-not-pd",
+        lambda c: _lqr(R=np.zeros((2, 2))),
+        r"R must be positive definite, got smallest eigenvalue 0",
+    ),
     ("R-negative-scalar", lambda c: _lqr(R=-1.0), r"R must be a finite number > 0, got -1.0"),
     ("R-shape", lambda c: _lqr(R=np.eye(3)), r"R must have shape \(2, 2\)"),
-    ("P-not-pd", lambda c: mn.QuadraticCertificate(DI, -np.eye(4), np.zeros((2, 4))), r"P must be positive definite"),
-    ("K-not-hurwitz", lambda c: mn.QuadraticCertificate(DI, np.eye(4), np.zeros((2, 4))), r"K must make A \+ B K Hurwitz"),
-    ("eu-law", lambda c: mn.ExtendedUnicycleCertificate(law="pd"), r"law must be 'backstepping' or 'paper', got 'pd'"),
+    (
+        "P-not-pd",
+        lambda c: mn.QuadraticCertificate(DI, -np.eye(4), np.zeros((2, 4))),
+        r"P must be positive definite",
+    ),
+    (
+        "K-not-hurwitz",
+        lambda c: mn.QuadraticCertificate(DI, np.eye(4), np.zeros((2, 4))),
+        r"K must make A \+ B K Hurwitz",
+    ),
+    (
+        "eu-law",
+        lambda c: mn.ExtendedUnicycleCertificate(law="pd"),
+        r"law must be 'backstepping' or 'paper', got 'pd'",
+    ),
     ("eu-k", lambda c: mn.ExtendedUnicycleCertificate(k=-1.0), r"k must be a finite number > 0"),
     ("unicycle-gain", lambda c: mn.UnicycleCertificate(gain=0.0), r"gain must be a finite number > 0"),
-    ("uncertified-in-filter",
-     lambda c: mn.MinimallyInvasiveFilter(mn.ExtendedUnicycle(), mn.ExtendedUnicycleCertificate(law="paper")),
-     r"certificate is not certified"),
-    ("certificate-mismatch", lambda c: _controller(certificate=mn.ExtendedUnicycleCertificate()),
-     r"certificate is for a system with n=5, got system with n=4"),
+    (
+        "uncertified-in-filter",
+        lambda c: mn.MinimallyInvasiveFilter(
+            mn.ExtendedUnicycle(), mn.ExtendedUnicycleCertificate(law="paper")
+        ),
+        r"certificate is not certified",
+    ),
+    (
+        "certificate-mismatch",
+        lambda c: _controller(certificate=mn.ExtendedUnicycleCertificate()),
+        r"certificate is for a system with n=5, got system with n=4",
+    ),
     # --- the nominal controller
-    ("nominal-not-callable", lambda c: _controller(nominal=3), r"nominal must be a callable nu\(t, x\) or None, got int"),
-    ("nominal-wrong-shape-step", lambda c: _controller(nominal=lambda t, x: np.zeros(3)).step(0.0, X0, 0.0),
-     r"nominal\(t, x\) must return an input of shape \(2,\), got shape \(3,\)"),
-    ("nominal-wrong-shape-simulate", lambda c: mn.simulate(_controller(nominal=lambda t, x: [1.0]), X0, 0.1),
-     r"nominal\(t, x\) must return an input of shape \(2,\), got shape \(1,\)"),
-    ("nominal-none", lambda c: _controller(nominal=lambda t, x: None).step(0.0, X0, 0.0),
-     r"must return an input of shape \(2,\)"),
-    ("nominal-nan-strict",
-     lambda c: _controller(nominal=lambda t, x: np.array([np.nan, 0.0]), strict=True).step(0.0, X0, 0.0),
-     r"nominal\(t, x\) returned a non-finite input \[nan, 0.0\]"),
-    ("nominal-inf-strict",
-     lambda c: _controller(nominal=lambda t, x: np.array([1.0, np.inf]), strict=True).step(0.0, X0, 0.0),
-     r"returned a non-finite input"),
+    (
+        "nominal-not-callable",
+        lambda c: _controller(nominal=3),
+        r"nominal must be a callable nu\(t, x\) or None, got int",
+    ),
+    (
+        "nominal-wrong-shape-step",
+        lambda c: _controller(nominal=lambda t, x: np.zeros(3)).step(0.0, X0, 0.0),
+        r"nominal\(t, x\) must return an input of shape \(2,\), got shape \(3,\)",
+    ),
+    (
+        "nominal-wrong-shape-simulate",
+        lambda c: mn.simulate(_controller(nominal=lambda t, x: [1.0]), X0, 0.1),
+        r"nominal\(t, x\) must return an input of shape \(2,\), got shape \(1,\)",
+    ),
+    (
+        "nominal-none",
+        lambda c: _controller(nominal=lambda t, x: None).step(0.0, X0, 0.0),
+        r"must return an input of shape \(2,\)",
+    ),
+    (
+        "nominal-nan-strict",
+        lambda c: _controller(nominal=lambda t, x: np.array([np.nan, 0.0]), strict=True).step(0.0, X0, 0.0),
+        r"nominal\(t, x\) returned a non-finite input \[nan, 0.0\]",
+    ),
+    (
+        "nominal-inf-strict",
+        lambda c: _controller(nominal=lambda t, x: np.array([1.0, np.inf]), strict=True).step(0.0, X0, 0.0),
+        r"returned a non-finite input",
+    ),
     # --- solver names
-    ("solver-unknown", lambda c: _controller(solver="gurobi-x"),
-     r"solver must be one of 'closed-form', 'osqp'.* or None, got 'gurobi-x'"),
-    ("solver-qpsolvers-unknown", lambda c: _controller(solver="qpsolvers:nope"),
-     r"qpsolvers has no installed solver 'nope'; installed: "),
+    (
+        "solver-unknown",
+        lambda c: _controller(solver="gurobi-x"),
+        r"solver must be one of 'closed-form', 'osqp'.* or None, got 'gurobi-x'",
+    ),
+    (
+        "solver-qpsolvers-unknown",
+        lambda c: _controller(solver="qpsolvers:nope"),
+        r"qpsolvers has no installed solver 'nope'; installed: ",
+    ),
     ("solver-not-str", lambda c: _controller(solver=3), r"solver must be a string, got int"),
     # --- parameters
     ("c-negative", lambda c: _controller(c=-1.0), r"c must be a finite number > 0, got -1.0"),
@@ -152,34 +257,65 @@ BAD_INPUTS = [
     ("sigma-above-one", lambda c: _controller(sigma=1.5), r"sigma must lie in \(0.0, 1.0\]"),
     ("alpha3-negative", lambda c: _controller(alpha3=-1.0), r"alpha3 must be a finite number > 0"),
     ("alpha3-unknown", lambda c: _controller(alpha3="fast"), r"alpha3 must be 'sigma', 'certificate'"),
-    ("safe_level-unknown", lambda c: _controller(safe_level="approx"), r"safe_level must be 'exact', 'sampled'"),
-    ("points_per_circle-small", lambda c: _controller(safe_level="sampled", points_per_circle=2),
-     r"points_per_circle must be an integer >= 3, got 2"),
-    ("points_per_circle-float", lambda c: _controller(points_per_circle=3.7),
-     r"points_per_circle must be an integer >= 3, got 3.7"),
+    (
+        "safe_level-unknown",
+        lambda c: _controller(safe_level="approx"),
+        r"safe_level must be 'exact', 'sampled'",
+    ),
+    (
+        "points_per_circle-small",
+        lambda c: _controller(safe_level="sampled", points_per_circle=2),
+        r"points_per_circle must be an integer >= 3, got 2",
+    ),
+    (
+        "points_per_circle-float",
+        lambda c: _controller(points_per_circle=3.7),
+        r"points_per_circle must be an integer >= 3, got 3.7",
+    ),
     ("bounds-inverted", lambda c: _controller(bounds=(1.0, 0.0)), r"bounds must satisfy lb <= ub"),
-    ("bounds-without-qp", lambda c: _controller(solver=None, bounds=(-1.0, 1.0)), r"bounds and slack need a QP"),
+    (
+        "bounds-without-qp",
+        lambda c: _controller(solver=None, bounds=(-1.0, 1.0)),
+        r"bounds and slack need a QP",
+    ),
     ("slack-negative", lambda c: _controller(slack=-1.0), r"slack must be a finite number > 0"),
     ("rtol-zero", lambda c: _controller(rtol=0.0), r"rtol must be a finite number > 0"),
-    ("time_limit-negative", lambda c: _controller(time_limit=-1.0), r"time_limit must be a finite number > 0"),
+    (
+        "time_limit-negative",
+        lambda c: _controller(time_limit=-1.0),
+        r"time_limit must be a finite number > 0",
+    ),
     ("governor-length", lambda c: mn.Governor(10.0, 0.0), r"length must be a finite number > 0, got 0.0"),
     ("governor-c", lambda c: mn.Governor(math.nan, 1.0), r"c must be a finite number > 0, got nan"),
     # --- a user's own system
     ("system-n-zero", lambda c: _system(n=0), r"n must be a positive integer, got 0"),
-    ("system-f-shape", lambda c: _system(f=lambda x: np.zeros(3)), r"f\(x\) must return shape \(2,\), got shape \(3,\)"),
+    (
+        "system-f-shape",
+        lambda c: _system(f=lambda x: np.zeros(3)),
+        r"f\(x\) must return shape \(2,\), got shape \(3,\)",
+    ),
     ("system-f-nan", lambda c: _system(f=lambda x: np.full(2, np.nan)), r"f\(x\) must return finite values"),
     ("system-g-shape", lambda c: _system(g=lambda x: np.ones((2, 2))), r"g\(x\) must return shape \(2, 1\)"),
     ("system-g-not-callable", lambda c: _system(g=3), r"g must be callable, got int"),
     ("system-h-raises", lambda c: _system(h=lambda x: 1 / 0), r"h\(x\) raised ZeroDivisionError"),
     ("double-integrator-dim", lambda c: mn.DoubleIntegrator(0), r"dim must be a positive integer, got 0"),
-    ("linear-A-not-square", lambda c: mn.LinearSystem(np.zeros((2, 3)), np.zeros((2, 1)), np.zeros((1, 2))),
-     r"A must be square, got shape \(2, 3\)"),
-    ("linear-B-rows", lambda c: mn.LinearSystem(np.zeros((2, 2)), np.zeros((3, 1)), np.zeros((1, 2))),
-     r"B must have shape \(2, any\), got shape \(3, 1\)"),
+    (
+        "linear-A-not-square",
+        lambda c: mn.LinearSystem(np.zeros((2, 3)), np.zeros((2, 1)), np.zeros((1, 2))),
+        r"A must be square, got shape \(2, 3\)",
+    ),
+    (
+        "linear-B-rows",
+        lambda c: mn.LinearSystem(np.zeros((2, 2)), np.zeros((3, 1)), np.zeros((1, 2))),
+        r"B must have shape \(2, any\), got shape \(3, 1\)",
+    ),
     # --- scenes
     ("scene-unknown", lambda c: mn.scenarios.paper("quadrotor"), r"name must be one of double_integrator"),
-    ("random-scene-system", lambda c: mn.scenarios.random_scene(0, system="quadrotor"),
-     r"system must be 'double_integrator' or 'extended_unicycle'"),
+    (
+        "random-scene-system",
+        lambda c: mn.scenarios.random_scene(0, system="quadrotor"),
+        r"system must be 'double_integrator' or 'extended_unicycle'",
+    ),
 ]
 
 
@@ -283,8 +419,11 @@ def _faulty_pd(kind: str, period: float = 0.5, width: float = 0.1):
 
 
 FAULTS = ["nan", "inf", "raise"]
-REASON = {"nan": "nominal returned a non-finite input", "inf": "nominal returned a non-finite input",
-          "raise": "nominal raised RuntimeError: sensor dropout"}
+REASON = {
+    "nan": "nominal returned a non-finite input",
+    "inf": "nominal returned a non-finite input",
+    "raise": "nominal raised RuntimeError: sensor dropout",
+}
 
 
 @pytest.mark.parametrize("kind", FAULTS)
@@ -318,8 +457,10 @@ def test_faulty_nominal_falls_back_and_is_counted_continuous(kind):
     assert traj.time_tau_reached() < 20.0
 
 
-@pytest.mark.parametrize("kind, error", [("nan", mn.InvalidArgumentError), ("inf", mn.InvalidArgumentError),
-                                         ("raise", RuntimeError)])
+@pytest.mark.parametrize(
+    "kind, error",
+    [("nan", mn.InvalidArgumentError), ("inf", mn.InvalidArgumentError), ("raise", RuntimeError)],
+)
 def test_faulty_nominal_raises_when_strict(kind, error):
     nu, _ = _faulty_pd(kind, period=1.0, width=0.3)
     ctrl = SCENE.controller(solver="osqp", nominal=nu, strict=True)

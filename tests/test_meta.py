@@ -18,9 +18,20 @@ import mininav as mn
 
 #: The contract of DESIGN.md ("Public interface"): top-level names, and attributes they must have.
 DESIGN_NAMES = [
-    "DoubleIntegrator", "Unicycle", "ExtendedUnicycle", "ControlAffineSystem",
-    "Path", "Circles", "PathFollowingController", "simulate", "Trajectory", "scenarios",
-    "MinimallyInvasiveFilter", "available_solvers", "MininavError", "StepInfo",
+    "DoubleIntegrator",
+    "Unicycle",
+    "ExtendedUnicycle",
+    "ControlAffineSystem",
+    "Path",
+    "Circles",
+    "PathFollowingController",
+    "simulate",
+    "Trajectory",
+    "scenarios",
+    "MinimallyInvasiveFilter",
+    "available_solvers",
+    "MininavError",
+    "StepInfo",
 ]
 DESIGN_ATTRIBUTES = {
     "Path": ["polyline", "paper", "length", "endpoint"],
@@ -41,12 +52,20 @@ def test_design_names_are_exported():
 
 def test_design_attributes_exist():
     path = mn.Path.paper()
-    traj = mn.simulate(mn.scenarios.paper("double_integrator").controller(solver=None),
-                       mn.scenarios.paper("double_integrator").x0, 0.05)
+    traj = mn.simulate(
+        mn.scenarios.paper("double_integrator").controller(solver=None),
+        mn.scenarios.paper("double_integrator").x0,
+        0.05,
+    )
     _, _, info = mn.scenarios.paper("double_integrator").controller().step(0.0, np.zeros(4), 0.0)
-    objects = {"Path": path, "Circles": mn.scenarios.paper_obstacles(), "Trajectory": traj,
-               "StepInfo": info, "PathFollowingController": mn.PathFollowingController,
-               "scenarios": mn.scenarios}
+    objects = {
+        "Path": path,
+        "Circles": mn.scenarios.paper_obstacles(),
+        "Trajectory": traj,
+        "StepInfo": info,
+        "PathFollowingController": mn.PathFollowingController,
+        "scenarios": mn.scenarios,
+    }
     for name, attrs in DESIGN_ATTRIBUTES.items():
         for attr in attrs:
             assert hasattr(objects[name], attr), f"{name}.{attr} (DESIGN.md) is missing"
@@ -99,8 +118,12 @@ CONSTRUCTORS = [
     ("DoubleIntegrator", lambda **kw: mn.DoubleIntegrator(**kw)),
     ("Unicycle", lambda **kw: mn.Unicycle(**kw)),
     ("ExtendedUnicycle", lambda **kw: mn.ExtendedUnicycle(**kw)),
-    ("ControlAffineSystem", lambda **kw: mn.ControlAffineSystem(
-        f=lambda x: np.zeros(2), g=lambda x: np.ones((2, 1)), h=lambda x: x, n=2, m=1, p=2, **kw)),
+    (
+        "ControlAffineSystem",
+        lambda **kw: mn.ControlAffineSystem(
+            f=lambda x: np.zeros(2), g=lambda x: np.ones((2, 1)), h=lambda x: x, n=2, m=1, p=2, **kw
+        ),
+    ),
     ("LinearSystem", lambda **kw: mn.LinearSystem(np.zeros((2, 2)), np.eye(2), np.eye(2), **kw)),
     ("Path.polyline", lambda **kw: mn.Path.polyline([[0, 0], [1, 1]], **kw)),
     ("Circles", lambda **kw: mn.Circles([[1, 1]], [0.2], **kw)),
@@ -110,8 +133,12 @@ CONSTRUCTORS = [
     ("UnicycleCertificate", lambda **kw: mn.UnicycleCertificate(**kw)),
     ("ExtendedUnicycleCertificate", lambda **kw: mn.ExtendedUnicycleCertificate(**kw)),
     ("Governor", lambda **kw: mn.Governor(10.0, 1.0, **kw)),
-    ("simulate", lambda **kw: mn.simulate(mn.PathFollowingController(DI, _PATH, _OBS, solver=None),
-                                          np.zeros(4), 0.05, **kw)),
+    (
+        "simulate",
+        lambda **kw: mn.simulate(
+            mn.PathFollowingController(DI, _PATH, _OBS, solver=None), np.zeros(4), 0.05, **kw
+        ),
+    ),
     ("scenarios.paper", lambda **kw: mn.scenarios.paper("double_integrator", **kw)),
     ("scenarios.random_scene", lambda **kw: mn.scenarios.random_scene(0, **kw)),
 ]
@@ -133,7 +160,9 @@ def test_misspelled_keyword_is_not_swallowed():
 
 
 def test_errors_derive_from_the_matching_builtin():
-    assert issubclass(mn.InvalidArgumentError, mn.MininavError) and issubclass(mn.InvalidArgumentError, ValueError)
+    assert issubclass(mn.InvalidArgumentError, mn.MininavError) and issubclass(
+        mn.InvalidArgumentError, ValueError
+    )
     assert issubclass(mn.InfeasibleError, ValueError)
     assert issubclass(mn.SolverNotInstalledError, ValueError)
     assert issubclass(mn.SolverError, mn.MininavError) and issubclass(mn.SolverError, RuntimeError)

@@ -77,7 +77,9 @@ def check_closed_loop(seed: int, system: str, filtered: bool, slow: bool) -> mn.
         # Inside V < floor d the controller relaxes the row by floor_rate (floor d - V) (its
         # documented regularization at V = 0); elsewhere the row is exact.
         floor, rate = getattr(ctrl, "_floor", 0.0), getattr(ctrl, "_floor_rate", 0.0)
-        for x, tau, u, status, V, d in zip(traj.x, traj.tau, traj.u, traj.status, traj.V, traj.d):
+        for x, tau, u, status, V, d in zip(
+            traj.x, traj.tau, traj.u, traj.status, traj.V, traj.d, strict=True
+        ):
             if status == "fallback":
                 continue  # the explicit law, which meets the row by construction
             a, b = ctrl.filter.constraint(x, ctrl.path(float(tau)))
@@ -98,8 +100,9 @@ CASES = [
 
 
 @pytest.mark.parametrize("system, filtered", CASES)
-@settings(max_examples=FAST_EXAMPLES, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow])
+@settings(
+    max_examples=FAST_EXAMPLES, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
 @given(seed=seeds)
 def test_random_scene_is_safe(system, filtered, seed):
     check_closed_loop(seed, system, filtered, slow=False)

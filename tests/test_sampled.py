@@ -45,7 +45,7 @@ def test_hold_is_exact_for_the_double_integrator():
         v = x[0, 2:] + u * s
         np.testing.assert_allclose(x[:, :2], p, rtol=0, atol=1e-12)
         np.testing.assert_allclose(x[:, 2:], v, rtol=0, atol=1e-12)
-        assert np.all(traj.u[5 * k:5 * k + 5] == u)  # held
+        assert np.all(traj.u[5 * k : 5 * k + 5] == u)  # held
 
 
 def test_hold_is_exact_for_the_extended_unicycle():
@@ -95,8 +95,9 @@ def test_sampled_converges_to_the_continuous_loop_as_dt_shrinks():
     assert errs[0] / errs[2] > 2.5  # roughly first order in dt
 
 
-@pytest.mark.parametrize("opts", [dict(solver=None), dict(solver="osqp", nominal=DI_SCENE.nominal())],
-                         ids=["explicit", "filtered"])
+@pytest.mark.parametrize(
+    "opts", [dict(solver=None), dict(solver="osqp", nominal=DI_SCENE.nominal())], ids=["explicit", "filtered"]
+)
 def test_a_small_dt_keeps_the_paper_scene_safe(opts):
     """dt = 0.01 s: safe, converged, and the tube holds, as in continuous time."""
     _, traj = _run(DI_SCENE, 25.0, dt=0.01, **opts)
