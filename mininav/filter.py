@@ -18,18 +18,23 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Callable
+from collections.abc import Callable
+from operator import mul as _mul
 
 import numpy as np
 
 from ._validation import as_vector, in_range, positive
 from .errors import InvalidArgumentError, SolverError
 from .info import QuadraticProgram, StepInfo
-from .solvers import make_backend
+from .solvers import BackendResult, make_backend
+from .solvers.closed_form import ClosedFormBackend
 
 __all__ = ["MinimallyInvasiveFilter"]
 
 _perf = time.perf_counter
+_isfinite = math.isfinite
+_hypot = math.hypot
+_INF = math.inf
 _NAN = float("nan")
 
 
@@ -146,12 +151,27 @@ class MinimallyInvasiveFilter:
         if self.time_limit is not None:
             options.setdefault("time_limit", self.time_limit)
         self.solver = solver
-        self.backend = make_backend(solver, P, 1, blb, bub, **options)
+        # The backend sees the slack as z = sqrt(rho) delta, so that its cost matrix is
+        # the identity: a large rho (1e4) otherwise left OSQP unconverged on most steps.
+        self._slack_unit = 1.0 if self.rho is None else 1.0 / math.sqrt(self.rho)
+        self.backend = make_backend(solver, np.eye(k), 1, blb, bub, **options)
         self._q = np.zeros(k)
         self._G = np.zeros((1, k))
         if self.rho is not None:
-            self._G[0, m] = -1.0
+            self._G[0, m] = -self._slack_unit
         self._h = np.zeros(1)
+        self._lbs = None if blb is None else np.empty(k)
+        self._ubs = None if bub is None else np.empty(k)
+        self._lbl = None if lb is None else lb.tolist()
+        self._ubl = None if ub is None else ub.tolist()
+        self._g0 = self._G[0]
+        # Scale of the QP: |u| <= |nu| + |b| without bounds; a finite box caps it.
+        self._box_scale = math.inf if lb is None else float(np.max(np.abs(np.concatenate([lb, ub]))))
+        self._solve = self.backend.solve
+        self._lie = system.lie_derivatives
+        # The exact projection runs inline when the backend is the plain closed form
+        # (a subclass that overrides solve(), e.g. to inject faults, is called as any backend).
+        self._closed = type(self.backend).solve is ClosedFormBackend.solve and self._k == m
 
     # ------------------------------------------------------------------ rows
     def constraint(self, x, ze):
@@ -179,9 +199,14 @@ class MinimallyInvasiveFilter:
         q = np.zeros(self._k)
         q[: self.m] = -nu
         h = np.array([b / na if na > 0 else b])
-        return QuadraticProgram(self._P.copy(), q, G, h,
-                                None if self._blb is None else self._blb.copy(),
-                                None if self._bub is None else self._bub.copy())
+        return QuadraticProgram(
+            self._P.copy(),
+            q,
+            G,
+            h,
+            None if self._blb is None else self._blb.copy(),
+            None if self._bub is None else self._bub.copy(),
+        )
 
     # ----------------------------------------------------------------- solve
     def solve(self, x, ze, nu) -> tuple[np.ndarray, StepInfo]:
@@ -199,88 +224,169 @@ class MinimallyInvasiveFilter:
         V, grad, u_ze = self.certificate.evaluate(x, ze)
         out = self._filter(x, nu, V, grad, u_ze)
         u = out[0]
-        return u, StepInfo(out[1], out[2], out[3], out[4], self.solver, out[5], out[6], out[7], out[8],
-                           V, _NAN, _NAN, _NAN, ze, nu)
+        return u, StepInfo(
+            out[1],
+            out[2],
+            out[3],
+            out[4],
+            self.solver,
+            out[5],
+            out[6],
+            out[7],
+            out[8],
+            V,
+            _NAN,
+            _NAN,
+            _NAN,
+            ze,
+            nu,
+        )
 
     def _fail(self, reason: str, u_ze):
+        """The explicit law ``u_ze(x)`` in place of a failed answer (or :class:`SolverError` if strict)."""
         if self.strict:
             raise SolverError(f"solver {self.solver!r} failed: {reason}")
+        if not all(map(_isfinite, u_ze.tolist())):
+            raise SolverError(
+                f"solver {self.solver!r} failed ({reason}) and the explicit law u_ze(x) = {u_ze.tolist()} "
+                "is not finite either: there is no safe input to fall back on"
+            )
         return u_ze
 
-    def _filter(self, x, nu, V, grad, u_ze):
+    def _fallback(self, reason, u_ze, dt=0.0, residual=_NAN, iterations=None):
+        return self._fail(reason, u_ze), "fallback", False, True, reason, dt, 0.0, residual, iterations
+
+    def _in_box(self, u) -> bool:
+        """``lb <= u <= ub`` (lists of floats), exactly."""
+        for v, lo, hi in zip(u, self._lbl, self._ubl, strict=False):
+            if not lo <= v <= hi:
+                return False
+        return True
+
+    def _degenerate(self, nl, b, scale, u_ze):
+        """``L_g V = 0``: the row ``0 u <= b`` holds for every input, or for none (Remark 5)."""
+        u = (
+            nl
+            if self.lb is None
+            else [min(max(v, lo), hi) for v, lo, hi in zip(nl, self._lbl, self._ubl, strict=False)]
+        )
+        if b >= -self.rtol * scale:
+            return np.array(u), "vacuous", False, False, None, 0.0, 0.0, -b, 0
+        if self.rho is not None:  # only the slack can meet the row: delta = -b
+            return np.array(u), "modified", True, False, None, 0.0, -b, 0.0, 0
+        return self._fallback(
+            f"L_g V = 0 and the decay alpha3 cannot be met by any input (b = {b:.3g})", u_ze, residual=-b
+        )
+
+    def _filter(self, x, nu, V, grad, u_ze, relax=0.0):
         """Core of one filter call; returns a tuple for the controller's hot path.
 
         ``(u, status, active, fallback, reason, solve_time, slack, residual, iterations)``
+
+        ``relax >= 0`` loosens the row to ``<grad V, f(x, u)> <= -alpha3 + relax``
+        (the controller's floor near ``V = 0``; 0 is the row of Remark 5).
+
+        The scalar work is done on Python floats (``m`` is small): numpy
+        calls on 2-vectors cost more than the arithmetic.  A nominal that
+        already satisfies the row (and the bounds) is the QP's unique
+        minimizer and is returned as it is, without a solve.
         """
-        Lf, Lg = self.system.lie_derivatives(x, grad)
+        Lf, Lg = self._lie(x, grad)
+        lg = Lg.tolist()
+        nl = nu.tolist()
         if self._alpha_fn is None:
-            alpha = self.sigma * -(Lf + float(Lg @ u_ze))
+            alpha = self.sigma * -(Lf + sum(map(_mul, lg, u_ze.tolist())))
         else:
             try:
                 alpha = float(self._alpha_fn(V))
             except Exception as exc:
-                u = self._fail(f"alpha3 raised {type(exc).__name__}: {exc}", u_ze)
-                return u, "fallback", False, True, f"alpha3 raised {type(exc).__name__}", 0.0, 0.0, _NAN, None
-        b = -alpha - Lf
-        na = math.sqrt(float(Lg @ Lg))
-        m = self.m
-        scale_terms = (abs(alpha) + abs(Lf))
-        if na == 0.0 or not math.isfinite(na):
-            tol = self.rtol * scale_terms
-            if b >= -tol and self._blb is None:
-                return nu.copy(), "vacuous", False, False, None, 0.0, 0.0, -b, 0
-            if na == 0.0 and b < -tol:
-                reason = "L_g V = 0 and the decay alpha3 cannot be met by any input"
-                return self._fail(reason, u_ze), "fallback", False, True, reason, 0.0, 0.0, -b, None
-        a = Lg / na
-        bh = b / na
-        s = max(float(np.max(np.abs(nu))), float(np.max(np.abs(u_ze))), abs(bh), 1e-300)
-        inv = 1.0 / s
-        q = self._q
-        q[:m] = nu
-        q[:m] *= -inv
-        self._G[0, :m] = a
-        self._h[0] = bh * inv
-        lb = ub = None
-        if self._blb is not None:
-            lb = self._blb * inv
-            ub = self._bub * inv
+                return self._fallback(f"alpha3 raised {type(exc).__name__}: {exc}", u_ze)
+        b = relax - alpha - Lf
+        na = _hypot(*lg)
+        if not (_isfinite(b) and _isfinite(na)):
+            reason = f"non-finite CLF row (L_fV = {Lf:.3g}, |L_gV| = {na:.3g}, alpha3 = {alpha:.3g})"
+            return self._fallback(reason, u_ze)
+        scale = abs(alpha) + abs(Lf) + relax
+        inv_na = 1.0 / na if na > 0.0 else _INF
+        bh = b * inv_na  # the normalized row is a'u <= bh with a = L_gV / |L_gV|
+        if not (inv_na < _INF and _isfinite(bh)):  # L_g V = 0, or so small that the row overflows
+            return self._degenerate(nl, b, scale, u_ze)
+        viol = (sum(map(_mul, lg, nl)) - b) * inv_na
+        lbl = self._lbl
+        if viol <= 0.0 and (lbl is None or self._in_box(nl)):
+            return nu.copy(), "unchanged", False, False, None, 0.0, 0.0, viol, 0
         t0 = _perf()
-        try:
-            res = self.backend.solve(q, self._G, self._h, lb, ub)
-        except Exception as exc:  # any backend fault falls back (or raises in strict mode)
+        if self._closed:  # the exact projection, inline (no bounds, no slack by construction)
+            c = viol * inv_na
+            ul = [v - c * w for v, w in zip(nl, lg, strict=False)]
             dt = _perf() - t0
-            reason = f"solver raised {type(exc).__name__}: {exc}"
-            return self._fail(reason, u_ze), "fallback", False, True, reason, dt, 0.0, _NAN, None
-        dt = _perf() - t0
-        y = None if res is None else res.x
-        if y is None:
-            reason = "no solution" if res is None else f"no solution (status {res.status})"
-            return self._fail(reason, u_ze), "fallback", False, True, reason, dt, 0.0, _NAN, None
-        y = np.asarray(y, dtype=float).reshape(-1)
-        if y.shape[0] != self._k or not np.all(np.isfinite(y)):
-            reason = "non-finite or misshapen solution"
-            return self._fail(reason, u_ze), "fallback", False, True, reason, dt, 0.0, _NAN, res.iterations
-        u = y[:m] * s
-        slack = float(y[m]) * s if self.rho is not None else 0.0
-        residual = float(a @ u) - slack - bh
-        unorm = float(np.max(np.abs(u)))
-        tol = self.rtol * (scale_terms / na + unorm + abs(bh))
-        reason = None
-        if not res.ok:
-            reason = f"solver status {res.status}"
+            slack, it, ok, status = 0.0, 0, True, "solved"
+        else:
+            # The solution's size: |u|, delta <= |nu| + |bh| when nu violates the row; when only the
+            # box is violated, the box caps it (scaling by a far-away |bh| cost Clarabel accuracy).
+            s = max(abs(bh) if viol > 0.0 else min(abs(bh), self._box_scale), _hypot(*nl)) or 1.0
+            inv = 1.0 / s
+            q, g0, h = self._q, self._g0, self._h
+            for i, v in enumerate(nl):
+                q[i] = -v * inv
+                g0[i] = lg[i] * inv_na
+            h[0] = bh * inv
+            lb = ub = None
+            if lbl is not None:
+                lb = np.multiply(self._blb, inv, out=self._lbs)
+                ub = np.multiply(self._bub, inv, out=self._ubs)
+            try:
+                res = self._solve(q, self._G, h, lb, ub)
+            except Exception as exc:  # any backend fault falls back (or raises in strict mode)
+                return self._fallback(f"solver raised {type(exc).__name__}: {exc}", u_ze, _perf() - t0)
+            dt = _perf() - t0
+            if self.time_limit is not None and dt > self.time_limit:
+                return self._fallback(f"time limit exceeded ({dt:.3g} s > {self.time_limit:.3g} s)", u_ze, dt)
+            if type(res) is not BackendResult:
+                return self._fallback(f"solver returned {type(res).__name__}, not a BackendResult", u_ze, dt)
+            y, status, ok, it = res
+            if y is None:
+                return self._fallback(f"no solution (status {status})", u_ze, dt, _NAN, it)
+            try:
+                yl = (
+                    y
+                    if type(y) is list
+                    else (
+                        y.tolist()
+                        if type(y) is np.ndarray
+                        else np.asarray(y, dtype=float).reshape(-1).tolist()
+                    )
+                )
+                if len(yl) != self._k:
+                    raise ValueError
+                if self.rho is None:
+                    ul = [v * s for v in yl]
+                    slack = 0.0
+                else:
+                    ul = [v * s for v in yl[:-1]]
+                    slack = float(yl[-1]) * (s * self._slack_unit)
+            except (TypeError, ValueError):
+                reason = f"misshapen solution {y!r} (expected {self._k} numbers)"
+                return self._fallback(reason, u_ze, dt, _NAN, it)
+        # A NaN anywhere in u or the slack makes the residual NaN; an infinity makes |u| infinite.
+        residual = (sum(map(_mul, lg, ul)) - b) * inv_na - slack
+        unorm = _hypot(*ul)
+        tol = self.rtol * (scale * inv_na + unorm + abs(bh))
+        if not (_isfinite(residual) and _isfinite(unorm)):
+            reason = f"non-finite solution u = {ul}, slack = {slack}"
+        elif not ok:
+            reason = f"solver status {status}"
         elif residual > tol:
             reason = f"CLF row violated by {residual:.3g} (tolerance {tol:.3g})"
-        elif self.lb is not None and (np.any(u < self.lb - tol) or np.any(u > self.ub + tol)):
-            reason = "input bounds violated"
+        elif lbl is not None and not all(
+            lo - tol <= v <= hi + tol for v, lo, hi in zip(ul, lbl, self._ubl, strict=False)
+        ):
+            reason = f"input bounds violated: u = {ul}"
         elif slack < -tol:
             reason = f"negative slack {slack:.3g}"
-        elif self.time_limit is not None and dt > self.time_limit:
-            reason = f"time limit exceeded ({dt:.3g} s > {self.time_limit:.3g} s)"
-        if reason is not None:
-            return self._fail(reason, u_ze), "fallback", False, True, reason, dt, 0.0, residual, res.iterations
-        active = float(a @ nu) - bh > 0.0
-        return u, ("modified" if active else "unchanged"), active, False, None, dt, slack, residual, res.iterations
+        else:
+            return np.array(ul), "modified", residual >= -tol, False, None, dt, slack, residual, it
+        return self._fallback(reason, u_ze, dt, residual, it)
 
     def filter_batch(self, X, Ze, Unom):
         """Filter N states at once (rows of ``X``, ``Ze``, ``Unom``); see :mod:`mininav.batch`."""

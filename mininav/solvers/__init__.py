@@ -97,7 +97,6 @@ def make_backend(name: str, P, n_rows: int, lb=None, ub=None, **options) -> Back
         if name in EXTRAS:
             raise SolverNotInstalledError(f"solver={name!r} is not installed: {EXTRAS[name]}")
         raise InvalidArgumentError(
-            f"solver must be one of {', '.join(repr(s) for s in available_solvers())} or None, "
-            f"got {name!r}"
+            f"solver must be one of {', '.join(repr(s) for s in available_solvers())} or None, got {name!r}"
         )
     return cls(P, n_rows, lb, ub, **options)

@@ -13,21 +13,21 @@ That lets native backends set up a workspace once and ``update()`` it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 __all__ = ["Backend", "BackendResult"]
 
 
-@dataclass(frozen=True, slots=True)
-class BackendResult:
-    """What a backend returns.
+class BackendResult(NamedTuple):
+    """What a backend returns (immutable; a named tuple, so cheap to make at every step).
 
     Attributes
     ----------
-    x : ndarray or None
-        The solution (None when the solver gave none).
+    x : ndarray, list of float, or None
+        The solution ``y`` (None when the solver gave none).  A list is
+        accepted as it is (Clarabel returns one), to save two conversions.
     status : str
         The solver's own status, lower case (``"solved"`` on success).
     ok : bool

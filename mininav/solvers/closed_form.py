@@ -36,8 +36,9 @@ class ClosedFormBackend(Backend):
         super().__init__(P, n_rows, lb, ub, **options)
         if self.has_bounds:
             raise InvalidArgumentError(
-                "solver='closed-form' solves the CLF row without input bounds; "
-                "with bounds use 'osqp', 'clarabel', 'daqp' or 'qpsolvers:<name>'"
+                "solver='closed-form' is the exact projection onto the CLF row alone and accepts no "
+                "bounds (nor a slack, whose delta >= 0 is a bound); with bounds or slack use "
+                "'osqp', 'clarabel', 'daqp' or 'qpsolvers:<name>'"
             )
         if self.n_rows != 1:
             raise InvalidArgumentError(f"solver='closed-form' handles one constraint row, got {n_rows}")

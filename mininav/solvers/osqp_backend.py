@@ -12,17 +12,34 @@ from .base import Backend, BackendResult
 
 __all__ = ["OSQPBackend", "DEFAULT_OSQP_SETTINGS"]
 
-#: Tight enough to meet the filter's post-solve check (the defaults violate the
-#: CLF row by up to 3e-3), polished so that an active row holds exactly.
+#: Settings for the filter's QP, which arrives normalized (``|a| = 1``) and
+#: scaled to unit size, so that one set fits every state.  Measured here on
+#: 859 active QPs of both shipped systems (random, near-goal and closed-loop
+#: states):
+#:
+#: * OSQP's defaults violate the CLF row by up to 3e-3; without polishing,
+#:   ``eps = 1e-9`` still leaves relative errors up to 3e-7 against the closed
+#:   form.  Polishing (``polish_refine_iter=3``; with 1 it was reported failed on
+#:   15% of the solves) recovers the exact active-set solution, 1e-13 from the
+#:   closed form, at ~2 us of C time.
+#: * ``eps = 1e-9`` keeps the ADMM answer itself within the post-solve check
+#:   should polishing ever fail; looser eps saved at most 2 us of C time
+#:   (25 instead of 50 iterations) out of a ~30 us Python call.
+#: * ``rho = 1`` suits the unit-scaled problem: at most 50 iterations, against
+#:   150 with the default 0.1; ``adaptive_rho`` stays on (off: 125 iterations).
+#: * ``warm_starting``: successive control steps are close.
 DEFAULT_OSQP_SETTINGS = dict(
     eps_abs=1e-9,
     eps_rel=1e-9,
+    rho=1.0,
     polishing=True,
     polish_refine_iter=3,
     warm_starting=True,
     max_iter=4000,
     verbose=False,
 )
+
+_OK = 1  # OSQP_SOLVED
 
 
 class _Sink:
@@ -43,7 +60,8 @@ class OSQPBackend(Backend):
 
     The constraint matrix is ``[G; I]`` (``I`` only with bounds) stored with a
     fixed dense sparsity pattern, so that every step is an ``update(q, Ax,
-    l, u)`` followed by ``solve()``.
+    l, u)`` followed by ``solve()``.  Options are OSQP settings over
+    :data:`DEFAULT_OSQP_SETTINGS`; ``time_limit`` is in [s].
     """
 
     name = "osqp"
@@ -53,6 +71,8 @@ class OSQPBackend(Backend):
         k, r = self.k, self.n_rows
         settings = dict(DEFAULT_OSQP_SETTINGS)
         settings.update(options)
+        if settings.get("time_limit") is None:
+            settings.pop("time_limit", None)
         self.settings = settings
         rows = r + (k if self.has_bounds else 0)
         # Column-major dense pattern of G, then the identity for the bounds.
@@ -65,8 +85,10 @@ class OSQPBackend(Backend):
                 data.append(1.0)
             indptr.append(len(indices))
         self._A = sp.csc_matrix((np.array(data), np.array(indices), np.array(indptr)), shape=(rows, k))
-        self._gmask = np.array([i < r for i in indices])
+        self._gpos = np.flatnonzero(np.array(indices) < r)  # data slots of G, column-major
         self._Ax = np.array(data)
+        # One row, no bounds: the data of A is G[0] itself.
+        self._plain = r == 1 and not self.has_bounds
         lo = np.full(rows, -np.inf)
         hi = np.zeros(rows)
         if self.has_bounds:
@@ -76,34 +98,44 @@ class OSQPBackend(Backend):
         self._P = sp.triu(sp.csc_matrix(self.P), format="csc")
         self._solver = osqp.OSQP()
         self._solver.setup(self._P, np.zeros(k), self._A, lo, hi, **settings)
-        self._last = None
+        self._q = np.zeros(k)
+        self._G = None
 
     def solve(self, q, G, h, lb=None, ub=None):
-        self._Ax[self._gmask] = G.T.reshape(-1)
-        r = self.n_rows
-        self._u[:r] = h
         s = self._solver
-        if lb is not None:
-            self._l[r:] = lb
-            self._u[r:] = ub
-            s.update(q=q, Ax=self._Ax, l=self._l, u=self._u)
+        self._q = q
+        if self._plain:
+            if G is not self._G:  # the filter passes the same buffers every step: keep the view
+                self._G, self._Ax = G, G[0]
+            self._u = h
+            s.update(q=q, Ax=self._Ax, u=h)
         else:
-            s.update(q=q, Ax=self._Ax, u=self._u)
+            r = self.n_rows
+            self._Ax[self._gpos] = G.T.reshape(-1)
+            self._u[:r] = h
+            if lb is not None:
+                self._l[r:] = lb
+                self._u[r:] = ub
+                s.update(q=q, Ax=self._Ax, l=self._l, u=self._u)
+            else:
+                s.update(q=q, Ax=self._Ax, u=self._u)
         out = sys.stdout
         sys.stdout = _SINK
         try:
             res = s.solve()
         finally:
             sys.stdout = out
-        status = str(res.info.status).lower()
-        ok = res.info.status_val == 1
-        x = res.x if res.x is not None and res.x.shape == (self.k,) else None
-        return BackendResult(None if x is None else np.array(x), status, ok, int(res.info.iter))
+        info = res.info
+        return BackendResult(res.x, info.status, info.status_val == _OK, info.iter)
 
     def raw_call(self):
+        """``update(q, Ax, l, u)`` with the last data, then ``solve()``: a native OSQP loop's step."""
         s = self._solver
+        q, Ax, lo, hi = self._q.copy(), np.array(self._Ax), self._l.copy(), np.array(self._u)
+        data = dict(q=q, Ax=Ax, u=hi) if self._plain else dict(q=q, Ax=Ax, l=lo, u=hi)
 
         def call():
+            s.update(**data)
             out = sys.stdout
             sys.stdout = _SINK
             try:

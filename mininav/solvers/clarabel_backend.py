@@ -1,0 +1,144 @@
+"""``"clarabel"``: native Clarabel, set up once and updated in place (``update(q, A, b)``)."""
+
+from __future__ import annotations
+
+import clarabel
+import numpy as np
+import scipy.sparse as sp
+
+from .base import Backend, BackendResult
+
+__all__ = ["ClarabelBackend", "DEFAULT_CLARABEL_SETTINGS"]
+
+#: Tight enough for the filter's post-solve check (relative 1e-6 on the CLF row)
+#: and for agreement with the closed form to 1e-6 relative.  ``presolve_enable``
+#: must stay off: Clarabel refuses in-place data updates when it is on.
+DEFAULT_CLARABEL_SETTINGS = dict(
+    verbose=False,
+    presolve_enable=False,
+    input_sparse_dropzeros=False,
+    tol_gap_abs=1e-10,
+    tol_gap_rel=1e-10,
+    tol_feas=1e-10,
+    tol_ktratio=1e-8,
+    max_iter=100,
+)
+
+_STATUS = {
+    clarabel.SolverStatus.Solved: "solved",
+    clarabel.SolverStatus.AlmostSolved: "almost_solved",
+    clarabel.SolverStatus.PrimalInfeasible: "primal_infeasible",
+    clarabel.SolverStatus.DualInfeasible: "dual_infeasible",
+    clarabel.SolverStatus.AlmostPrimalInfeasible: "almost_primal_infeasible",
+    clarabel.SolverStatus.AlmostDualInfeasible: "almost_dual_infeasible",
+    clarabel.SolverStatus.MaxIterations: "max_iterations",
+    clarabel.SolverStatus.MaxTime: "max_time",
+    clarabel.SolverStatus.NumericalError: "numerical_error",
+    clarabel.SolverStatus.InsufficientProgress: "insufficient_progress",
+    clarabel.SolverStatus.CallbackTerminated: "callback_terminated",
+    clarabel.SolverStatus.Unsolved: "unsolved",
+}
+_SOLVED = clarabel.SolverStatus.Solved
+
+
+class ClarabelBackend(Backend):
+    """Native Clarabel with a persistent solver.
+
+    The conic form is ``A y + s = b, s >= 0`` (one ``NonnegativeConeT``
+    block).  ``A`` stacks the rows of ``G`` (stored densely, with explicit
+    entries, so that the sparsity never changes), then ``e_j'`` for every
+    finite upper bound and ``-e_j'`` for every finite lower bound.  Infinite
+    bounds get no row: Clarabel without presolve does not accept ``inf`` in
+    ``b``.  Which bounds are finite is fixed when the backend is made, as the
+    :class:`Backend` contract says; each call is then ``update(q=, A=, b=)``
+    followed by ``solve()``.
+
+    Options are Clarabel settings (``DefaultSettings`` attributes), over
+    :data:`DEFAULT_CLARABEL_SETTINGS`; ``time_limit`` is in [s].
+    """
+
+    name = "clarabel"
+
+    def __init__(self, P, n_rows, lb=None, ub=None, **options):
+        super().__init__(P, n_rows, lb, ub, **options)
+        k, r = self.k, self.n_rows
+        self._iub = np.array([] if self.ub is None else np.flatnonzero(np.isfinite(self.ub)), dtype=int)
+        self._ilb = np.array([] if self.lb is None else np.flatnonzero(np.isfinite(self.lb)), dtype=int)
+        nb_u, nb_l = len(self._iub), len(self._ilb)
+        rows = r + nb_u + nb_l
+        # Column-major: column j holds the r entries of G[:, j], then its bound rows.
+        indices, indptr, data = [], [0], []
+        ub_row = {j: r + i for i, j in enumerate(self._iub)}
+        lb_row = {j: r + nb_u + i for i, j in enumerate(self._ilb)}
+        for j in range(k):
+            indices.extend(range(r))
+            data.extend([1.0] * r)
+            for row, sign in ((ub_row.get(j), 1.0), (lb_row.get(j), -1.0)):
+                if row is not None:
+                    indices.append(row)
+                    data.append(sign)
+            indptr.append(len(indices))
+        A = sp.csc_matrix((np.array(data), np.array(indices), np.array(indptr)), shape=(rows, k))
+        self._Ax = np.array(data)
+        self._gpos = np.flatnonzero(np.array(indices) < r)  # data slots of G, column-major
+        self._b = np.zeros(rows)
+        if nb_u:
+            self._b[r : r + nb_u] = self.ub[self._iub]
+        if nb_l:
+            self._b[r + nb_u :] = -self.lb[self._ilb]
+        settings = clarabel.DefaultSettings()
+        opts = dict(DEFAULT_CLARABEL_SETTINGS)
+        opts.update(options)
+        if opts.get("time_limit") is None:
+            opts.pop("time_limit", None)
+        for key, value in opts.items():
+            if not hasattr(settings, key):
+                raise TypeError(f"solver_options: Clarabel has no setting {key!r}")
+            setattr(settings, key, value)
+        if settings.presolve_enable:
+            raise ValueError("solver_options: presolve_enable=True forbids Clarabel's in-place updates")
+        self.settings = opts
+        Pu = sp.triu(sp.csc_matrix(self.P), format="csc")
+        self._solver = clarabel.DefaultSolver(
+            Pu, np.zeros(k), A, self._b.copy(), [clarabel.NonnegativeConeT(rows)], settings
+        )
+        self._r, self._nbu = r, nb_u
+        self._last_q = np.zeros(k)
+        self._plain = r == 1 and rows == 1
+        self._G = None
+
+    def solve(self, q, G, h, lb=None, ub=None):
+        self._last_q = q
+        s = self._solver
+        if self._plain:  # one row, no bounds: A's data is G[0] and b is h
+            if G is not self._G:  # the filter passes the same buffers every step: keep the view
+                self._G, self._Ax = G, G[0]
+            self._b = h
+            s.update(q=q, A=self._Ax, b=h)
+        else:
+            r, nbu = self._r, self._nbu
+            self._Ax[self._gpos] = G.T.reshape(-1)
+            b = self._b
+            b[:r] = h
+            if lb is not None:
+                if nbu:
+                    b[r : r + nbu] = ub[self._iub]
+                if len(self._ilb):
+                    b[r + nbu :] = -lb[self._ilb]
+            s.update(q=q, A=self._Ax, b=b)
+        sol = s.solve()
+        st = sol.status
+        if st == _SOLVED:
+            return BackendResult(sol.x, "solved", True, sol.iterations)
+        return BackendResult(sol.x, _STATUS.get(st) or str(st).lower(), False, sol.iterations)
+
+    def raw_call(self):
+        """``update(q, A, b)`` with the last data, then ``solve()``: a native Clarabel loop's step."""
+        s, Ax, b = self._solver, np.array(self._Ax), np.array(self._b)
+        q = self._last_q.copy()
+
+        def call():
+            s.update(q=q, A=Ax, b=b)
+            return s.solve()
+
+        return call

@@ -1,0 +1,142 @@
+"""``"qpsolvers:<name>"``: any QP solver that qpsolvers has installed.
+
+Each call is one ``qpsolvers.solve_qp(P, q, G, h, lb=, ub=, solver=name)``:
+no persistent workspace, so it costs ~150-450 us more than the native
+backends (measured here), but it reaches every solver qpsolvers knows.
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+
+import numpy as np
+import qpsolvers
+import scipy.sparse as sp
+
+from .base import Backend, BackendResult
+from .osqp_backend import _SINK
+
+__all__ = ["QpSolversBackend", "qpsolvers_names", "QPSOLVERS_OPTIONS"]
+
+#: Per-solver settings tight enough for the filter's post-solve check
+#: (relative 1e-6 on the CLF row); the users' ``solver_options`` override them.
+#: ProxSuite can report success at a wrong point unless ``check_duality_gap``.
+QPSOLVERS_OPTIONS: dict[str, dict] = {
+    "osqp": dict(eps_abs=1e-9, eps_rel=1e-9, polishing=True, polish_refine_iter=3, max_iter=10000),
+    "clarabel": dict(tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10),
+    "daqp": dict(primal_tol=1e-10),
+    "proxqp": dict(eps_abs=1e-10, eps_rel=0.0, check_duality_gap=True),
+    "piqp": dict(eps_abs=1e-10, eps_rel=1e-10),
+    "scs": dict(eps_abs=1e-10, eps_rel=1e-10),
+    "qpalm": dict(eps_abs=1e-10, eps_rel=1e-10),
+    "cvxopt": dict(abstol=1e-12, reltol=1e-12, feastol=1e-12),
+    "ecos": dict(abstol=1e-12, reltol=1e-12, feastol=1e-12),
+    "highs": dict(primal_feasibility_tolerance=1e-10, dual_feasibility_tolerance=1e-10),
+}
+
+#: The solvers whose time limit qpsolvers passes through under this keyword.
+_TIME_LIMIT_KEY = {
+    "osqp": "time_limit",
+    "clarabel": "time_limit",
+    "daqp": "time_limit",
+    "highs": "time_limit",
+}
+
+
+def qpsolvers_names() -> list[str]:
+    """The solvers qpsolvers has installed here (``qpsolvers.available_solvers``)."""
+    return list(qpsolvers.available_solvers)
+
+
+class QpSolversBackend(Backend):
+    """One ``qpsolvers.solve_qp`` per call.
+
+    Box bounds go to ``lb``/``ub`` when they are all finite.  With some
+    infinite entries (a slack has no upper bound) the finite ones become rows
+    of ``G`` instead, because qpsolvers' solvers differ on what they make of an
+    infinite bound.  Sparse solvers get ``P`` and ``G`` as CSC matrices, dense
+    ones as arrays.  A ``None`` answer (qpsolvers found no solution) is
+    reported as ``status="no_solution"``.
+
+    Parameters
+    ----------
+    solver : str
+        A name in :func:`qpsolvers_names`.
+    options
+        Solver settings over :data:`QPSOLVERS_OPTIONS`; ``time_limit`` [s] is
+        passed to the solvers that take one.
+    """
+
+    name = "qpsolvers"
+
+    def __init__(self, P, n_rows, lb=None, ub=None, *, solver: str, **options):
+        super().__init__(P, n_rows, lb, ub, **options)
+        self.solver = solver
+        self.name = f"qpsolvers:{solver}"
+        opts = dict(QPSOLVERS_OPTIONS.get(solver, {}))
+        options = dict(options)
+        limit = options.pop("time_limit", None)
+        if limit is not None and solver in _TIME_LIMIT_KEY:
+            opts[_TIME_LIMIT_KEY[solver]] = limit
+        opts.update(options)
+        self.settings = opts
+        self._sparse = solver in qpsolvers.sparse_solvers
+        self._Pm = sp.csc_matrix(self.P) if self._sparse else self.P.copy()
+        k = self.k
+        lo = np.full(k, -np.inf) if self.lb is None else self.lb
+        hi = np.full(k, np.inf) if self.ub is None else self.ub
+        self._box = self.has_bounds and bool(np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)))
+        self._iub = (
+            np.flatnonzero(np.isfinite(hi)) if self.has_bounds and not self._box else np.array([], int)
+        )
+        self._ilb = (
+            np.flatnonzero(np.isfinite(lo)) if self.has_bounds and not self._box else np.array([], int)
+        )
+        rows = len(self._iub) + len(self._ilb)
+        self._E = np.zeros((rows, k))
+        self._E[np.arange(len(self._iub)), self._iub] = 1.0
+        self._E[len(self._iub) + np.arange(len(self._ilb)), self._ilb] = -1.0
+        self._last = None
+
+    def _problem(self, q, G, h, lb, ub):
+        """``(P, q, G, h, lb, ub)`` as handed to ``solve_qp``."""
+        if self._box:
+            Gs, hs, lbs, ubs = G, h, lb, ub
+        elif len(self._E):
+            Gs = np.vstack([G, self._E])
+            hs = np.concatenate([h, ub[self._iub], -lb[self._ilb]])
+            lbs = ubs = None
+        else:
+            Gs, hs, lbs, ubs = G, h, None, None
+        if self._sparse:
+            Gs = sp.csc_matrix(Gs)
+        return self._Pm, np.array(q, dtype=float), Gs, np.array(hs, dtype=float), lbs, ubs
+
+    def solve(self, q, G, h, lb=None, ub=None):
+        args = self._problem(q, G, h, lb, ub)
+        self._last = args
+        x = self._call(args)
+        if x is None:
+            return BackendResult(None, "no_solution", False, None)
+        return BackendResult(np.asarray(x, dtype=float), "solved", True, None)
+
+    def _call(self, args):
+        P, q, G, h, lb, ub = args
+        out = sys.stdout
+        sys.stdout = _SINK  # osqp 1.1 prints "Polishing not needed" even with verbose=False
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # status warnings: a None answer reports them
+                return qpsolvers.solve_qp(P, q, G, h, lb=lb, ub=ub, solver=self.solver, **self.settings)
+        finally:
+            sys.stdout = out
+
+    def raw_call(self):
+        """``qpsolvers.solve_qp`` on the last problem."""
+        args = self._last
+
+        def call():
+            return self._call(args)
+
+        return call
