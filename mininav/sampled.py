@@ -64,6 +64,7 @@ def simulate_sampled(
     sample_dt: float = 0.01,
     rtol: float = 1e-10,
     atol: float = 1e-12,
+    divergence: float = 1e6,
 ):
     """Simulate the loop with a zero-order hold of period ``dt`` [s] on ``[0, t_final]``.
 
@@ -84,6 +85,11 @@ def simulate_sampled(
         the samples too (a collision can happen mid-hold).
     rtol, atol : float
         Tolerances of the between-sample integration (nonlinear plants).
+    divergence : float
+        The run stops, with ``success=False``, at the first sample where
+        ``|x|`` or ``|u|`` (max norm) exceeds this value: the sampled loop
+        has gone unstable.  Without it a diverged hold can take hours to
+        integrate (a turn rate of 1e8 rad/s held over dt, say).
 
     Returns
     -------
@@ -103,6 +109,7 @@ def simulate_sampled(
     t_final = positive("t_final", t_final)
     dt = positive("dt", dt)
     sample_dt = positive("sample_dt", sample_dt)
+    divergence = positive("divergence", divergence)
     tau = controller._check_tau(tau0, "tau0")
     two_T = 2.0 * controller.path.length
     sub = max(1, int(math.ceil(dt / sample_dt - 1e-9)))
@@ -122,6 +129,19 @@ def simulate_sampled(
         h_k = min(dt, t_final - tk)
         u, tau_dot, info = controller.step(tk, x, tau)
         u = np.array(u, dtype=float)
+        if not (np.max(np.abs(u)) <= divergence and np.max(np.abs(x)) <= divergence):
+            success = False
+            message = (f"the sampled loop diverged at t = {tk:.6g}: |x| = {np.max(np.abs(x)):.3g}, "
+                       f"|u| = {np.max(np.abs(u)):.3g} > divergence = {divergence:.3g}")
+            if np.all(np.isfinite(x)):  # keep the sample where it was seen
+                T_rows.append(np.array([tk]))
+                X_rows.append(x[None, :])
+                tau_rows.append(np.array([tau]))
+                U_rows.append(u[None, :])
+                status_rows.append(info.status)
+                fb_rows.append(info.fallback)
+                st_rows.append(info.solve_time)
+            break
         if info.fallback:
             reasons[info.reason] += 1
         times = tk + h_k * np.arange(sub) / sub

@@ -4,6 +4,7 @@ Usage::
 
     python scripts/sampled_dt.py            # all four runs, full horizons
     python scripts/sampled_dt.py --quick    # DI only
+    python scripts/sampled_dt.py --only EU  # the extended unicycle only
 
 "Safe" means: the sampled-data run over the scene's full horizon (60 s for the
 double integrator, 300 s for the extended unicycle) integrates to the end,
@@ -84,9 +85,12 @@ def largest_safe(scene, opts):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="double integrator only")
+    ap.add_argument("--only", default="", help="run only the runs whose label contains this text")
     args = ap.parse_args()
     results = []
     for label, scene, opts in runs(args.quick):
+        if args.only not in label:
+            continue
         print(f"{label}:", flush=True)
         lo, hi = largest_safe(scene, opts)
         results.append((label, lo, hi))

@@ -122,6 +122,15 @@ def test_the_margin_degrades_as_dt_grows_double_integrator():
     assert not coarse.success or coarse.final_error > 1.0
 
 
+def test_a_diverged_sampled_loop_stops_and_says_so():
+    """Past the LQR's sampling limit the loop blows up: the run stops with success=False."""
+    _, traj = _run(DI_SCENE, 60.0, dt=0.08, solver=None)
+    assert not traj.success
+    assert "the sampled loop diverged at t = " in traj.message
+    assert traj.t[-1] < 60.0
+    assert np.all(np.isfinite(traj.x))
+
+
 def test_the_margin_degrades_as_dt_grows_extended_unicycle():
     """Backstepping: the tube holds at dt = 0.05 s; at dt = 0.3 s W exceeds d by far."""
     _, small = _run(EU_SCENE, 20.0, dt=0.05, solver=None)
