@@ -238,13 +238,11 @@ def filter_batch(filt, X, Ze, Unom):
     Ze = _rows("Ze", Ze, system.p, N)
     Unom = _rows("Unom", Unom, filt.m, N)
     start = time.perf_counter()
-    backend = filt.backend
+    backend = filt.backend  # the closed form has no bounds and no slack (it refuses them)
     vectorizable = (
         _method_is(backend, "solve", ClosedFormBackend)
-        and getattr(backend, "_unit", False)
-        and filt.time_limit is None
         and filt.rho is None
-        and filt._blb is None
+        and filt.lb is None
         and (filt._alpha_fn is None or _vector_alpha(filt, np.zeros(1)) is not None)
     )
     parts = None
@@ -296,66 +294,80 @@ def _rowdot(A: np.ndarray, B: np.ndarray) -> np.ndarray:
     return out
 
 
-def _rowmax_abs(A: np.ndarray) -> np.ndarray:
-    """Row-wise ``max |A_ij|``, a maximum over the (few) columns."""
-    out = np.abs(A[:, 0])
-    for j in range(1, A.shape[1]):
-        np.maximum(out, np.abs(A[:, j]), out=out)
-    return out
+def _rownorm(A: np.ndarray) -> np.ndarray:
+    """Row-wise Euclidean norm (``math.hypot`` per row, as the per-state filter computes it)."""
+    if A.shape[1] == 2:
+        return np.hypot(A[:, 0], A[:, 1])
+    return np.sqrt(_rowdot(A, A))
 
 
 def _closed_form(filt, Unom, parts, start):
     """The closed-form filter as array expressions: the exact half-space projection per row.
 
     Row by row this is :meth:`MinimallyInvasiveFilter._filter` with the closed
-    form: normalize the row to ``|a| = 1``, scale by ``s = max(|nu|, |u_ze|,
-    |b|)``, project ``nu / s`` onto ``a'y <= b / s``, scale back, check.
+    form (Remark 5): the row ``a'u <= b`` with ``a = L_g V``,
+    ``b = -alpha3 - L_f V``; a nominal that satisfies it is returned as it is,
+    else ``u = nu - (a'nu - b) / |a|^2 a``; then the same check
+    (``residual <= rtol (scale / |a| + |u| + |b| / |a|)``) and the same
+    treatment of ``L_g V = 0`` (vacuous row, or the explicit law).
     """
     (V, _, Uze), (Lf, Lg) = parts
     N = V.shape[0]
     alpha = filt.sigma * -(Lf + _rowdot(Lg, Uze)) if filt._alpha_fn is None else _vector_alpha(filt, V)
     b = -alpha - Lf
-    na = np.sqrt(_rowdot(Lg, Lg))
-    scale_terms = np.abs(alpha) + np.abs(Lf)
-    zero = na == 0.0
-    any_zero = bool(zero.any())
-    safe_na = np.where(zero, 1.0, na) if any_zero else na
-    A = Lg / safe_na[:, None]
-    bh = b / safe_na
-    s = np.maximum(np.maximum(_rowmax_abs(Unom), _rowmax_abs(Uze)), np.abs(bh))
-    np.maximum(s, 1e-300, out=s)
-    inv = 1.0 / s
-    Y0 = Unom * inv[:, None]
-    viol = _rowdot(A, Y0) - bh * inv
-    step = np.where(viol > 0.0, viol / _rowdot(A, A), 0.0)
-    U = (Y0 - step[:, None] * A) * s[:, None]
-    residual = _rowdot(A, U) - bh
-    tol = filt.rtol * (scale_terms / safe_na + _rowmax_abs(U) + np.abs(bh))
-    active = _rowdot(A, Unom) - bh > 0.0
-    status = np.where(active, "modified", "unchanged").astype(_STATUS_DTYPE)
-    fallback = residual > tol
-    reason = np.full(N, None, dtype=object)
+    na = _rownorm(Lg)
+    scale = np.abs(alpha) + np.abs(Lf)
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        finite_row = np.isfinite(b) & np.isfinite(na)
+        inv_na = 1.0 / np.where(na == 0.0, 1.0, na)
+        bh = b * inv_na
+        degenerate = finite_row & ((na == 0.0) | ~np.isfinite(inv_na) | ~np.isfinite(bh))
+        good = finite_row & ~degenerate
+        viol = (_rowdot(Lg, Unom) - b) * inv_na
+        c = np.where(good & (viol > 0.0), viol * inv_na, 0.0)
+        U = Unom - c[:, None] * Lg
+        residual = (_rowdot(Lg, U) - b) * inv_na
+        unorm = _rownorm(U)
+        tol = filt.rtol * (scale * inv_na + unorm + np.abs(bh))
+    modified = good & (viol > 0.0)
+    active = modified & (residual >= -tol)
+    status = np.where(modified, "modified", "unchanged").astype(_STATUS_DTYPE)
+    checked = np.isfinite(residual) & np.isfinite(unorm) & (residual <= tol)
+    fallback = modified & ~checked
     iters = np.zeros(N, dtype=np.int64)
+    reason = np.full(N, None, dtype=object)
     for i in np.flatnonzero(fallback):
-        reason[i] = f"CLF row violated by {residual[i]:.3g} (tolerance {tol[i]:.3g})"
-    # L_g V = 0: the row holds for every input (vacuous) or for none (fall back to u_ze).
-    if any_zero:
-        ztol = filt.rtol * scale_terms
-        vac = zero & (b >= -ztol)
-        bad = zero & ~vac
-        U[vac] = Unom[vac]
-        residual[zero] = -b[zero]
-        status[vac] = "vacuous"
-        active[zero] = False
-        fallback[vac] = False
-        fallback[bad] = True
-        iters[bad] = -1  # no solver ran
+        if not (np.isfinite(residual[i]) and np.isfinite(unorm[i])):
+            reason[i] = f"non-finite solution u = {U[i].tolist()}, slack = 0.0"
+        else:
+            reason[i] = f"CLF row violated by {residual[i]:.3g} (tolerance {tol[i]:.3g})"
+    if not finite_row.all():
+        bad = ~finite_row
+        fallback |= bad
+        residual[bad] = np.nan
+        iters[bad] = -1
         for i in np.flatnonzero(bad):
-            reason[i] = "L_g V = 0 and the decay alpha3 cannot be met by any input"
+            reason[i] = (f"non-finite CLF row (L_fV = {Lf[i]:.3g}, |L_gV| = {na[i]:.3g}, "
+                         f"alpha3 = {alpha[i]:.3g})")
+    if degenerate.any():  # L_g V = 0: the row holds for every input (vacuous) or for none
+        vac = degenerate & (b >= -filt.rtol * scale)
+        none = degenerate & ~vac
+        U[degenerate] = Unom[degenerate]
+        residual[degenerate] = -b[degenerate]
+        status[vac] = "vacuous"
+        fallback |= none
+        iters[none] = -1
+        for i in np.flatnonzero(none):
+            reason[i] = f"L_g V = 0 and the decay alpha3 cannot be met by any input (b = {b[i]:.3g})"
     if fallback.any():
+        i = int(np.flatnonzero(fallback)[0])
         if filt.strict:
-            i = int(np.flatnonzero(fallback)[0])
             raise SolverError(f"solver {filt.solver!r} failed: {reason[i]} (row {i})")
+        if not np.all(np.isfinite(Uze[fallback])):
+            raise SolverError(
+                f"solver {filt.solver!r} failed ({reason[i]}, row {i}) and the explicit law u_ze(x) "
+                "is not finite either: there is no safe input to fall back on"
+            )
         U[fallback] = Uze[fallback]
         status[fallback] = "fallback"
         active[fallback] = False
