@@ -187,7 +187,12 @@ class PathFollowingController:
             if self.strict:
                 raise
             return u_ze, f"nominal raised {type(exc).__name__}: {exc}"
-        nu = raw if type(raw) is np.ndarray and raw.dtype == np.float64 else np.asarray(raw, dtype=float)
+        try:
+            nu = raw if type(raw) is np.ndarray and raw.dtype == np.float64 else np.asarray(raw, dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidArgumentError(
+                f"nominal(t, x) must return a numeric input of shape ({self._m},), got {type(raw).__name__}"
+            ) from None
         if nu.shape != (self._m,):
             if nu.size != self._m or nu.dtype == object:
                 raise InvalidArgumentError(

@@ -131,8 +131,10 @@ def simulate_sampled(
         u = np.array(u, dtype=float)
         if not (np.max(np.abs(u)) <= divergence and np.max(np.abs(x)) <= divergence):
             success = False
-            message = (f"the sampled loop diverged at t = {tk:.6g}: |x| = {np.max(np.abs(x)):.3g}, "
-                       f"|u| = {np.max(np.abs(u)):.3g} > divergence = {divergence:.3g}")
+            message = (
+                f"the sampled loop diverged at t = {tk:.6g}: |x| = {np.max(np.abs(x)):.3g}, "
+                f"|u| = {np.max(np.abs(u)):.3g} > divergence = {divergence:.3g}"
+            )
             if np.all(np.isfinite(x)):  # keep the sample where it was seen
                 T_rows.append(np.array([tk]))
                 X_rows.append(x[None, :])

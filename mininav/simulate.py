@@ -9,12 +9,14 @@ from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import solve_ivp
+from scipy.integrate import OdeSolver, solve_ivp
 
 from ._validation import as_vector, positive
 from .errors import InvalidArgumentError, OutsideTubeWarning
 
 __all__ = ["simulate", "Trajectory"]
+
+_METHODS = ("LSODA", "RK45", "RK23", "DOP853", "Radau", "BDF")
 
 
 @dataclass(frozen=True)
@@ -195,6 +197,10 @@ def simulate(
 
         return simulate_sampled(controller, x0, t_final, tau0=tau0, dt=positive("dt", dt))
     sample_dt = positive("sample_dt", sample_dt)
+    if not (method in _METHODS or (isinstance(method, type) and issubclass(method, OdeSolver))):
+        raise InvalidArgumentError(
+            f"method must be one of {', '.join(_METHODS)} or a scipy OdeSolver subclass, got {method!r}"
+        )
     system = controller.system
     n = system.n
     control = controller._control

@@ -237,6 +237,16 @@ BAD_INPUTS = [
         lambda c: _controller(nominal=lambda t, x: np.array([1.0, np.inf]), strict=True).step(0.0, X0, 0.0),
         r"returned a non-finite input",
     ),
+    (
+        "nominal-str",
+        lambda c: _controller(nominal=lambda t, x: "ab").step(0.0, X0, 0.0),
+        r"nominal\(t, x\) must return a numeric input of shape \(2,\), got str",
+    ),
+    (
+        "simulate-method-unknown",
+        lambda c: mn.simulate(c, X0, 1.0, method="euler"),
+        r"method must be one of LSODA, RK45, .* or a scipy OdeSolver subclass, got 'euler'",
+    ),
     # --- solver names
     (
         "solver-unknown",
