@@ -37,6 +37,8 @@ class ControlAffineSystem:
     name : str, optional
         A label used in summaries.
 
+    Notes
+    -----
     The callables are checked once, at a zero state, for shape and finiteness.
     """
 
