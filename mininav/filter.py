@@ -292,6 +292,7 @@ class MinimallyInvasiveFilter:
         minimizer and is returned as it is, without a solve.
         """
         Lf, Lg = self._lie(x, grad)
+        Lf = float(Lf)  # a numpy scalar would make every operation below slower (and warn)
         lg = Lg.tolist()
         nl = nu.tolist()
         if self._alpha_fn is None:
@@ -307,9 +308,11 @@ class MinimallyInvasiveFilter:
             reason = f"non-finite CLF row (L_fV = {Lf:.3g}, |L_gV| = {na:.3g}, alpha3 = {alpha:.3g})"
             return self._fallback(reason, u_ze)
         scale = abs(alpha) + abs(Lf) + relax
-        inv_na = 1.0 / na if na > 0.0 else _INF
+        if na == 0.0:
+            return self._degenerate(nl, b, scale, u_ze)
+        inv_na = 1.0 / na
         bh = b * inv_na  # the normalized row is a'u <= bh with a = L_gV / |L_gV|
-        if not (inv_na < _INF and _isfinite(bh)):  # L_g V = 0, or so small that the row overflows
+        if not (inv_na < _INF and _isfinite(bh)):  # |L_g V| so small that the row overflows
             return self._degenerate(nl, b, scale, u_ze)
         viol = (sum(map(_mul, lg, nl)) - b) * inv_na
         lbl = self._lbl

@@ -17,9 +17,12 @@ DEFAULT_CLARABEL_SETTINGS = dict(
     verbose=False,
     presolve_enable=False,
     input_sparse_dropzeros=False,
-    tol_gap_abs=1e-10,
-    tol_gap_rel=1e-10,
-    tol_feas=1e-10,
+    # The duality gap bounds the *squared* error of the solution: a gap of 1e-10
+    # left errors of 3e-6 (relative) near the extended unicycle's goal; 1e-12
+    # costs about two more iterations.
+    tol_gap_abs=1e-12,
+    tol_gap_rel=1e-12,
+    tol_feas=1e-12,
     tol_ktratio=1e-8,
     max_iter=100,
 )

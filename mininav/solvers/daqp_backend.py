@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 from ctypes import c_int
 
 import daqp
@@ -17,6 +18,9 @@ _BIG = 1e30
 #: DAQP's default ``primal_tol`` (1e-6, absolute) is the filter's whole
 #: relative budget; 1e-10 leaves room (active rows hold to rounding anyway).
 DEFAULT_DAQP_SETTINGS = dict(primal_tol=1e-10, dual_tol=1e-12, iter_limit=1000)
+
+#: DAQP's keyword settings (those of ``daqp.solve`` after its problem data).
+_SETTINGS = set(list(inspect.signature(daqp.solve).parameters)[6:]) - {"break_points", "is_avi"}
 
 _EXITFLAGS = {
     1: "solved",
@@ -56,6 +60,9 @@ class DAQPBackend(Backend):
         opts.update(options)
         if opts.get("time_limit") is None:
             opts.pop("time_limit", None)
+        unknown = set(opts) - _SETTINGS
+        if unknown:
+            raise TypeError(f"solver_options: DAQP has no setting {', '.join(sorted(unknown))}")
         self.settings = opts
         self._last = None
 

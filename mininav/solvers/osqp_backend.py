@@ -40,6 +40,8 @@ DEFAULT_OSQP_SETTINGS = dict(
 )
 
 _OK = 1  # OSQP_SOLVED
+# solve(raise_error=False) is explicit: osqp 1.1 warns (PendingDeprecationWarning) on every call
+# without it, which also costs ~1 us.
 
 
 class _Sink:
@@ -122,7 +124,7 @@ class OSQPBackend(Backend):
         out = sys.stdout
         sys.stdout = _SINK
         try:
-            res = s.solve()
+            res = s.solve(raise_error=False)
         finally:
             sys.stdout = out
         info = res.info
@@ -139,7 +141,7 @@ class OSQPBackend(Backend):
             out = sys.stdout
             sys.stdout = _SINK
             try:
-                return s.solve()
+                return s.solve(raise_error=False)
             finally:
                 sys.stdout = out
 
