@@ -281,8 +281,19 @@ def _loop(filt, X, Ze, Unom, start):
         if out[8] is not None:
             iters[i] = out[8]
         Vs[i] = V
-    info = BatchInfo(status.astype(str), active, fallback, reason, residual, slack, iters, st, Vs,
-                     False, time.perf_counter() - start)
+    info = BatchInfo(
+        status.astype(str),
+        active,
+        fallback,
+        reason,
+        residual,
+        slack,
+        iters,
+        st,
+        Vs,
+        False,
+        time.perf_counter() - start,
+    )
     return U, info
 
 
@@ -347,8 +358,9 @@ def _closed_form(filt, Unom, parts, start):
         residual[bad] = np.nan
         iters[bad] = -1
         for i in np.flatnonzero(bad):
-            reason[i] = (f"non-finite CLF row (L_fV = {Lf[i]:.3g}, |L_gV| = {na[i]:.3g}, "
-                         f"alpha3 = {alpha[i]:.3g})")
+            reason[i] = (
+                f"non-finite CLF row (L_fV = {Lf[i]:.3g}, |L_gV| = {na[i]:.3g}, alpha3 = {alpha[i]:.3g})"
+            )
     if degenerate.any():  # L_g V = 0: the row holds for every input (vacuous) or for none
         vac = degenerate & (b >= -filt.rtol * scale)
         none = degenerate & ~vac
@@ -371,6 +383,17 @@ def _closed_form(filt, Unom, parts, start):
         U[fallback] = Uze[fallback]
         status[fallback] = "fallback"
         active[fallback] = False
-    info = BatchInfo(status, active, fallback, reason, residual, np.zeros(N), iters,
-                     np.full(N, np.nan), V, True, time.perf_counter() - start)
+    info = BatchInfo(
+        status,
+        active,
+        fallback,
+        reason,
+        residual,
+        np.zeros(N),
+        iters,
+        np.full(N, np.nan),
+        V,
+        True,
+        time.perf_counter() - start,
+    )
     return U, info

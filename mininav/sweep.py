@@ -96,9 +96,14 @@ def _check_scene(scene):
     return int(scene)
 
 
-def cases(scenes: Iterable = ("paper",), systems: Iterable[str] = ("double_integrator",),
-          backends: Iterable[str | None] | None = None, *, t_final: float | None = None,
-          nominal: str = "naive") -> list[Case]:
+def cases(
+    scenes: Iterable = ("paper",),
+    systems: Iterable[str] = ("double_integrator",),
+    backends: Iterable[str | None] | None = None,
+    *,
+    t_final: float | None = None,
+    nominal: str = "naive",
+) -> list[Case]:
     """The grid ``scenes x systems x backends`` as :class:`Case` objects, scene-major.
 
     Parameters are those of :func:`sweep`.
@@ -125,13 +130,18 @@ def cases(scenes: Iterable = ("paper",), systems: Iterable[str] = ("double_integ
             )
     if nominal not in _NOMINALS:
         raise InvalidArgumentError(f"nominal must be one of {_NOMINALS}, got {nominal!r}")
-    if t_final is not None and not (isinstance(t_final, (int, float)) and math.isfinite(t_final)
-                                    and t_final > 0):
+    if t_final is not None and not (
+        isinstance(t_final, (int, float)) and math.isfinite(t_final) and t_final > 0
+    ):
         raise InvalidArgumentError(f"t_final must be a finite number > 0 [s] or None, got {t_final!r}")
     if not scenes or not systems or not backends:
         raise InvalidArgumentError("scenes, systems and backends must each hold at least one entry")
-    return [Case(sc, sy, b, None if t_final is None else float(t_final), nominal)
-            for sc in scenes for sy in systems for b in backends]
+    return [
+        Case(sc, sy, b, None if t_final is None else float(t_final), nominal)
+        for sc in scenes
+        for sy in systems
+        for b in backends
+    ]
 
 
 def run_case(case: Case) -> dict:
@@ -200,8 +210,9 @@ class ProgressBar:
     ``update()`` per finished item and ``close()``.
     """
 
-    def __init__(self, total: int, label: str = "", *, enabled: bool = True, delay: float = 1.0,
-                 stream=None) -> None:
+    def __init__(
+        self, total: int, label: str = "", *, enabled: bool = True, delay: float = 1.0, stream=None
+    ) -> None:
         self.total, self.label, self.enabled, self.delay = max(int(total), 1), label, enabled, delay
         self.stream = sys.stderr if stream is None else stream
         self.done = 0
@@ -259,8 +270,11 @@ def _dask_client(scheduler: str):
 
 def _resolve(executor, client, scheduler, workers):
     """``(executor or None for in-process, cleanup callable)``."""
-    given = [name for name, v in (("executor", executor), ("client", client), ("scheduler", scheduler))
-             if v is not None]
+    given = [
+        name
+        for name, v in (("executor", executor), ("client", client), ("scheduler", scheduler))
+        if v is not None
+    ]
     if len(given) > 1:
         raise InvalidArgumentError(
             f"give at most one of executor, client and scheduler, got {', '.join(given)}"
@@ -350,12 +364,28 @@ def sweep(
         exception a case raised: one failing case does not stop the sweep).
     """
     grid = cases(scenes, systems, backends, t_final=t_final, nominal=nominal)
-    return run_cases(grid, task=task, executor=executor, client=client, scheduler=scheduler,
-                     workers=workers, progress=progress)
+    return run_cases(
+        grid,
+        task=task,
+        executor=executor,
+        client=client,
+        scheduler=scheduler,
+        workers=workers,
+        progress=progress,
+    )
 
 
-def run_cases(grid: list[Case], *, task=None, executor=None, client=None, scheduler=None,
-              workers=None, progress=False, label: str = "sweep") -> list[dict]:
+def run_cases(
+    grid: list[Case],
+    *,
+    task=None,
+    executor=None,
+    client=None,
+    scheduler=None,
+    workers=None,
+    progress=False,
+    label: str = "sweep",
+) -> list[dict]:
     """Run ``task`` on each :class:`Case` of ``grid`` (see :func:`sweep`); results in ``grid``'s order."""
     task = run_case if task is None else task
     if not callable(task):

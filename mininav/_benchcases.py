@@ -1,0 +1,289 @@
+"""The measurements of ``mininav bench``: QP streams, one backend on one stream, and the targets' extras.
+
+A *QP stream* is what a controller asks of its filter along a real closed
+loop: the scene is simulated with the closed-form filter around its naive
+nominal (eqs. 17-19, Remark 5), and at evenly spaced output samples the
+arguments of the filter call are captured.  :func:`bench_case` then runs one
+backend on the identical stream.  See :mod:`mininav.bench`.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from functools import lru_cache
+
+import numpy as np
+
+from ._benchraw import native_replay, time_calls
+
+__all__ = ["record_stream", "bench_case", "sim_ratio", "batch_rate", "level_cost", "stats"]
+
+
+# ---------------------------------------------------------------------------
+# The QP stream of a closed-loop run
+# ---------------------------------------------------------------------------
+@lru_cache(maxsize=16)
+def record_stream(scene, system: str, t_final: float, n_qps: int) -> tuple:
+    """The QP stream of one scene: ``((t, x, tau, filter_args, u_ref, status_ref), ...)``.
+
+    The closed loop is simulated with the closed-form filter around the
+    scene's naive nominal (eqs. 17-19, Remark 5); at ``n_qps`` evenly spaced
+    output samples the controller is stepped with its filter call captured.
+    ``u_ref`` is the closed form's answer: the exact projection.
+    """
+    from .simulate import simulate
+    from .sweep import Case
+
+    case = Case(scene, system, "closed-form", t_final)
+    sc, ctrl = case.scenario(), case.controller()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        traj = simulate(ctrl, sc.x0, t_final)
+    idx = np.unique(np.linspace(0, len(traj.t) - 1, n_qps).round().astype(int))
+    filt = ctrl.filter
+    captured = []
+
+    def capture(*args):
+        captured.append(args)
+        return real(*args)
+
+    real = filt._filter
+    filt._filter = capture  # an instance attribute shadows the method for this loop only
+    stream = []
+    try:
+        for i in idx:
+            captured.clear()
+            t, x, tau = float(traj.t[i]), traj.x[i].copy(), float(traj.tau[i])
+            u, *_ = ctrl._control(t, x, tau)
+            args = tuple(np.array(a, copy=True) if isinstance(a, np.ndarray) else a for a in captured[0])
+            out = real(*args)
+            stream.append((t, x, tau, args, np.array(out[0]), out[1]))
+    finally:
+        del filt._filter
+    return tuple(stream)
+
+
+def _row(filt, args):
+    """The normalized CLF row ``(a, bh)`` of a filter call (Remark 5, with the controller's relaxation)."""
+    x, nu, V, grad, u_ze = args[:5]
+    relax = args[5] if len(args) > 5 else 0.0
+    Lf, Lg = filt.system.lie_derivatives(x, grad)
+    b = relax - filt._decay(V, Lf, Lg, u_ze) - Lf
+    na = float(np.linalg.norm(Lg))
+    return (Lg / na, b / na) if na > 0 else (Lg, b)
+
+
+def stats(samples) -> dict:
+    a = np.asarray(samples, dtype=float)
+    if a.size == 0:
+        return dict(n=0, median_us=None, p99_us=None, mean_us=None)
+    return dict(
+        n=int(a.size),
+        median_us=float(np.median(a) * 1e6),
+        p99_us=float(np.percentile(a, 99) * 1e6),
+        mean_us=float(a.mean() * 1e6),
+    )
+
+
+# ---------------------------------------------------------------------------
+# One case: a backend on one scene's stream
+# ---------------------------------------------------------------------------
+def bench_case(case, *, qps: int, reps: int, stream_t: dict, sim_t: dict, sim_scenes=("paper",)) -> dict:
+    """Measure ``case.backend`` on the stream of ``case``'s scene (the task of :func:`run_bench`).
+
+    Returns plain summaries (``solve``, ``raw``, ``step``: latency stats in
+    [us]; ``ratio``; ``max_violation``; ``max_deviation``; ``failures``;
+    ``fallbacks``; ``sim``) and the latency samples [s] under ``samples``.
+    """
+    stream = record_stream(case.scene, case.system, stream_t[case.system], qps)
+    ctrl = case.controller()
+    out: dict = dict(qps=len(stream))
+    steps = [(t, x, tau) for t, x, tau, *_ in stream]
+    out_samples: dict = {}
+    step_t = time_calls(ctrl.step, steps, reps)
+    out["step"] = stats(step_t)
+    out_samples["step"] = step_t.tolist()
+    if case.backend is not None:
+        out.update(_filter_measures(ctrl, stream, reps, out_samples))
+    if case.scene in sim_scenes:
+        out["sim"] = _simulate(case, sim_t[case.system])
+    out["samples"] = out_samples
+    return out
+
+
+def _filter_measures(ctrl, stream, reps, out_samples) -> dict:
+    filt = ctrl.filter
+    solved = [k for k, s in enumerate(stream) if s[5] != "unchanged" and s[5] != "vacuous"]
+    records: list = []
+    # The filter keeps the backend's bound solve() as _solve; intercept whichever it calls.
+    holder = filt if hasattr(filt, "_solve") else filt.backend
+    attr = "_solve" if holder is filt else "solve"
+    real = getattr(holder, attr)
+    was_instance = attr in vars(holder)
+    failures = 0
+
+    def record(q, G, h, lb=None, ub=None):
+        nonlocal failures
+        data = (
+            q.copy(),
+            G.copy(),
+            h.copy(),
+            None if lb is None else lb.copy(),
+            None if ub is None else ub.copy(),
+        )
+        try:
+            res = real(q, G, h, lb, ub)
+        except Exception:
+            failures += 1
+            records.append((data, None))
+            raise
+        if res is None or res.x is None or not res.ok:
+            failures += 1
+        records.append((data, res))
+        return res
+
+    setattr(holder, attr, record)
+    outs = []
+    try:
+        for s in stream:
+            outs.append(filt._filter(*s[3]))
+    finally:
+        if was_instance:
+            setattr(holder, attr, real)
+        else:
+            delattr(holder, attr)
+    viol, dev = 0.0, 0.0
+    for s, o in zip(stream, outs, strict=True):
+        a, bh = _row(filt, s[3])
+        u, ref = np.asarray(o[0], float), s[4]
+        viol = max(viol, (float(a @ u) - bh) / max(1.0, float(np.max(np.abs(u)))))
+        dev = max(dev, float(np.max(np.abs(u - ref))) / max(1.0, float(np.max(np.abs(ref)))))
+    solver_viol = 0.0
+    for (_, G, h, _, _), res in records:
+        if res is not None and res.x is not None:
+            solver_viol = max(solver_viol, float(np.max(G @ np.asarray(res.x, float)[: G.shape[1]] - h)))
+    solve_args = [stream[k][3] for k in solved]
+    lat = time_calls(filt._filter, solve_args, reps)
+    every = time_calls(filt._filter, [s[3] for s in stream], reps)
+    raw_fn, raw_args, raw_kind = native_replay(filt, records, [_row(filt, a) + (a[1],) for a in solve_args])
+    raw = time_calls(raw_fn, raw_args, reps) if raw_fn is not None else np.zeros(0)
+    out_samples.update(solve=lat.tolist(), raw=raw.tolist())
+    sl, rl = stats(lat), stats(raw)
+    return dict(
+        solved=len(solved),
+        solve=sl,
+        solve_all=stats(every),
+        raw=rl,
+        raw_kind=raw_kind,
+        ratio=(sl["median_us"] / rl["median_us"]) if rl["n"] and sl["n"] else None,
+        max_violation=max(viol, 0.0),
+        max_violation_solver=max(solver_viol, 0.0) if records else None,
+        max_deviation=dev,
+        failures=int(failures),
+        fallbacks=int(sum(bool(o[3]) for o in outs)),
+        modified=int(sum(o[1] == "modified" for o in outs)),
+    )
+
+
+def _simulate(case, t_final: float) -> dict:
+    from .simulate import simulate
+
+    ctrl = case.controller()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        traj = simulate(ctrl, case.scenario().x0, t_final)
+    return dict(
+        t_final=t_final,
+        wall_time=float(traj.wall_time),
+        rhs_calls=int(traj.rhs_calls),
+        fallbacks=int(traj.fallback_count),
+        min_clearance=float(traj.min_clearance),
+        final_error=float(traj.final_error),
+    )
+
+
+def sim_ratio(t_final: float = 100.0) -> dict:
+    """Wall time of the paper's DI scene over ``t_final`` [s]: osqp filter against the explicit law."""
+    from . import scenarios
+    from .simulate import simulate
+
+    sc = scenarios.paper("double_integrator")
+    runs = {}
+    for label, solver, nominal in (
+        ("explicit", None, None),
+        ("osqp_explicit_nominal", "osqp", None),
+        ("osqp_naive_nominal", "osqp", sc.nominal()),
+        ("closed_form_naive_nominal", "closed-form", sc.nominal()),
+    ):
+        ctrl = sc.controller(solver=solver, nominal=nominal)
+        traj = simulate(ctrl, sc.x0, t_final)
+        runs[label] = dict(
+            wall_time=float(traj.wall_time),
+            rhs_calls=int(traj.rhs_calls),
+            final_error=float(traj.final_error),
+        )
+    base = runs["explicit"]["wall_time"]
+    for r in runs.values():
+        r["ratio_to_explicit"] = r["wall_time"] / base
+    return runs
+
+
+def batch_rate(n: int, seed: int) -> dict:
+    """``filter_batch`` throughput with the closed form [QPs/s], on perturbed states of the paper scenes."""
+    from . import scenarios
+    from .filter import MinimallyInvasiveFilter
+
+    rng = np.random.default_rng(seed)
+    out = {}
+    for name in ("double_integrator", "extended_unicycle"):
+        sc = scenarios.paper(name)
+        filt = MinimallyInvasiveFilter(sc.system, solver="closed-form")
+        X = sc.x0 + 0.3 * rng.standard_normal((n, sc.system.n))
+        Ze = sc.path(rng.uniform(0, sc.path.length, n))
+        U = 2.0 * rng.standard_normal((n, sc.system.m))
+        times = []
+        for _ in range(7):
+            t0 = time.perf_counter()
+            _, info = filt.filter_batch(X, Ze, U)
+            times.append(time.perf_counter() - t0)
+        med = float(np.median(times))
+        out[name] = dict(
+            n=n,
+            median_s=med,
+            qps_per_s=n / med,
+            vectorized=bool(info.vectorized),
+            modified=int(np.sum(info.status == "modified")),
+        )
+    return out
+
+
+def level_cost(seed: int, circles=(1, 4, 13, 40, 120), points=(45, 180, 720), budget: float = 0.01) -> dict:
+    """Median cost [us] of ``d(x, z_e)`` against circles and boundary points (exact and sampled levels).
+
+    Each level is called until ``budget`` seconds have passed (at least 5 calls).
+    """
+    from . import scenarios
+    from .geometry import Circles
+    from .safety import make_safe_level
+
+    rng = np.random.default_rng(seed)
+    out: dict = {}
+    for name in ("double_integrator", "extended_unicycle"):
+        sc = scenarios.paper(name)
+        cert = sc.system.default_certificate()
+        x, ze = sc.x0, np.array([0.5, 0.5])
+        rows = []
+        for k in circles:
+            obs = Circles(rng.uniform(-3, 3, (k, 2)) + 10.0, rng.uniform(0.1, 0.3, k))
+            for ppc in points:
+                row = dict(circles=k, points_per_circle=ppc)
+                for kind in ("exact", "sampled"):
+                    level = make_safe_level(cert, obs, kind, ppc)
+                    once = time_calls(level, [(x, ze)] * 3, 1)
+                    n = int(min(2000, max(5, budget / max(float(np.min(once)), 1e-7))))
+                    row[kind + "_us"] = float(np.median(time_calls(level, [(x, ze)] * n, 1)) * 1e6)
+                row["exact_class"] = type(make_safe_level(cert, obs, "exact", ppc)).__name__
+                rows.append(row)
+        out[name] = rows
+    return out

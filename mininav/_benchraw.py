@@ -1,0 +1,189 @@
+"""The baseline of ``mininav bench``: the bare native solvers on the identical QPs, and a call timer.
+
+:func:`native_replay` takes the QPs a filter handed its backend (recorded
+data ``(q, G, h, lb, ub)``, already normalized and scaled) and returns a
+function that solves QP ``i`` with the solver's own Python API and nothing
+else: for OSQP a persistent workspace set up once, then ``update(q, Ax,
+u)`` + ``solve()``; for Clarabel ``update(q, A, b)`` + ``solve()`` (presolve
+off); for DAQP one ``daqp.solve``; for the closed form the projection
+formula of Remark 5.  Settings are the backend's own, and the QPs are solved
+in the stream's order, so warm starts match.  Any other backend falls back
+on its :meth:`~mininav.solvers.Backend.raw_call` (the bare call on the
+last problem).
+"""
+
+from __future__ import annotations
+
+import gc
+import sys
+import time
+from contextlib import contextmanager
+
+import numpy as np
+
+__all__ = ["native_replay", "time_calls"]
+
+
+class _Sink:
+    def write(self, s):
+        return len(s)
+
+    def flush(self):
+        pass
+
+
+@contextmanager
+def _quiet_stdout():
+    """osqp 1.1 prints "Polishing not needed" on sys.stdout even with verbose=False."""
+    out = sys.stdout
+    sys.stdout = _Sink()
+    try:
+        yield
+    finally:
+        sys.stdout = out
+
+
+def time_calls(fn, args_list, reps: int = 1) -> np.ndarray:
+    """Seconds per call of ``fn(*args)`` for each args in ``args_list``, ``reps`` times over (GC off)."""
+    perf = time.perf_counter
+    out = np.empty(len(args_list) * reps)
+    k = 0
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        with _quiet_stdout():
+            for _ in range(reps):
+                for args in args_list:
+                    t0 = perf()
+                    fn(*args)
+                    out[k] = perf() - t0
+                    k += 1
+    finally:
+        if enabled:
+            gc.enable()
+    return out
+
+
+def _osqp(backend, data):
+    import osqp
+    import scipy.sparse as sp
+
+    k = len(data[0][0])
+    s = osqp.OSQP()
+    with _quiet_stdout():
+        s.setup(
+            sp.triu(sp.eye(k, format="csc"), format="csc"),
+            np.zeros(k),
+            sp.csc_matrix(np.ones((1, k))),
+            np.array([-np.inf]),
+            np.array([0.0]),
+            **backend.settings,
+        )
+    update, solve = s.update, s.solve
+    prepared = [(q, np.ascontiguousarray(G[0]), h) for q, G, h in data]
+
+    def call(i):
+        q, ax, h = prepared[i]
+        update(q=q, Ax=ax, u=h)
+        return solve()
+
+    return call
+
+
+def _clarabel(backend, data):
+    import clarabel
+    import scipy.sparse as sp
+
+    k = len(data[0][0])
+    settings = clarabel.DefaultSettings()
+    for key, value in backend.settings.items():
+        if value is not None:
+            setattr(settings, key, value)
+    s = clarabel.DefaultSolver(
+        sp.triu(sp.eye(k, format="csc"), format="csc"),
+        np.zeros(k),
+        sp.csc_matrix(np.ones((1, k))),
+        np.zeros(1),
+        [clarabel.NonnegativeConeT(1)],
+        settings,
+    )
+    update, solve = s.update, s.solve
+    prepared = [(q, np.ascontiguousarray(G[0]), np.array(h, dtype=float)) for q, G, h in data]
+
+    def call(i):
+        q, ax, b = prepared[i]
+        update(q=q, A=ax, b=b)
+        return solve()
+
+    return call
+
+
+def _daqp(backend, data):
+    from ctypes import c_int
+
+    import daqp
+
+    k = len(data[0][0])
+    H = np.eye(k)
+    sense = np.zeros(1, dtype=c_int)
+    blower = np.array([-1e30])
+    opts = {key: v for key, v in backend.settings.items() if v is not None}
+    prepared = [
+        (np.ascontiguousarray(q), np.ascontiguousarray(G), np.array(h, dtype=float)) for q, G, h in data
+    ]
+
+    def call(i):
+        q, G, h = prepared[i]
+        return daqp.solve(H, q, G, h, blower, sense, **opts)
+
+    return call
+
+
+def native_replay(filt, records, rows):
+    """``(fn, args_list, kind)`` timing the bare native solver on the filter's recorded QPs.
+
+    Parameters
+    ----------
+    filt : MinimallyInvasiveFilter
+    records : list of ((q, G, h, lb, ub), result)
+        What the backend received, in order.
+    rows : list of (a, bh, nu)
+        The normalized rows and nominals of the QPs that needed a solve (the
+        closed form's data: its projection runs inline, with no backend call).
+
+    ``fn`` is None when no baseline applies (no QP reached the solver).
+    """
+    from .solvers.closed_form import project_halfspace
+
+    backend = filt.backend
+    name = getattr(backend, "name", type(backend).__name__)
+    if getattr(filt, "_closed", False) or name == "closed-form":
+        if not rows:
+            return None, [], "closed-form projection"
+        return (
+            project_halfspace,
+            [(np.array(nu, dtype=float), a, float(bh)) for a, bh, nu in rows],
+            "closed-form projection (numpy)",
+        )
+    if not records:
+        return None, [], None
+    unbounded = all(lb is None and ub is None for (_, _, _, lb, ub), _ in records)
+    data = [(q, G, h) for (q, G, h, _, _), _ in records]
+    makers = {"osqp": _osqp, "clarabel": _clarabel, "daqp": _daqp}
+    if (
+        unbounded
+        and name in makers
+        and hasattr(backend, "settings")
+        and all(G.shape[0] == 1 for _, G, _ in data)
+    ):
+        fn = makers[name](backend, data)
+        return fn, [(i,) for i in range(len(data))], f"native {name} (update + solve)"
+    # Any other backend: its own bare call on each recorded problem.
+    calls = []
+    for (q, G, h, lb, ub), _ in records:
+        backend.solve(q, G, h, lb, ub)
+        call = backend.raw_call()
+        if call is None:
+            return None, [], None
+        calls.append((call,))
+    return (lambda c: c()), calls, f"{name} raw_call()"

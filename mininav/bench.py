@@ -1,0 +1,489 @@
+"""``mininav bench``: the QP backends compared on the QP streams of real closed-loop runs.
+
+For each scene (the paper's, Fig. 1, and seeded random clutter) and system,
+the closed loop is simulated once with the closed-form filter around the
+scene's naive nominal, and at evenly spaced output samples the arguments
+the controller hands its filter (the state, the nominal, ``V``, ``grad V``,
+``u_ze`` and the row relaxation) are recorded: that is the QP stream.
+Every backend then filters the *identical* stream, and the bench reports:
+
+* the per-solve latency (median, p99) of the filter call, over the QPs that
+  reach the solver (a nominal that already satisfies the CLF row is returned
+  without a solve);
+* the raw native solver call on the identical QPs (same data, same order,
+  same settings; :mod:`mininav._benchraw`), timed in the same run, and the
+  ratio filter/raw;
+* the maximum constraint violation and the deviation from the exact
+  reference (the closed form is the exact half-space projection of Remark 5:
+  the scenes have no input bounds);
+* solver failures and filter fallbacks;
+* the whole controller step (``ctrl.step``) and, on the paper's scenes, the
+  wall time of a whole simulation.
+
+Then the issue's targets: steps, filter overhead, a 100 s simulation against
+the explicit law, :func:`~mininav.batch.filter_batch` throughput, and the cost
+of ``d`` against the number of circles and of boundary points.  No test
+asserts these times; they live here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import sys
+import time
+from functools import partial
+
+import numpy as np
+
+from ._benchcases import batch_rate, bench_case, level_cost, record_stream, sim_ratio, stats
+from .errors import InvalidArgumentError
+from .sweep import ProgressBar, cases, run_cases
+
+__all__ = [
+    "add_arguments",
+    "run_from_args",
+    "run_bench",
+    "bench_case",
+    "record_stream",
+    "format_table",
+    "BENCH_PACKAGES",
+]
+
+#: Packages whose versions go into the JSON report.
+BENCH_PACKAGES = ("mininav", "numpy", "scipy", "osqp", "clarabel", "daqp", "qpsolvers", "dask", "distributed")
+
+_FULL = dict(
+    random_scenes=3,
+    qps=600,
+    reps=3,
+    stream_t={"double_integrator": 30.0, "extended_unicycle": 30.0},
+    sim_t={"double_integrator": 60.0, "extended_unicycle": 60.0},
+    batch_n=10_000,
+    circles=(1, 4, 13, 40, 120),
+    points=(45, 180, 720),
+)
+_QUICK = dict(
+    random_scenes=1,
+    qps=120,
+    reps=2,
+    stream_t={"double_integrator": 20.0, "extended_unicycle": 10.0},
+    sim_t={"double_integrator": 10.0, "extended_unicycle": 3.0},
+    batch_n=10_000,
+    circles=(1, 13, 120),
+    points=(45, 720),
+)
+
+
+# ---------------------------------------------------------------------------
+# The targets of the issue
+# ---------------------------------------------------------------------------
+def _targets(results: list[dict], extra: dict) -> list[dict]:
+    def case(system, backend, scene="paper"):
+        for r in results:
+            if r["scene"] == scene and r["system"] == system and r["backend"] == backend and not r["error"]:
+                return r
+        return None
+
+    def agg_ratio(backend):
+        s = [
+            x
+            for r in results
+            if r["backend"] == backend and not r["error"]
+            for x in r["samples"].get("solve", [])
+        ]
+        w = [
+            x
+            for r in results
+            if r["backend"] == backend and not r["error"]
+            for x in r["samples"].get("raw", [])
+        ]
+        return float(np.median(s) / np.median(w)) if s and w else None
+
+    def med(r, key):
+        return None if r is None or r.get(key) is None else r[key]["median_us"]
+
+    di = "double_integrator"
+    rows = [
+        ("controller step, closed-form (paper DI) [us]", med(case(di, "closed-form"), "step"), 20.0, "<="),
+        ("controller step, osqp (paper DI) [us]", med(case(di, "osqp"), "step"), 50.0, "<="),
+        ("filter/raw, osqp (all streams)", agg_ratio("osqp"), 1.5, "<="),
+        ("filter/raw, clarabel (all streams)", agg_ratio("clarabel"), 1.5, "<="),
+        ("closed-form filter call (paper DI) [us]", med(case(di, "closed-form"), "solve"), 5.0, "<="),
+    ]
+    sims = extra.get("sim_100s", {})
+    if sims:
+        rows.append(
+            (
+                "100 s DI sim, osqp (explicit nominal) / explicit",
+                sims["osqp_explicit_nominal"]["ratio_to_explicit"],
+                1.5,
+                "<=",
+            )
+        )
+        rows.append(
+            (
+                "100 s DI sim, osqp (naive nominal) / explicit",
+                sims["osqp_naive_nominal"]["ratio_to_explicit"],
+                1.5,
+                "<=",
+            )
+        )
+    for name, b in extra.get("batch", {}).items():
+        rows.append((f"filter_batch closed-form, N={b['n']}, {name} [QPs/s]", b["qps_per_s"], 1e6, ">="))
+    out = []
+    for label, value, target, op in rows:
+        met = None if value is None else (value <= target if op == "<=" else value >= target)
+        out.append(dict(target=label, value=value, bound=f"{op} {target:g}", met=met))
+    return out
+
+
+# ---------------------------------------------------------------------------
+# Orchestration, table, JSON, plot
+# ---------------------------------------------------------------------------
+def _versions() -> dict:
+    from importlib import metadata
+
+    out = {}
+    for name in BENCH_PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def _machine() -> dict:
+    return dict(
+        platform=platform.platform(),
+        machine=platform.machine(),
+        processor=platform.processor(),
+        cpu_count=os.cpu_count(),
+        python=sys.version.split()[0],
+        implementation=platform.python_implementation(),
+    )
+
+
+def _aggregate(results: list[dict]) -> list[dict]:
+    """One row per (system, backend): medians and p99 over every stream, worst accuracy, sums of counts."""
+    rows = []
+    keys = []
+    for r in results:
+        k = (r["system"], r["backend"])
+        if k not in keys:
+            keys.append(k)
+    for system, backend in keys:
+        rs = [r for r in results if r["system"] == system and r["backend"] == backend and not r["error"]]
+        if not rs:
+            continue
+
+        def cat(key, rs=rs):
+            return [x for r in rs for x in r["samples"].get(key, [])]
+
+        solve, raw, step = stats(cat("solve")), stats(cat("raw")), stats(cat("step"))
+        sims = [r["sim"] for r in rs if "sim" in r]
+        has_qp = backend is not None
+        rows.append(
+            dict(
+                system=system,
+                backend=backend or "explicit",
+                streams=len(rs),
+                qps=sum(r["qps"] for r in rs),
+                solved=sum(r.get("solved", 0) for r in rs) if has_qp else None,
+                solve=solve,
+                raw=raw,
+                step=step,
+                ratio=(solve["median_us"] / raw["median_us"]) if has_qp and raw["n"] and solve["n"] else None,
+                raw_kind=rs[0].get("raw_kind"),
+                max_violation=max(r["max_violation"] for r in rs) if has_qp else None,
+                max_violation_solver=(
+                    max((r["max_violation_solver"] or 0.0) for r in rs)
+                    if has_qp and any(r["max_violation_solver"] is not None for r in rs)
+                    else None
+                ),
+                max_deviation=max(r["max_deviation"] for r in rs) if has_qp else None,
+                failures=sum(r["failures"] for r in rs) if has_qp else None,
+                fallbacks=sum(r["fallbacks"] for r in rs) if has_qp else None,
+                sim_wall_time=sum(s["wall_time"] for s in sims) if sims else None,
+                sim_fallbacks=sum(s["fallbacks"] for s in sims) if sims else None,
+            )
+        )
+    return rows
+
+
+def run_bench(
+    *,
+    quick: bool = False,
+    random_scenes: int | None = None,
+    seed: int = 0,
+    backends=None,
+    workers: int = 1,
+    scheduler: str | None = None,
+    executor=None,
+    progress: bool = True,
+    targets: bool = True,
+) -> dict:
+    """Run the benchmark and return the report (the ``--json`` content, plus latency samples).
+
+    Parameters
+    ----------
+    quick : bool
+        The short profile (< 20 s): one random scene, 150 QPs per stream, short simulations.
+    random_scenes : int, optional
+        Seeded random scenes besides the paper's (``seed``, ``seed + 1``, ...).
+    backends : list of str, optional
+        Default: every installed backend (:func:`mininav.available_solvers`), plus the explicit law.
+    workers, scheduler, executor
+        Where the cases run (:func:`mininav.sweep.sweep`); ``workers=1`` (default) runs them here,
+        which is what the timings want.
+    progress : bool
+        Progress bar on stderr.
+    targets : bool
+        Also measure the issue's targets (100 s simulation, ``filter_batch``, cost of ``d``).
+    """
+    from .solvers import available_solvers
+
+    start = time.perf_counter()
+    prof = dict(_QUICK if quick else _FULL)
+    n_random = prof["random_scenes"] if random_scenes is None else int(random_scenes)
+    if n_random < 0:
+        raise InvalidArgumentError(f"random_scenes must be >= 0, got {random_scenes!r}")
+    scenes = ["paper"] + [seed + i for i in range(n_random)]
+    names = [None] + (available_solvers() if backends is None else list(backends))
+    systems = ("double_integrator", "extended_unicycle")
+    grid = cases(scenes, systems, names)
+    task = partial(
+        bench_case, qps=prof["qps"], reps=prof["reps"], stream_t=prof["stream_t"], sim_t=prof["sim_t"]
+    )
+    results = run_cases(
+        grid,
+        task=task,
+        workers=None if (executor or scheduler) else workers,
+        executor=executor,
+        scheduler=scheduler,
+        progress=progress,
+        label="mininav bench",
+    )
+    extra: dict = {}
+    if targets:
+        bar = ProgressBar(3, "targets", enabled=progress)
+        extra["sim_100s"] = sim_ratio(100.0)
+        bar.update(note="100 s simulations")
+        extra["batch"] = batch_rate(prof["batch_n"], seed)
+        bar.update(note="filter_batch")
+        extra["level_cost"] = level_cost(seed, prof["circles"], prof["points"])
+        bar.update(note="cost of d")
+        bar.close()
+    report = dict(
+        mininav_bench=1,
+        quick=bool(quick),
+        seed=int(seed),
+        scenes=[str(s) for s in scenes],
+        systems=list(systems),
+        backends=[b or "explicit" for b in names],
+        profile=dict(
+            qps_per_stream=prof["qps"], reps=prof["reps"], stream_t=prof["stream_t"], sim_t=prof["sim_t"]
+        ),
+        workers=workers,
+        scheduler=scheduler,
+        machine=_machine(),
+        versions=_versions(),
+        summary=_aggregate(results),
+        targets=_targets(results, extra) if targets else [],
+        extra=extra,
+        cases=[{k: v for k, v in r.items() if k != "samples"} for r in results],
+        errors=[
+            dict(case=f"{r['scene']}/{r['system']}/{r['backend']}", error=r["error"])
+            for r in results
+            if r["error"]
+        ],
+    )
+    report["wall_time"] = time.perf_counter() - start
+    report["_samples"] = {(r["system"], r["backend"] or "explicit"): r.get("samples", {}) for r in results}
+    return report
+
+
+def _fmt(v, spec=".1f", none="-"):
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return none
+    return format(v, spec)
+
+
+def format_table(report: dict) -> str:
+    """The report as a terminal table (latencies in [us], medians unless marked p99)."""
+    lines = []
+    prof = report["profile"]
+    lines.append(
+        f"mininav bench{' --quick' if report['quick'] else ''}: scenes {', '.join(report['scenes'])}; "
+        f"{prof['qps_per_stream']} QPs per stream x {prof['reps']} repeats; latencies in us"
+    )
+    head = (
+        f"{'backend':<19}{'QPs':>6}{'solve':>8}{'p99':>8}{'raw':>8}{'f/raw':>7}{'viol':>9}{'dev':>9}"
+        f"{'fail':>5}{'fb':>4}{'step':>8}{'sim s':>7}"
+    )
+    for system in report["systems"]:
+        rows = [r for r in report["summary"] if r["system"] == system]
+        if not rows:
+            continue
+        lines.append("")
+        lines.append(f"{system} (sim: paper scene, {prof['sim_t'][system]:g} s)")
+        lines.append(head)
+        for r in rows:
+            viol = r["max_violation_solver"] if r["max_violation_solver"] is not None else r["max_violation"]
+            lines.append(
+                f"{r['backend']:<19}{_fmt(r['solved'], 'd'):>6}{_fmt(r['solve']['median_us']):>8}"
+                f"{_fmt(r['solve']['p99_us']):>8}{_fmt(r['raw']['median_us']):>8}{_fmt(r['ratio'], '.2f'):>7}"
+                f"{_fmt(viol, '.1e'):>9}{_fmt(r['max_deviation'], '.1e'):>9}{_fmt(r['failures'], 'd'):>5}"
+                f"{_fmt(r['fallbacks'], 'd'):>4}{_fmt(r['step']['median_us']):>8}"
+                f"{_fmt(r['sim_wall_time'], '.2f'):>7}"
+            )
+    lines.append("")
+    lines.append(
+        "QPs: stream QPs that reach the solver; solve/p99: the filter call; "
+        "raw: the bare native solver on the identical QPs;"
+    )
+    lines.append(
+        "viol: max CLF-row violation of the solver's answer (unit-scaled QP); dev: max |u - u_exact| / "
+        "max(1, |u_exact|);"
+    )
+    lines.append(
+        "fail: solver failures; fb: filter fallbacks; step: ctrl.step; sim s: wall time of the simulation."
+    )
+    if report["targets"]:
+        lines.append("")
+        lines.append("targets")
+        for t in report["targets"]:
+            v = t["value"]
+            shown = "-" if v is None else (f"{v:,.0f}" if abs(v) >= 1e4 else f"{v:.2f}")
+            mark = {True: "met", False: "MISSED", None: "n/a"}[t["met"]]
+            lines.append(f"  {t['target']:<60}{shown:>12}  ({t['bound']})  {mark}")
+        lc = report["extra"].get("level_cost", {})
+        for name, rows in lc.items():
+            parts = [
+                f"{r['circles']}c/{r['points_per_circle']}p: {r['exact_us']:.1f}|{r['sampled_us']:.0f}"
+                for r in rows
+                if r["points_per_circle"] in (45, 720)
+            ]
+            lines.append(f"  cost of d, {name} (exact|sampled us): " + ", ".join(parts))
+    if report["errors"]:
+        lines.append("")
+        for e in report["errors"]:
+            lines.append(f"error in {e['case']}: {e['error']}")
+    lines.append("")
+    lines.append(
+        f"total wall time {report['wall_time']:.1f} s on {report['machine']['cpu_count']} CPUs, "
+        f"python {report['machine']['python']}"
+    )
+    return "\n".join(lines)
+
+
+def plot_latencies(report: dict, path: str) -> None:
+    """Latency distributions per backend (filter call and raw native call), one panel per system."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    samples = report["_samples"]
+    systems = report["systems"]
+    fig, axes = plt.subplots(1, len(systems), figsize=(6.5 * len(systems), 4.5), squeeze=False)
+    for ax, system in zip(axes[0], systems, strict=True):
+        data, labels = [], []
+        for b in report["backends"]:
+            if b == "explicit":
+                continue
+            rows = [s for (sy, bb), s in samples.items() if sy == system and bb == b]
+            for key, tag in (("solve", ""), ("raw", " raw")):
+                vals = [x * 1e6 for s in rows for x in s.get(key, [])]
+                if vals:
+                    data.append(vals)
+                    labels.append(b + tag)
+        if data:
+            ax.boxplot(data, vert=False, whis=(1, 99), showfliers=False)
+            ax.set_yticks(range(1, len(labels) + 1), labels)
+            ax.set_xscale("log")
+        ax.set_xlabel("latency per QP [us] (whiskers: p1-p99)")
+        ax.set_title(system)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the bench's options to the ``mininav bench`` subparser."""
+    parser.add_argument("--quick", action="store_true", help="the short profile (under 20 s)")
+    parser.add_argument(
+        "--json",
+        metavar="PATH",
+        default=None,
+        help="write the machine-readable report (with package versions and machine info)",
+    )
+    parser.add_argument(
+        "--plot",
+        metavar="PATH",
+        default=None,
+        help="write the latency distributions per backend (needs matplotlib)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="local processes for the cases (default 1: this process, the best for timings)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        default=None,
+        help="run the cases on a Dask cluster (pip install 'mininav[dask]')",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first random scene (default 0)")
+    parser.add_argument(
+        "--scenes",
+        type=int,
+        default=None,
+        metavar="N",
+        help="random scenes besides the paper's (default 3; 1 with --quick)",
+    )
+    parser.add_argument(
+        "--backends",
+        default=None,
+        metavar="A,B",
+        help="comma-separated backends (default: every installed one)",
+    )
+    parser.add_argument("--no-targets", action="store_true", help="skip the targets' extra measurements")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+
+
+def run_from_args(args: argparse.Namespace) -> int:
+    """Run ``mininav bench`` from parsed arguments; 0 on success, 1 when a case failed."""
+    if args.workers is not None and args.workers < 1:
+        raise InvalidArgumentError(f"--workers must be >= 1, got {args.workers}")
+    if args.scenes is not None and args.scenes < 0:
+        raise InvalidArgumentError(f"--scenes must be >= 0, got {args.scenes}")
+    backends = None if args.backends is None else [b.strip() for b in args.backends.split(",") if b.strip()]
+    report = run_bench(
+        quick=args.quick,
+        random_scenes=args.scenes,
+        seed=args.seed,
+        backends=backends,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=not args.no_progress,
+        targets=not args.no_targets,
+    )
+    print(format_table(report))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({k: v for k, v in report.items() if not k.startswith("_")}, fh, indent=1)
+        print(f"JSON report written to {args.json}")
+    if args.plot:
+        try:
+            plot_latencies(report, args.plot)
+        except ImportError as exc:
+            print(f"(no figure: {exc}; pip install 'mininav[plot]')")
+        else:
+            print(f"latency figure written to {args.plot}")
+    return 1 if report["errors"] else 0
