@@ -31,6 +31,7 @@ from .info import QuadraticProgram, StepInfo
 from .safety import QuadraticLevel, RadialLevel, SafeLevel, SampledLevel, make_safe_level
 from .simulate import Trajectory, simulate
 from .solvers import available_solvers
+from .sweep import sweep  # the function; the module stays importable as mininav.sweep
 from .systems import ControlAffineSystem, DoubleIntegrator, ExtendedUnicycle, LinearSystem, Unicycle
 
 __version__ = "0.1.0"
@@ -68,5 +69,6 @@ __all__ = [
     "make_safe_level",
     "scenarios",
     "simulate",
+    "sweep",
     "__version__",
 ]
