@@ -32,6 +32,8 @@ def _assert_agree(U, info, ref, infos, rtol=1e-12):
     assert np.allclose(info.V, [i.V for i in infos], rtol=1e-12, atol=0)
 
 
+INSTALLED = mn.available_solvers()
+
 SYSTEMS = [
     pytest.param(mn.DoubleIntegrator(), id="double_integrator"),
     pytest.param(mn.Unicycle(), id="unicycle"),
@@ -154,7 +156,7 @@ def test_a_callable_decay_runs_the_per_state_loop():
 @pytest.mark.parametrize(
     "solver",
     [
-        pytest.param(s, marks=pytest.mark.skipif(s not in mn.available_solvers(), reason=f"{s} not installed"))
+        pytest.param(s, marks=pytest.mark.skipif(s not in INSTALLED, reason=f"{s} not installed"))
         for s in ("osqp", "clarabel", "daqp")
     ],
 )
