@@ -23,9 +23,28 @@ input was computed, and the governor advances ``tau`` on a stale ``V - d``.
 For small ``dt`` the loss of clearance grows roughly linearly in ``dt``
 (the drift ``|x(t) - x_k| = O(dt)``), and past a scene-dependent ``dt``
 the loop goes unstable (the explicit laws have high gains: the LQR's
-``|K| ~ 32`` and the backstepping's ``gain = 20``).  The largest safe ``dt``
-of the paper scenes is measured by ``scripts/sampled_dt.py`` and reported in
-``docs`` / the reliability notes; ``tests/test_sampled.py`` checks the trend.
+``|K| ~ 32`` and the backstepping's ``gain = 20``).
+
+Measured on the paper scenes over their full horizons by
+``python scripts/sampled_dt.py`` (grid scan, then bisection to 2 %).  "Safe":
+clearance > 0 at every row (rows every 0.01 s, inside the holds too) and the
+acceptance's final error reached (0.01 DI, 0.05 EU).  "Tube": ``V <= d``
+still held after it first held (largest grid value).
+
+=================================  ===============  ==============================
+run                                largest safe dt  tube held up to (grid)
+=================================  ===============  ==============================
+DI, explicit LQR                   0.061 s          0.061 s (unstable at 0.0617:
+                                                    the LQR's poles reach -32 1/s)
+DI, PD filtered (osqp)             0.118 s          0.03 s (+2e-3 at 0.05, +0.06
+                                                    at 0.1; diverges at 0.1194)
+EU, explicit backstepping          0.561 s          0.1 s (+0.05 at 0.15)
+EU, go-to-goal filtered (osqp)     0.0296 s         0.02 s (at 0.03 no collision,
+                                                    but the loop stalls off goal)
+=================================  ===============  ==============================
+
+``tests/test_sampled.py`` checks the hold, the convergence to the continuous
+loop as ``dt -> 0``, and the trend of the margin with ``dt``.
 """
 
 from __future__ import annotations
