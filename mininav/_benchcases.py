@@ -29,7 +29,8 @@ def record_stream(scene, system: str, t_final: float, n_qps: int) -> tuple:
 
     The closed loop is simulated with the closed-form filter around the
     scene's naive nominal (eqs. 17-19, Remark 5); at ``n_qps`` evenly spaced
-    output samples the controller is stepped with its filter call captured.
+    output samples the controller is stepped with its filter call captured
+    (the row relaxation the controller applies near ``V = 0`` included).
     ``u_ref`` is the closed form's answer: the exact projection.
     """
     from .simulate import simulate
@@ -55,8 +56,12 @@ def record_stream(scene, system: str, t_final: float, n_qps: int) -> tuple:
         for i in idx:
             captured.clear()
             t, x, tau = float(traj.t[i]), traj.x[i].copy(), float(traj.tau[i])
-            u, *_ = ctrl._control(t, x, tau)
-            args = tuple(np.array(a, copy=True) if isinstance(a, np.ndarray) else a for a in captured[0])
+            ctrl._control(t, x, tau)
+            if captured:
+                args = tuple(np.array(a, copy=True) if isinstance(a, np.ndarray) else a for a in captured[0])
+            else:  # the controller skipped its filter here (or does not call it by attribute)
+                V, grad, u_ze = ctrl.certificate.evaluate(x, ctrl.path(tau))
+                args = (x, np.asarray(ctrl.nominal(t, x), dtype=float), V, grad, u_ze)
             out = real(*args)
             stream.append((t, x, tau, args, np.array(out[0]), out[1]))
     finally:

@@ -18,6 +18,7 @@ import gc
 import sys
 import time
 from contextlib import contextmanager
+from functools import partial
 
 import numpy as np
 
@@ -79,7 +80,14 @@ def _osqp(backend, data):
             np.array([0.0]),
             **backend.settings,
         )
-    update, solve = s.update, s.solve
+    update = s.update
+    # As the backend calls it: osqp 1.1 warns on every solve() without an explicit raise_error.
+    try:
+        with _quiet_stdout():
+            s.solve(raise_error=False)
+        solve = partial(s.solve, raise_error=False)
+    except TypeError:  # osqp < 1.1
+        solve = s.solve
     prepared = [(q, np.ascontiguousarray(G[0]), h) for q, G, h in data]
 
     def call(i):

@@ -402,7 +402,12 @@ def plot_latencies(report: dict, path: str) -> None:
                     data.append(vals)
                     labels.append(b + tag)
         if data:
-            ax.boxplot(data, vert=False, whis=(1, 99), showfliers=False)
+            horizontal = (
+                {"orientation": "horizontal"}
+                if tuple(int(v) for v in matplotlib.__version__.split(".")[:2]) >= (3, 10)
+                else {"vert": False}
+            )
+            ax.boxplot(data, whis=(1, 99), showfliers=False, **horizontal)
             ax.set_yticks(range(1, len(labels) + 1), labels)
             ax.set_xscale("log")
         ax.set_xlabel("latency per QP [us] (whiskers: p1-p99)")
