@@ -127,12 +127,16 @@ def pd_to_goal(goal, kp: float = 4.0, kd: float = 4.0, dim: int | None = None) -
     return nu
 
 
-def go_to_goal(goal, kv: float = 1.0, kw: float = 2.0, ka: float = 2.0, kq: float = 4.0) -> Callable:
-    """Go-to-goal in the body frame for the extended unicycle.
+def go_to_goal(goal, kv: float = 1.0, kw: float = 2.0, ka: float = 2.0, kq: float = 4.0,
+               radius: float = 0.1) -> Callable:
+    """Go-to-goal in the body frame for the extended unicycle (it ignores the obstacles).
 
-    The desired speed is ``kv`` times the goal's forward offset and the
-    desired turn rate ``kw`` times its bearing; ``a`` and ``q`` track them
-    with gains ``ka`` and ``kq``.
+    With the goal at ``(fwd, lat)`` in the body frame, at distance ``rho``,
+    the desired speed is ``kv fwd`` [m/s] and the desired turn rate
+    ``kw tanh(rho / radius) atan2(lat, fwd)`` [rad/s]: the bearing term fades
+    out within ``radius`` of the goal, where the bearing is ill-defined, so
+    the robot does not spin there.  ``a`` and ``q`` track them with gains
+    ``ka`` and ``kq`` [1/s].
     """
     gx, gy = (float(v) for v in np.asarray(goal, dtype=float))
 
@@ -140,9 +144,8 @@ def go_to_goal(goal, kv: float = 1.0, kw: float = 2.0, ka: float = 2.0, kq: floa
         c, s = math.cos(x[2]), math.sin(x[2])
         ex, ey = gx - x[0], gy - x[1]
         fwd, lat = c * ex + s * ey, -s * ex + c * ey
-        v_des = kv * fwd
-        w_des = kw * math.atan2(lat, fwd) if (fwd or lat) else 0.0
-        return np.array([ka * (v_des - x[3]), kq * (w_des - x[4])])
+        w_des = kw * math.tanh(math.hypot(ex, ey) / radius) * math.atan2(lat, fwd)
+        return np.array([ka * (kv * fwd - x[3]), kq * (w_des - x[4])])
 
     return nu
 
