@@ -66,4 +66,4 @@ nav:
       - Systems and certificates: api/systems.md
       - Geometry and safe levels: api/geometry.md
       - QP filter and solvers: api/filter.md
-      - Scenes, plotting, errors: api/misc.md
+      - Scenes, sweeps, plotting, errors, benchmark: api/misc.md
