@@ -12,6 +12,7 @@ from __future__ import annotations
 import time
 import warnings
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
@@ -97,7 +98,8 @@ def stats(samples) -> dict:
 def bench_case(case, *, qps: int, reps: int, stream_t: dict, sim_t: dict, sim_scenes=("paper",)) -> dict:
     """Measure ``case.backend`` on the stream of ``case``'s scene (the task of :func:`run_bench`).
 
-    Returns plain summaries (``solve``, ``raw``, ``step``: latency stats in
+    Returns plain summaries (``solve``, ``raw``, ``step`` - over the samples
+    whose QP reaches the solver - and ``step_all``: latency stats in
     [us]; ``ratio``; ``max_violation``; ``max_deviation``; ``failures``;
     ``fallbacks``; ``sim``) and the latency samples [s] under ``samples``.
     """
@@ -107,8 +109,12 @@ def bench_case(case, *, qps: int, reps: int, stream_t: dict, sim_t: dict, sim_sc
     steps = [(t, x, tau) for t, x, tau, *_ in stream]
     out_samples: dict = {}
     step_t = time_calls(ctrl.step, steps, reps)
-    out["step"] = stats(step_t)
-    out_samples["step"] = step_t.tolist()
+    # The steps at the samples whose QP reaches the solver (the rest return the nominal unsolved).
+    solving = np.tile([st not in ("unchanged", "vacuous") for *_, st in stream], reps)
+    out["step"] = stats(step_t[solving])
+    out["step_all"] = stats(step_t)
+    out_samples["step"] = step_t[solving].tolist()
+    out_samples["step_all"] = step_t.tolist()
     if case.backend is not None:
         out.update(_filter_measures(ctrl, stream, reps, out_samples))
     if case.scene in sim_scenes:
@@ -243,10 +249,11 @@ def batch_rate(n: int, seed: int) -> dict:
     out = {}
     for name in ("double_integrator", "extended_unicycle"):
         sc = scenarios.paper(name)
-        filt = MinimallyInvasiveFilter(sc.system, solver="closed-form")
-        X = sc.x0 + 0.3 * rng.standard_normal((n, sc.system.n))
+        system: Any = sc.system
+        filt = MinimallyInvasiveFilter(system, solver="closed-form")
+        X = sc.x0 + 0.3 * rng.standard_normal((n, system.n))
         Ze = sc.path(rng.uniform(0, sc.path.length, n))
-        U = 2.0 * rng.standard_normal((n, sc.system.m))
+        U = 2.0 * rng.standard_normal((n, system.m))
         times = []
         for _ in range(7):
             t0 = time.perf_counter()
@@ -276,7 +283,8 @@ def level_cost(seed: int, circles=(1, 4, 13, 40, 120), points=(45, 180, 720), bu
     out: dict = {}
     for name in ("double_integrator", "extended_unicycle"):
         sc = scenarios.paper(name)
-        cert = sc.system.default_certificate()
+        system: Any = sc.system
+        cert = system.default_certificate()
         x, ze = sc.x0, np.array([0.5, 0.5])
         rows = []
         for k in circles:

@@ -36,6 +36,7 @@ import platform
 import sys
 import time
 from functools import partial
+from typing import Any
 
 import numpy as np
 
@@ -56,17 +57,17 @@ __all__ = [
 #: Packages whose versions go into the JSON report.
 BENCH_PACKAGES = ("mininav", "numpy", "scipy", "osqp", "clarabel", "daqp", "qpsolvers", "dask", "distributed")
 
-_FULL = dict(
+_FULL: dict[str, Any] = dict(
     random_scenes=3,
     qps=600,
     reps=3,
     stream_t={"double_integrator": 30.0, "extended_unicycle": 30.0},
-    sim_t={"double_integrator": 60.0, "extended_unicycle": 60.0},
+    sim_t={"double_integrator": 60.0, "extended_unicycle": 30.0},
     batch_n=10_000,
     circles=(1, 4, 13, 40, 120),
     points=(45, 180, 720),
 )
-_QUICK = dict(
+_QUICK: dict[str, Any] = dict(
     random_scenes=1,
     qps=120,
     reps=2,
@@ -108,8 +109,13 @@ def _targets(results: list[dict], extra: dict) -> list[dict]:
 
     di = "double_integrator"
     rows = [
-        ("controller step, closed-form (paper DI) [us]", med(case(di, "closed-form"), "step"), 20.0, "<="),
-        ("controller step, osqp (paper DI) [us]", med(case(di, "osqp"), "step"), 50.0, "<="),
+        (
+            "controller step solving a QP, closed-form (paper DI) [us]",
+            med(case(di, "closed-form"), "step"),
+            20.0,
+            "<=",
+        ),
+        ("controller step solving a QP, osqp (paper DI) [us]", med(case(di, "osqp"), "step"), 50.0, "<="),
         ("filter/raw, osqp (all streams)", agg_ratio("osqp"), 1.5, "<="),
         ("filter/raw, clarabel (all streams)", agg_ratio("clarabel"), 1.5, "<="),
         ("closed-form filter call (paper DI) [us]", med(case(di, "closed-form"), "solve"), 5.0, "<="),
@@ -147,7 +153,7 @@ def _targets(results: list[dict], extra: dict) -> list[dict]:
 def _versions() -> dict:
     from importlib import metadata
 
-    out = {}
+    out: dict[str, str | None] = {}
     for name in BENCH_PACKAGES:
         try:
             out[name] = metadata.version(name)
@@ -184,6 +190,7 @@ def _aggregate(results: list[dict]) -> list[dict]:
             return [x for r in rs for x in r["samples"].get(key, [])]
 
         solve, raw, step = stats(cat("solve")), stats(cat("raw")), stats(cat("step"))
+        step_all = stats(cat("step_all"))
         sims = [r["sim"] for r in rs if "sim" in r]
         has_qp = backend is not None
         rows.append(
@@ -196,6 +203,7 @@ def _aggregate(results: list[dict]) -> list[dict]:
                 solve=solve,
                 raw=raw,
                 step=step,
+                step_all=step_all,
                 ratio=(solve["median_us"] / raw["median_us"]) if has_qp and raw["n"] and solve["n"] else None,
                 raw_kind=rs[0].get("raw_kind"),
                 max_violation=max(r["max_violation"] for r in rs) if has_qp else None,
@@ -247,7 +255,7 @@ def run_bench(
     from .solvers import available_solvers
 
     start = time.perf_counter()
-    prof = dict(_QUICK if quick else _FULL)
+    prof: dict[str, Any] = dict(_QUICK if quick else _FULL)
     n_random = prof["random_scenes"] if random_scenes is None else int(random_scenes)
     if n_random < 0:
         raise InvalidArgumentError(f"random_scenes must be >= 0, got {random_scenes!r}")
@@ -324,6 +332,9 @@ def format_table(report: dict) -> str:
         f"{'backend':<19}{'QPs':>6}{'solve':>8}{'p99':>8}{'raw':>8}{'f/raw':>7}{'viol':>9}{'dev':>9}"
         f"{'fail':>5}{'fb':>4}{'step':>8}{'sim s':>7}"
     )
+    if (report["workers"] or 1) > 1 or report["scheduler"]:
+        where = report["scheduler"] or f"{report['workers']} local processes"
+        lines.append(f"(cases ran in parallel on {where}: latencies include their contention)")
     for system in report["systems"]:
         rows = [r for r in report["summary"] if r["system"] == system]
         if not rows:
@@ -350,7 +361,8 @@ def format_table(report: dict) -> str:
         "max(1, |u_exact|);"
     )
     lines.append(
-        "fail: solver failures; fb: filter fallbacks; step: ctrl.step; sim s: wall time of the simulation."
+        "fail: solver failures; fb: filter fallbacks; step: ctrl.step at the samples whose QP reaches the "
+        "solver; sim s: wall time of the simulation."
     )
     if report["targets"]:
         lines.append("")

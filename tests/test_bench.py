@@ -113,8 +113,8 @@ def test_targets_cover_the_issue():
     )
     labels = " | ".join(t["target"] for t in report["targets"])
     for key in (
-        "step, closed-form",
-        "step, osqp",
+        "step solving a QP, closed-form",
+        "step solving a QP, osqp",
         "filter/raw, osqp",
         "filter/raw, clarabel",
         "closed-form filter call",
