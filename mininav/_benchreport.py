@@ -1,0 +1,122 @@
+"""The outputs of ``mininav bench``: the terminal table and the latency figure (see :mod:`mininav.bench`)."""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["format_table", "plot_latencies"]
+
+
+def _fmt(v, spec=".1f", none="-"):
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return none
+    return format(v, spec)
+
+
+def format_table(report: dict) -> str:
+    """The report as a terminal table (latencies in [us], medians unless marked p99)."""
+    lines = []
+    prof = report["profile"]
+    lines.append(
+        f"mininav bench{' --quick' if report['quick'] else ''}: scenes {', '.join(report['scenes'])}; "
+        f"{prof['qps_per_stream']} QPs per stream x {prof['reps']} repeats; latencies in us"
+    )
+    head = (
+        f"{'backend':<19}{'QPs':>6}{'solve':>8}{'p99':>8}{'raw':>8}{'f/raw':>7}{'viol':>9}{'dev':>9}"
+        f"{'fail':>5}{'fb':>4}{'step':>8}{'sim s':>7}"
+    )
+    if (report["workers"] or 1) > 1 or report["scheduler"]:
+        where = report["scheduler"] or f"{report['workers']} local processes"
+        lines.append(f"(cases ran in parallel on {where}: latencies include their contention)")
+    for system in report["systems"]:
+        rows = [r for r in report["summary"] if r["system"] == system]
+        if not rows:
+            continue
+        lines.append("")
+        lines.append(f"{system} (sim: paper scene, {prof['sim_t'][system]:g} s)")
+        lines.append(head)
+        for r in rows:
+            viol = r["max_violation_solver"] if r["max_violation_solver"] is not None else r["max_violation"]
+            lines.append(
+                f"{r['backend']:<19}{_fmt(r['solved'], 'd'):>6}{_fmt(r['solve']['median_us']):>8}"
+                f"{_fmt(r['solve']['p99_us']):>8}{_fmt(r['raw']['median_us']):>8}{_fmt(r['ratio'], '.2f'):>7}"
+                f"{_fmt(viol, '.1e'):>9}{_fmt(r['max_deviation'], '.1e'):>9}{_fmt(r['failures'], 'd'):>5}"
+                f"{_fmt(r['fallbacks'], 'd'):>4}{_fmt(r['step']['median_us']):>8}"
+                f"{_fmt(r['sim_wall_time'], '.2f'):>7}"
+            )
+    lines.append("")
+    lines.append(
+        "QPs: stream QPs that reach the solver; solve/p99: the filter call; "
+        "raw: the bare native solver on the identical QPs;"
+    )
+    lines.append(
+        "viol: max CLF-row violation of the solver's answer (unit-scaled QP); dev: max |u - u_exact| / "
+        "max(1, |u_exact|);"
+    )
+    lines.append(
+        "fail: solver failures; fb: filter fallbacks; step: ctrl.step at the samples whose QP reaches the "
+        "solver; sim s: wall time of the simulation."
+    )
+    if report["targets"]:
+        lines.append("")
+        lines.append("targets")
+        for t in report["targets"]:
+            v = t["value"]
+            shown = "-" if v is None else (f"{v:,.0f}" if abs(v) >= 1e4 else f"{v:.2f}")
+            mark = {True: "met", False: "MISSED", None: "n/a"}[t["met"]]
+            lines.append(f"  {t['target']:<60}{shown:>12}  ({t['bound']})  {mark}")
+        lc = report["extra"].get("level_cost", {})
+        for name, rows in lc.items():
+            parts = [
+                f"{r['circles']}c/{r['points_per_circle']}p: {r['exact_us']:.1f}|{r['sampled_us']:.0f}"
+                for r in rows
+                if r["points_per_circle"] in (45, 720)
+            ]
+            lines.append(f"  cost of d, {name} (exact|sampled us): " + ", ".join(parts))
+    if report["errors"]:
+        lines.append("")
+        for e in report["errors"]:
+            lines.append(f"error in {e['case']}: {e['error']}")
+    lines.append("")
+    lines.append(
+        f"total wall time {report['wall_time']:.1f} s on {report['machine']['cpu_count']} CPUs, "
+        f"python {report['machine']['python']}"
+    )
+    return "\n".join(lines)
+
+
+def plot_latencies(report: dict, path: str) -> None:
+    """Latency distributions per backend (filter call and raw native call), one panel per system."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    samples = report["_samples"]
+    systems = report["systems"]
+    fig, axes = plt.subplots(1, len(systems), figsize=(6.5 * len(systems), 4.5), squeeze=False)
+    for ax, system in zip(axes[0], systems, strict=True):
+        data, labels = [], []
+        for b in report["backends"]:
+            if b == "explicit":
+                continue
+            rows = [s for (sy, bb), s in samples.items() if sy == system and bb == b]
+            for key, tag in (("solve", ""), ("raw", " raw")):
+                vals = [x * 1e6 for s in rows for x in s.get(key, [])]
+                if vals:
+                    data.append(vals)
+                    labels.append(b + tag)
+        if data:
+            horizontal = (
+                {"orientation": "horizontal"}
+                if tuple(int(v) for v in matplotlib.__version__.split(".")[:2]) >= (3, 10)
+                else {"vert": False}
+            )
+            ax.boxplot(data, whis=(1, 99), showfliers=False, **horizontal)
+            ax.set_yticks(range(1, len(labels) + 1), labels)
+            ax.set_xscale("log")
+        ax.set_xlabel("latency per QP [us] (whiskers: p1-p99)")
+        ax.set_title(system)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
