@@ -88,19 +88,18 @@ def format_table(report: dict) -> str:
 def plot_latencies(report: dict, path: str) -> None:
     """Latency distributions per backend (filter call and raw native call), one panel per system."""
     import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure  # no pyplot: the caller's backend and figures are left alone
 
     samples = report["_samples"]
     systems = report["systems"]
-    fig, axes = plt.subplots(1, len(systems), figsize=(6.5 * len(systems), 4.5), squeeze=False)
+    fig = Figure(figsize=(6.5 * len(systems), 4.5))
+    axes = fig.subplots(1, len(systems), squeeze=False)
     for ax, system in zip(axes[0], systems, strict=True):
         data, labels = [], []
         for b in report["backends"]:
             if b == "explicit":
                 continue
-            rows = [s for (sy, bb), s in samples.items() if sy == system and bb == b]
+            rows = [s for sy, bb, s in samples if sy == system and bb == b]
             for key, tag in (("solve", ""), ("raw", " raw")):
                 vals = [x * 1e6 for s in rows for x in s.get(key, [])]
                 if vals:
@@ -119,4 +118,3 @@ def plot_latencies(report: dict, path: str) -> None:
         ax.set_title(system)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)

@@ -311,7 +311,7 @@ def run_bench(
         ],
     )
     report["wall_time"] = time.perf_counter() - start
-    report["_samples"] = {(r["system"], r["backend"] or "explicit"): r.get("samples", {}) for r in results}
+    report["_samples"] = [(r["system"], r["backend"] or "explicit", r.get("samples", {})) for r in results]
     return report
 
 
