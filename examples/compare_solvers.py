@@ -3,8 +3,10 @@
 A reference run (the naive PD law filtered by the exact ``closed-form``
 projection) gives a stream of states ``(t, x, tau)``.  Every installed backend
 then filters the same stream: we record how far its input is from the
-closed-form answer (relative), how often the QP was active, and the time of
-one ``ctrl.step`` call; then it runs its own closed loop.  For the timing
+closed-form answer (relative), how often the QP was active, and the median
+time of a ``ctrl.step`` call at the states where it was (elsewhere the
+nominal is returned without a solve, at the same cost for every backend);
+then it runs its own closed loop.  For the timing
 tables of the project, use ``mininav bench``.
 
     python examples/compare_solvers.py           # every backend, 60 s runs
@@ -57,10 +59,12 @@ def main(argv=None) -> int:
         for t, x, tau in stream:
             start = time.perf_counter()
             u, _, info = ctrl.step(t, x, tau)
-            times.append(time.perf_counter() - start)
+            elapsed = time.perf_counter() - start
             us.append(u)
-            active += info.active
             fallbacks += info.fallback
+            if info.active:  # the QP changed the nominal: the backend did the work
+                times.append(elapsed)
+                active += 1
         us = np.array(us)
         scale = np.maximum(np.linalg.norm(u_ref, axis=1), 1e-9)
         rel = float(np.max(np.linalg.norm(us - u_ref, axis=1) / scale))
@@ -68,7 +72,7 @@ def main(argv=None) -> int:
         rows.append(
             dict(
                 name=name,
-                step_us=1e6 * float(np.median(times)),
+                step_us=1e6 * float(np.median(times)) if times else float("nan"),
                 rel=rel,
                 active=active / len(stream),
                 fallbacks=fallbacks,
@@ -79,12 +83,12 @@ def main(argv=None) -> int:
         )
 
     print(
-        f"\n{'backend':>22} | step [us] | max rel. diff to closed-form | row active | fallbacks | "
-        f"min clearance | final error | sim wall [s]"
+        f"\n{'backend':>22} | step [us] (row active) | max rel. diff to closed-form | row active | "
+        f"fallbacks | min clearance | final error | sim wall [s]"
     )
     for r in rows:
         print(
-            f"{r['name']:>22} | {r['step_us']:9.1f} | {r['rel']:28.1e} | {100 * r['active']:9.0f}% | "
+            f"{r['name']:>22} | {r['step_us']:22.1f} | {r['rel']:28.1e} | {100 * r['active']:9.0f}% | "
             f"{r['fallbacks']:9d} | {r['clearance']:13.3f} | {r['error']:11.1e} | {r['wall']:12.2f}"
         )
 
@@ -98,8 +102,11 @@ def main(argv=None) -> int:
     ax_t.set_yticks(y, names)
     ax_t.invert_yaxis()
     ax_t.margins(x=0.15)
-    ax_t.set_xlabel("median ctrl.step() time [us]")
-    ax_t.set_title(f"time per control step, {len(stream)} states", fontsize=10)
+    ax_t.set_xlabel("median ctrl.step() time where the CLF row is active [us]")
+    n_active = int(round(rows[0]["active"] * len(stream))) if rows else 0
+    ax_t.set_title(
+        f"time per control step that solves the QP ({n_active} of {len(stream)} states)", fontsize=10
+    )
     ax_t.grid(alpha=0.3, axis="x", which="both")
     bars = ax_r.barh(y, [max(r["rel"], 1e-16) for r in rows], color="tab:orange")
     ax_r.bar_label(
