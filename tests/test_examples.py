@@ -62,7 +62,12 @@ def test_example_quick_mode_writes_png(name, tmp_path):
     """Opt-in (``-m slow``): .ci/extra runs every example's quick mode anyway."""
     out = tmp_path / f"{name}.png"
     env = dict(os.environ, MPLBACKEND="Agg")
-    run = subprocess.run([sys.executable, str(EXAMPLES / f"{name}.py"), "--quick", "--out", str(out)],
-                         capture_output=True, text=True, env=env, timeout=300)
+    run = subprocess.run(
+        [sys.executable, str(EXAMPLES / f"{name}.py"), "--quick", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stdout + run.stderr
     assert out.stat().st_size > 10_000

@@ -133,8 +133,9 @@ def test_plot_comparison_marks_the_collision_of_the_unfiltered_run(di_run, tmp_p
     z = np.column_stack([np.linspace(-0.25, 5.0, 51), np.linspace(0.25, 1.0, 51)])
     naive = type("Run", (), dict(t=t, z=z, clearance=scene.obstacles.distance(z)))()
     assert naive.clearance.min() < 0
-    fig = plot_comparison([(naive, ctrl), (safe, ctrl)], path=tmp_path / "cmp.png",
-                          labels=["naive", "filtered"])
+    fig = plot_comparison(
+        [(naive, ctrl), (safe, ctrl)], path=tmp_path / "cmp.png", labels=["naive", "filtered"]
+    )
     assert (tmp_path / "cmp.png").stat().st_size > 10_000
     left, right = fig.axes[1], fig.axes[2]
     assert "collides" in left.get_title() and "safe" in right.get_title()
