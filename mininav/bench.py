@@ -70,9 +70,9 @@ _FULL: dict[str, Any] = dict(
 )
 _QUICK: dict[str, Any] = dict(
     random_scenes=1,
-    qps=120,
+    qps=100,
     reps=2,
-    stream_t={"double_integrator": 20.0, "extended_unicycle": 10.0},
+    stream_t={"double_integrator": 15.0, "extended_unicycle": 8.0},
     sim_t={"double_integrator": 10.0, "extended_unicycle": 3.0},
     batch_n=10_000,
     circles=(1, 13, 120),
