@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import math
+import numbers
 import os
 import sys
 import time
@@ -89,7 +90,7 @@ def _scenario(scene, system):
 def _check_scene(scene):
     if scene == "paper":
         return scene
-    if isinstance(scene, bool) or not isinstance(scene, int) or scene < 0:
+    if isinstance(scene, bool) or not isinstance(scene, numbers.Integral) or scene < 0:
         raise InvalidArgumentError(
             f"scenes must hold 'paper' or non-negative integer seeds of random_scene, got {scene!r}"
         )
