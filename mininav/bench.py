@@ -41,7 +41,7 @@ import numpy as np
 
 from ._benchcases import batch_rate, bench_case, level_cost, record_stream, sim_ratio, stats
 from ._benchreport import format_table, plot_latencies
-from .errors import InvalidArgumentError
+from .errors import InvalidArgumentError, MininavError
 from .sweep import ProgressBar, cases, run_cases
 
 __all__ = [
@@ -361,22 +361,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run_from_args(args: argparse.Namespace) -> int:
-    """Run ``mininav bench`` from parsed arguments; 0 on success, 1 when a case failed."""
-    if args.workers is not None and args.workers < 1:
-        raise InvalidArgumentError(f"--workers must be >= 1, got {args.workers}")
-    if args.scenes is not None and args.scenes < 0:
-        raise InvalidArgumentError(f"--scenes must be >= 0, got {args.scenes}")
-    backends = None if args.backends is None else [b.strip() for b in args.backends.split(",") if b.strip()]
-    report = run_bench(
-        quick=args.quick,
-        random_scenes=args.scenes,
-        seed=args.seed,
-        backends=backends,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        progress=not args.no_progress,
-        targets=not args.no_targets,
-    )
+    """Run ``mininav bench`` from parsed arguments.
+
+    Returns 0 on success, 1 when a case failed, 2 on a bad option (the
+    message goes to stderr).
+    """
+    try:
+        if args.workers is not None and args.workers < 1:
+            raise InvalidArgumentError(f"--workers must be >= 1, got {args.workers}")
+        if args.scenes is not None and args.scenes < 0:
+            raise InvalidArgumentError(f"--scenes must be >= 0, got {args.scenes}")
+        backends = (
+            None if args.backends is None else [b.strip() for b in args.backends.split(",") if b.strip()]
+        )
+        report = run_bench(
+            quick=args.quick,
+            random_scenes=args.scenes,
+            seed=args.seed,
+            backends=backends,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=not args.no_progress,
+            targets=not args.no_targets,
+        )
+    except MininavError as exc:
+        print(f"mininav bench: error: {exc}", file=sys.stderr)
+        return 2
     print(format_table(report))
     if args.json:
         with open(args.json, "w") as fh:

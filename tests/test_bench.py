@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -181,11 +182,14 @@ def test_the_command_line_writes_json_and_a_plot(tmp_path, capsys):
 @pytest.mark.parametrize(
     "argv, match",
     [
-        (["--workers", "0"], "--workers must be >= 1"),
-        (["--scenes", "-2"], "--scenes must be >= 0"),
-        (["--backends", "nosuch"], "backends must hold installed solvers"),
+        (["--workers", "0"], "--workers must be >= 1, got 0"),
+        (["--scenes", "-2"], "--scenes must be >= 0, got -2"),
+        (["--backends", "nosuch"], "backends must hold installed solvers .* got 'nosuch'"),
+        (["--scheduler", "localhost"], "scheduler must be a Dask scheduler address"),
     ],
 )
-def test_bad_options_name_the_option(argv, match):
-    with pytest.raises(mn.InvalidArgumentError, match=match):
-        main(["bench", "--quick", "--no-targets", "--no-progress"] + argv)
+def test_bad_options_name_the_option(argv, match, capsys):
+    assert main(["bench", "--quick", "--no-targets", "--no-progress"] + argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mininav bench: error: ")
+    assert re.search(match, err)
