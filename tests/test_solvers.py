@@ -43,7 +43,9 @@ def eu_state(draw):
     if draw(st.booleans()):
         r = draw(st.floats(1e-4, 1e-2))
         off = r * np.array([draw(st.floats(-1, 1)), draw(st.floats(-1, 1))])
-        x = np.r_[ze + off, draw(st.floats(-np.pi, np.pi)), r * draw(st.floats(-1, 1)), r * draw(st.floats(-1, 1))]
+        x = np.r_[
+            ze + off, draw(st.floats(-np.pi, np.pi)), r * draw(st.floats(-1, 1)), r * draw(st.floats(-1, 1))
+        ]
         nu = r * draw(vec2)
     else:
         x = np.r_[draw(coord), draw(coord), draw(st.floats(-np.pi, np.pi)), draw(coord), draw(coord)]
@@ -184,16 +186,22 @@ def test_closed_form_refuses_bounds(double_integrator):
 
 
 def test_unknown_solver_lists_installed(double_integrator):
-    with pytest.raises(InvalidArgumentError, match=r"solver must be one of 'closed-form', 'osqp'.*got 'gurobi-ish'"):
+    with pytest.raises(
+        InvalidArgumentError, match=r"solver must be one of 'closed-form', 'osqp'.*got 'gurobi-ish'"
+    ):
         mn.MinimallyInvasiveFilter(double_integrator, solver="gurobi-ish")
-    with pytest.raises(SolverNotInstalledError, match=r"qpsolvers has no installed solver 'nope'; installed: .*osqp"):
+    with pytest.raises(
+        SolverNotInstalledError, match=r"qpsolvers has no installed solver 'nope'; installed: .*osqp"
+    ):
         mn.MinimallyInvasiveFilter(double_integrator, solver="qpsolvers:nope")
 
 
 def test_missing_backend_names_its_extra(double_integrator, monkeypatch):
     monkeypatch.delitem(solvers._REGISTRY, "daqp")
     assert "daqp" not in mn.available_solvers()
-    with pytest.raises(SolverNotInstalledError, match=r"solver='daqp' is not installed: pip install 'mininav\[daqp\]'"):
+    with pytest.raises(
+        SolverNotInstalledError, match=r"solver='daqp' is not installed: pip install 'mininav\[daqp\]'"
+    ):
         mn.MinimallyInvasiveFilter(double_integrator, solver="daqp")
 
 
@@ -202,7 +210,9 @@ def test_available_solvers_lists_qpsolvers():
 
     names = mn.available_solvers()
     assert names[0] == "closed-form" and "osqp" in names
-    assert [n for n in names if n.startswith("qpsolvers:")] == [f"qpsolvers:{n}" for n in qpsolvers.available_solvers]
+    assert [n for n in names if n.startswith("qpsolvers:")] == [
+        f"qpsolvers:{n}" for n in qpsolvers.available_solvers
+    ]
 
 
 def test_register_backend_rejects_non_backends():

@@ -23,7 +23,9 @@ __all__ = ["QpSolversBackend", "qpsolvers_names", "QPSOLVERS_OPTIONS"]
 #: (relative 1e-6 on the CLF row); the users' ``solver_options`` override them.
 #: ProxSuite can report success at a wrong point unless ``check_duality_gap``.
 QPSOLVERS_OPTIONS: dict[str, dict] = {
-    "osqp": dict(eps_abs=1e-9, eps_rel=1e-9, polishing=True, polish_refine_iter=3, max_iter=10000, raise_error=False),
+    "osqp": dict(
+        eps_abs=1e-9, eps_rel=1e-9, polishing=True, polish_refine_iter=3, max_iter=10000, raise_error=False
+    ),
     "clarabel": dict(tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12),
     "daqp": dict(primal_tol=1e-10),
     "proxqp": dict(eps_abs=1e-10, eps_rel=0.0, check_duality_gap=True),
