@@ -151,7 +151,8 @@ def _filter_measures(ctrl, stream, reps, out_samples) -> dict:
             raise
         if res is None or res.x is None or not res.ok:
             failures += 1
-        records.append((data, res))
+        # A backend may hand back a view of its workspace, which the next solve overwrites.
+        records.append((data, None if res is None or res.x is None else np.array(res.x, dtype=float)))
         return res
 
     setattr(holder, attr, record)
@@ -171,9 +172,9 @@ def _filter_measures(ctrl, stream, reps, out_samples) -> dict:
         viol = max(viol, (float(a @ u) - bh) / max(1.0, float(np.max(np.abs(u)))))
         dev = max(dev, float(np.max(np.abs(u - ref))) / max(1.0, float(np.max(np.abs(ref)))))
     solver_viol = 0.0
-    for (_, G, h, _, _), res in records:
-        if res is not None and res.x is not None:
-            solver_viol = max(solver_viol, float(np.max(G @ np.asarray(res.x, float)[: G.shape[1]] - h)))
+    for (_, G, h, _, _), y in records:
+        if y is not None:
+            solver_viol = max(solver_viol, float(np.max(G @ y[: G.shape[1]] - h)))
     solve_args = [stream[k][3] for k in solved]
     lat = time_calls(filt._filter, solve_args, reps)
     every = time_calls(filt._filter, [s[3] for s in stream], reps)

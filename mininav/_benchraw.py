@@ -153,7 +153,7 @@ def native_replay(filt, records, rows):
     Parameters
     ----------
     filt : MinimallyInvasiveFilter
-    records : list of ((q, G, h, lb, ub), result)
+    records : list of ((q, G, h, lb, ub), solution)
         What the backend received, in order.
     rows : list of (a, bh, nu)
         The normalized rows and nominals of the QPs that needed a solve (the

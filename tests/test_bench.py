@@ -92,7 +92,7 @@ def test_the_raw_baseline_solves_the_identical_qps(solver):
 
     def record(q, G, h, lb=None, ub=None):
         res = real(q, G, h, lb, ub)
-        records.append(((q.copy(), G.copy(), h.copy(), lb, ub), res))
+        records.append(((q.copy(), G.copy(), h.copy(), lb, ub), np.array(res.x)))
         return res
 
     filt._solve = record
@@ -102,10 +102,10 @@ def test_the_raw_baseline_solves_the_identical_qps(solver):
     assert len(records) == sum(s[5] == "modified" for s in stream) > 0
     fn, args, kind = native_replay(filt, records, [])
     assert kind.startswith("native")
-    for (_, res), a in zip(records, args, strict=True):
+    for (_, y), a in zip(records, args, strict=True):
         out = fn(*a)
         x = out[0] if isinstance(out, tuple) else out.x
-        np.testing.assert_allclose(np.asarray(x)[:2], res.x, rtol=1e-6, atol=1e-8)
+        np.testing.assert_allclose(np.asarray(x)[:2], y, rtol=1e-6, atol=1e-8)
 
 
 def test_targets_cover_the_issue():
