@@ -5,13 +5,20 @@ At a state ``x`` and reference ``z_e``::
     u = argmin |u - nu|^2   s.t.   L_g V(x) u <= -alpha3 - L_f V(x)     (CLF row)
                                     lb <= u <= ub                         (optional)
 
-The row is normalized (``|L_g V| = 1``) and the problem scaled to unit size
-before it reaches the backend, so that absolute solver tolerances act as
-relative ones.  Every answer is checked: finite, the row held to ``rtol``
-(relative), the bounds held.  Any failure - an exception, no solution, NaN, a
-failed status, a violated row, the time limit - yields the explicit law
-``u_ze(x)`` and is recorded in :class:`~mininav.StepInfo`; with
-``strict=True`` it raises :class:`~mininav.SolverError` instead.
+A nominal that already satisfies the row (and the bounds) is the QP's unique
+minimizer: it is returned as it is, without a solve (status ``"unchanged"``).
+Otherwise the row is normalized (``|L_g V| = 1``) and the problem scaled to
+unit size before it reaches the backend, so that absolute solver tolerances
+act as relative ones.  Every answer is checked: finite, the right shape, the
+row held to ``rtol`` relative to its terms and to ``|nu|``
+(``a'u - b <= rtol (|L_fV| + |alpha3|)/|L_gV| + rtol (|u| + |b| + |nu|)``),
+the bounds held, the slack nonnegative, within ``time_limit``.  Any failure -
+an exception, no solution, NaN, a misshapen answer, a failed status, a violated
+row or bound, the time limit - yields the explicit law ``u_ze(x)`` and is
+recorded in :class:`~mininav.StepInfo` (``fallback``, ``reason``); with
+``strict=True`` it raises :class:`~mininav.SolverError` instead.  A fallback
+whose explicit law is not finite raises :class:`~mininav.SolverError` too:
+there is then no safe input to return.
 """
 
 from __future__ import annotations
@@ -318,6 +325,7 @@ class MinimallyInvasiveFilter:
         lbl = self._lbl
         if viol <= 0.0 and (lbl is None or self._in_box(nl)):
             return nu.copy(), "unchanged", False, False, None, 0.0, 0.0, viol, 0
+        nnorm = _hypot(*nl)
         t0 = _perf()
         if self._closed:  # the exact projection, inline (no bounds, no slack by construction)
             c = viol * inv_na
@@ -327,7 +335,7 @@ class MinimallyInvasiveFilter:
         else:
             # The solution's size: |u|, delta <= |nu| + |bh| when nu violates the row; when only the
             # box is violated, the box caps it (scaling by a far-away |bh| cost Clarabel accuracy).
-            s = max(abs(bh) if viol > 0.0 else min(abs(bh), self._box_scale), _hypot(*nl)) or 1.0
+            s = max(abs(bh) if viol > 0.0 else min(abs(bh), self._box_scale), nnorm) or 1.0
             inv = 1.0 / s
             q, g0, h = self._q, self._g0, self._h
             for i, v in enumerate(nl):
@@ -374,7 +382,9 @@ class MinimallyInvasiveFilter:
         # A NaN anywhere in u or the slack makes the residual NaN; an infinity makes |u| infinite.
         residual = (sum(map(_mul, lg, ul)) - b) * inv_na - slack
         unorm = _hypot(*ul)
-        tol = self.rtol * (scale * inv_na + unorm + abs(bh))
+        # Relative to the row's terms and to the QP's own scale |nu|: an iterative solver's
+        # error is relative to its data, and |u| << |nu| happens (nu nearly opposite a).
+        tol = self.rtol * (scale * inv_na + unorm + abs(bh) + nnorm)
         if not (_isfinite(residual) and _isfinite(unorm)):
             reason = f"non-finite solution u = {ul}, slack = {slack}"
         elif not ok:

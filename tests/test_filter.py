@@ -66,7 +66,9 @@ def test_acceptance_agreement_osqp_clarabel_closed_form(data):
     for solver in ("osqp", "clarabel"):
         u, info = mn.MinimallyInvasiveFilter(system, solver=solver).solve(x, ze, nu)
         assert not info.fallback
-        np.testing.assert_allclose(u, ref, rtol=1e-5, atol=1e-9 * max(1.0, np.linalg.norm(nu)))
+        # Relative to the size of the problem (|nu|): a component of u may vanish, and an interior
+        # point method is accurate to ~sqrt(tolerance) where the row is only weakly active.
+        assert np.linalg.norm(u - ref) <= 1e-5 * max(np.linalg.norm(ref), np.linalg.norm(nu))
 
 
 def test_build_exposes_the_normalized_qp(double_integrator):

@@ -140,7 +140,8 @@ def _kkt_residual(qp, y):
 @pytest.mark.parametrize("slack", [None, 10.0])
 @pytest.mark.parametrize("system", [mn.DoubleIntegrator(), mn.ExtendedUnicycle()], ids=["DI", "EU"])
 def test_bounded_backends_agree_and_meet_kkt(system, slack):
-    names = [n for n in mn.available_solvers() if n != "closed-form"]
+    real = NATIVE + [f"qpsolvers:{n}" for n in QPSOLVERS]  # not the fault backends other tests register
+    names = [n for n in mn.available_solvers() if n in real]
     assert len(names) >= 3
     filters = {n: mn.MinimallyInvasiveFilter(system, solver=n, bounds=BOUNDS, slack=slack) for n in names}
     rng = np.random.default_rng(7)
