@@ -141,6 +141,15 @@ def _targets(results: list[dict], extra: dict) -> list[dict]:
         )
     for name, b in extra.get("batch", {}).items():
         rows.append((f"filter_batch closed-form, N={b['n']}, {name} [QPs/s]", b["qps_per_s"], 1e6, ">="))
+    for name, lc in extra.get("level_cost", {}).items():
+        # Exact d must not depend on the boundary points: time at the most points / at the fewest.
+        k = max(r["circles"] for r in lc)
+        by_points = {r["points_per_circle"]: r["exact_us"] for r in lc if r["circles"] == k}
+        ratio = by_points[max(by_points)] / by_points[min(by_points)]
+        label = (
+            f"exact d, {name}: time at {max(by_points)} / {min(by_points)} points per circle ({k} circles)"
+        )
+        rows.append((label, ratio, 1.5, "<="))
     out = []
     for label, value, target, op in rows:
         met = None if value is None else (value <= target if op == "<=" else value >= target)

@@ -121,6 +121,8 @@ def test_targets_cover_the_issue():
         "closed-form filter call",
         "100 s DI sim",
         "filter_batch",
+        "exact d, double_integrator",
+        "exact d, extended_unicycle",
     ):
         assert key in labels
     for t in report["targets"]:
