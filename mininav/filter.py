@@ -68,7 +68,10 @@ class MinimallyInvasiveFilter:
         Input box bounds (arrays of length m; ``-inf``/``inf`` allowed).
     slack : float, optional
         Weight ``rho > 0`` of a slack ``delta >= 0`` on the CLF row (cost
-        ``rho delta^2``), for when bounds make the row infeasible.
+        ``rho delta^2``), for when bounds make the row infeasible.  Measured
+        here: OSQP needs ~200 iterations at ``rho = 10``, ~2000 at 100 and does
+        not converge in 4000 at 1e4 (each such step falls back); Clarabel and
+        DAQP are unaffected.
     rtol : float
         Relative tolerance of the post-solve check (1e-6).
     time_limit : float, optional

@@ -100,6 +100,13 @@ class QpSolversBackend(Backend):
         self._E[np.arange(len(self._iub)), self._iub] = 1.0
         self._E[len(self._iub) + np.arange(len(self._ilb)), self._ilb] = -1.0
         self._last = None
+        if self._sparse:
+            # One CSC matrix with a fixed pattern (every entry of G, the nonzeros of the bound
+            # rows), refilled in place: building a new one from a dense array cost ~40 us a call.
+            pattern = np.vstack([np.ones((self.n_rows, k)), self._E])
+            self._Gs = sp.csc_matrix(pattern)
+            cols = np.repeat(np.arange(k), np.diff(self._Gs.indptr))
+            self._gidx = (self._Gs.indices.copy(), cols)
 
     def _problem(self, q, G, h, lb, ub):
         """``(P, q, G, h, lb, ub)`` as handed to ``solve_qp``."""
@@ -112,7 +119,8 @@ class QpSolversBackend(Backend):
         else:
             Gs, hs, lbs, ubs = G, h, None, None
         if self._sparse:
-            Gs = sp.csc_matrix(Gs)
+            self._Gs.data[:] = Gs[self._gidx]
+            Gs = self._Gs
         return self._Pm, np.array(q, dtype=float), Gs, np.array(hs, dtype=float), lbs, ubs
 
     def solve(self, q, G, h, lb=None, ub=None):
@@ -136,7 +144,8 @@ class QpSolversBackend(Backend):
 
     def raw_call(self):
         """``qpsolvers.solve_qp`` on the last problem."""
-        args = self._last
+        P, q, G, h, lb, ub = self._last
+        args = (P, q, G.copy(), h, lb, ub)
 
         def call():
             return self._call(args)
