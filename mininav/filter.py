@@ -161,8 +161,8 @@ class MinimallyInvasiveFilter:
         if self.time_limit is not None:
             options.setdefault("time_limit", self.time_limit)
         self.solver = solver
-        # The backend sees the slack as z = sqrt(rho) delta, so that its cost matrix is
-        # the identity: a large rho (1e4) otherwise left OSQP unconverged on most steps.
+        # The backend sees the slack as z = sqrt(rho) delta, so that its cost matrix is the
+        # identity whatever rho (it did not cure OSQP's slow convergence at large rho, see slack).
         self._slack_unit = 1.0 if self.rho is None else 1.0 / math.sqrt(self.rho)
         self.backend = make_backend(solver, np.eye(k), 1, blb, bub, **options)
         self._q = np.zeros(k)
@@ -268,7 +268,7 @@ class MinimallyInvasiveFilter:
 
     def _in_box(self, u) -> bool:
         """``lb <= u <= ub`` (lists of floats), exactly."""
-        for v, lo, hi in zip(u, self._lbl, self._ubl, strict=False):
+        for v, lo, hi in zip(u, self._lbl or (), self._ubl or (), strict=False):
             if not lo <= v <= hi:
                 return False
         return True

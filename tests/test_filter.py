@@ -1,4 +1,4 @@
-"""The minimally invasive filter (Remark 5): invariance of a feasible nominal, agreement, faults, nominal=None."""
+"""The minimally invasive filter (Remark 5): a feasible nominal kept, agreement, faults, nominal=None."""
 
 from __future__ import annotations
 

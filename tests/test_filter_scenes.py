@@ -60,7 +60,7 @@ def test_filtered_runs_agree_across_solvers(di_runs):
 
 
 def test_filtered_extended_unicycle_is_safe_and_converges():
-    """The stiff one (~10 s): LSODA, certified backstepping pair and heading-free level d_rot (NOTES E5, E6)."""
+    """The stiff one (~5-10 s): LSODA, the certified backstepping pair and the level d_rot (NOTES E5, E6)."""
     scene = mn.scenarios.paper("extended_unicycle")
     with pytest.warns(mn.OutsideTubeWarning):  # x0 starts outside the tube; tau waits (NOTES)
         traj = mn.simulate(scene.controller(solver="osqp", nominal=scene.nominal()), scene.x0, t_final=300.0)

@@ -1,4 +1,4 @@
-"""The QP backends: optimality against the closed form, agreement with bounds and slack, KKT, registry errors."""
+"""The QP backends: optimality against the closed form, agreement with bounds and slack, KKT, registry."""
 
 from __future__ import annotations
 
