@@ -319,7 +319,7 @@ def _closed_form(filt, Unom, parts, start):
     form (Remark 5): the row ``a'u <= b`` with ``a = L_g V``,
     ``b = -alpha3 - L_f V``; a nominal that satisfies it is returned as it is,
     else ``u = nu - (a'nu - b) / |a|^2 a``; then the same check
-    (``residual <= rtol (scale / |a| + |u| + |b| / |a|)``) and the same
+    (``residual <= rtol (scale / |a| + |u| + |b| / |a| + |nu|)``) and the same
     treatment of ``L_g V = 0`` (vacuous row, or the explicit law).
     """
     (V, _, Uze), (Lf, Lg) = parts
@@ -339,7 +339,7 @@ def _closed_form(filt, Unom, parts, start):
         U = Unom - c[:, None] * Lg
         residual = (_rowdot(Lg, U) - b) * inv_na
         unorm = _rownorm(U)
-        tol = filt.rtol * (scale * inv_na + unorm + np.abs(bh))
+        tol = filt.rtol * (scale * inv_na + unorm + np.abs(bh) + _rownorm(Unom))
     modified = good & (viol > 0.0)
     active = modified & (residual >= -tol)
     status = np.where(modified, "modified", "unchanged").astype(_STATUS_DTYPE)
