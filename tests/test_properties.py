@@ -12,11 +12,9 @@ Along the continuous closed loop (:func:`mininav.simulate`, LSODA) we assert:
 * for filtered runs, the applied input satisfies the CLF row at the samples,
   recomputed with ``ctrl.filter.constraint(x, ze)``.
 
-The default profile runs a few examples per case (the filter solved in closed
-form); ``pytest -m slow`` runs the larger profile (``SLOW_EXAMPLES`` scenes
-per case, OSQP, longer horizons).  Some filtered double-integrator scenes cost
-~10^5 right-hand-side calls: the CLF row switches on and off along the
-sliding boundary and LSODA takes tiny steps there.
+The default profile runs a few examples per case; ``pytest -m slow`` runs the
+larger profile (``SLOW_EXAMPLES`` scenes per case, longer horizons).  Both
+filter with OSQP, the acceptance's solver.
 """
 
 from __future__ import annotations
@@ -28,7 +26,7 @@ from hypothesis import strategies as st
 
 import mininav as mn
 
-FAST_EXAMPLES = 2
+FAST_EXAMPLES = 4
 SLOW_EXAMPLES = 25
 TUBE_TOL = 1e-6
 # Horizons [s]: (default, slow).  The double integrator reaches the goal well within 60 s;
@@ -51,9 +49,7 @@ def check_closed_loop(seed: int, system: str, filtered: bool, slow: bool) -> mn.
     assert 4 <= len(scene.path.points) - 1 <= 6
     assert 7 <= len(scene.obstacles) <= 13
     assert scene.obstacles.path_clearance(scene.path)[0] >= 0.25
-    # The default profile filters with the exact closed form (the same QP; solver agreement is
-    # tested elsewhere), the slow one with OSQP, the acceptance's solver.
-    solver = "osqp" if slow else "closed-form"
+    solver = "osqp"  # the acceptance's solver
     opts = dict(solver=solver, nominal=_nominal(scene)) if filtered else dict(solver=None)
     ctrl = scene.controller(**opts)
     V0, d0 = ctrl.tube(scene.x0, 0.0)
