@@ -60,11 +60,12 @@ def format_table(report: dict) -> str:
     if report["targets"]:
         lines.append("")
         lines.append("targets")
+        width = max(len(t["target"]) for t in report["targets"]) + 1
         for t in report["targets"]:
             v = t["value"]
             shown = "-" if v is None else (f"{v:,.0f}" if abs(v) >= 1e4 else f"{v:.2f}")
             mark = {True: "met", False: "MISSED", None: "n/a"}[t["met"]]
-            lines.append(f"  {t['target']:<60}{shown:>12}  ({t['bound']})  {mark}")
+            lines.append(f"  {t['target']:<{width}}{shown:>10}  ({t['bound']})  {mark}")
         lc = report["extra"].get("level_cost", {})
         for name, rows in lc.items():
             parts = [
