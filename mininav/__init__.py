@@ -16,6 +16,7 @@ from .certificates import (
 )
 from .controller import PathFollowingController
 from .errors import (
+    ChatterWarning,
     InfeasibleError,
     InvalidArgumentError,
     MininavError,
@@ -38,6 +39,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Certificate",
+    "ChatterWarning",
     "Circles",
     "ControlAffineSystem",
     "DoubleIntegrator",

@@ -22,9 +22,18 @@ def _demo(args: argparse.Namespace) -> int:
     ctrl = sc.controller(solver=solver, nominal=nominal, c=args.c)
     label = "explicit law" if solver is None else f"{'naive nominal' if nominal else 'explicit law'} filtered by {solver}"
     print(f"mininav demo: {sc.name} on the paper's scene (Fig. 1), {label}, t_final = {t_final:g} s")
+    import warnings
+
+    from .errors import OutsideTubeWarning
+
     start = time.perf_counter()
-    traj = simulate(ctrl, sc.x0, t_final)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", OutsideTubeWarning)
+        traj = simulate(ctrl, sc.x0, t_final)
     wall = time.perf_counter() - start
+    for w in caught:
+        if issubclass(w.category, OutsideTubeWarning):
+            print(f"  note: {w.message} (as in Fig. 3)")
     s = traj.summary()
     goal_tol = args.tol
     reached = traj.time_to_goal(goal_tol)

@@ -14,6 +14,7 @@ __all__ = [
     "SolverNotInstalledError",
     "MininavWarning",
     "OutsideTubeWarning",
+    "ChatterWarning",
 ]
 
 
@@ -50,4 +51,11 @@ class OutsideTubeWarning(MininavWarning):
 
     This is allowed (Fig. 3 of the paper starts there): the governor holds the
     reference still until the state enters the tube.
+    """
+
+
+class ChatterWarning(MininavWarning):
+    """The continuous closed loop chattered, and part of it was simulated with a held input.
+
+    See the ``rhs_budget`` argument of :func:`mininav.simulate`.
     """

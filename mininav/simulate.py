@@ -12,7 +12,7 @@ import numpy as np
 from scipy.integrate import OdeSolver, solve_ivp
 
 from ._validation import as_vector, positive
-from .errors import InvalidArgumentError, OutsideTubeWarning
+from .errors import ChatterWarning, InvalidArgumentError, OutsideTubeWarning
 
 __all__ = ["simulate", "Trajectory"]
 
@@ -60,6 +60,12 @@ class Trajectory:
         The path's endpoint ``s*``.
     path_length : float
         ``T``.
+    mode : str
+        ``"continuous"``, or ``"sampled"`` for ``simulate(..., dt=...)``.
+    held_windows : tuple of (float, float)
+        Time windows of a continuous run where the closed loop chattered and
+        was integrated with a 1 kHz zero-order hold instead (see
+        :func:`simulate`); empty for an ordinary run.
     """
 
     t: np.ndarray
@@ -82,6 +88,7 @@ class Trajectory:
     endpoint: np.ndarray | None = None
     path_length: float = float("nan")
     mode: str = "continuous"
+    held_windows: tuple = ()
 
     @property
     def error(self) -> np.ndarray:
@@ -148,6 +155,9 @@ def simulate(
     rtol: float = 1e-7,
     atol: float = 1e-9,
     max_step: float = 0.05,
+    window: float = 5.0,
+    rhs_budget: int = 20000,
+    hold_dt: float = 1e-3,
 ) -> Trajectory:
     """Simulate the closed loop (19) from ``x0``, ``tau(0) = tau0``, on ``[0, t_final]``.
 
@@ -170,6 +180,17 @@ def simulate(
         Passed to :func:`scipy.integrate.solve_ivp`.  LSODA switches to a
         stiff method when it must: the extended unicycle under the filter is
         stiff, and RK45 can take millions of steps on it.
+    window, rhs_budget, hold_dt
+        Chattering guard.  The horizon is integrated in windows of
+        ``window`` seconds.  A window that needs more than ``rhs_budget``
+        right-hand-side calls has a discontinuous closed loop (typically a
+        nominal law that is not Lipschitz, such as a bearing ``atan2`` at its
+        goal): the adaptive integrator's step collapses there.  That window is
+        then integrated with the controller sampled every ``hold_dt`` seconds
+        and its input held (a 1 kHz digital controller), a
+        :class:`~mininav.ChatterWarning` is issued, and the window is listed
+        in :attr:`Trajectory.held_windows`.  Ordinary runs of the shipped
+        scenes use at most ~2000 calls per second of simulated time.
 
     Warns
     -----
@@ -207,9 +228,15 @@ def simulate(
     f, g = system.f, system.g
     reasons: Counter = Counter()
     calls = [0]
+    window = positive("window", window)
+    hold_dt = positive("hold_dt", hold_dt)
+    if isinstance(rhs_budget, bool) or not isinstance(rhs_budget, (int, np.integer)) or rhs_budget < 100:
+        raise InvalidArgumentError(f"rhs_budget must be an integer >= 100, got {rhs_budget!r}")
 
     def rhs(t, y):
         calls[0] += 1
+        if calls[0] > limit[0]:
+            raise _Chatter
         x = y[:n]
         u, tau_dot, _, _, _, _, out = control(t, x, y[n])
         if out is not None and out[3]:
@@ -224,13 +251,98 @@ def simulate(
     t_eval = np.linspace(0.0, (n_samples - 1) * sample_dt, n_samples)
     if t_eval[-1] < t_final:
         t_eval = np.append(t_eval, t_final)
-    sol = solve_ivp(rhs, (0.0, t_final), np.append(x0, tau0), method=method, t_eval=t_eval,
-                    rtol=rtol, atol=atol, max_step=max_step)
-    traj = _assemble(controller, sol.t, sol.y.T, reasons, calls[0], sol.success, sol.message, start)
-    return traj
+    limit = [math.inf]
+    y = np.append(x0, tau0)
+    T_out, Y_out, held = [], [], []
+    success, message = True, "reached t_final"
+    skip, backoff = 0, 1
+    edges = np.append(np.arange(0.0, t_final, window), t_final)
+    for ta, tb in zip(edges[:-1], edges[1:]):
+        last = tb >= t_final
+        te = t_eval[(t_eval >= ta) & ((t_eval <= tb) if last else (t_eval < tb))]
+        sol = None
+        if skip == 0:
+            limit[0] = calls[0] + rhs_budget
+            try:
+                sol = solve_ivp(rhs, (ta, tb), y, method=method, t_eval=np.append(te, tb) if not last else te,
+                                rtol=rtol, atol=atol, max_step=max_step)
+            except _Chatter:
+                sol = None
+            limit[0] = math.inf
+        if sol is None:
+            Ys, y = _hold_window(controller, y, ta, tb, te, hold_dt, reasons)
+            held.append((float(ta), float(tb)))
+            skip, backoff = (backoff, backoff * 2) if skip == 0 else (skip - 1, backoff)
+            T_out.append(te)
+            Y_out.append(Ys)
+            continue
+        backoff = 1
+        if not sol.success:
+            success, message = False, str(sol.message)
+            keep = sol.t <= sol.t[-1] if len(sol.t) else slice(0, 0)
+            T_out.append(sol.t[keep])
+            Y_out.append(sol.y.T[keep])
+            break
+        k = len(te)
+        T_out.append(sol.t[:k])
+        Y_out.append(sol.y.T[:k])
+        y = sol.y[:, -1].copy()
+    if held:
+        warnings.warn(
+            f"the closed loop chattered (over {rhs_budget} right-hand-side calls in a {window:g} s window) "
+            f"on {len(held)} window(s) starting at t = {held[0][0]:g} s; they were integrated with the "
+            f"controller sampled every {hold_dt:g} s (zero-order hold). A nominal law that is not "
+            "Lipschitz (e.g. a bearing atan2 at its goal) is the usual cause.",
+            ChatterWarning, stacklevel=2,
+        )
+    t = np.concatenate(T_out) if T_out else np.zeros(0)
+    Y = np.vstack(Y_out) if Y_out else np.zeros((0, n + 1))
+    return _assemble(controller, t, Y, reasons, calls[0], success, message, start, held=tuple(held))
 
 
-def _assemble(controller, t, Y, reasons, rhs_calls, success, message, start, u=None, mode="continuous"):
+class _Chatter(Exception):
+    """Raised inside the right-hand side when a window exceeds its call budget."""
+
+
+def _hold_window(controller, y, ta, tb, te, hold_dt, reasons):
+    """Integrate ``[ta, tb]`` with the controller sampled every ``hold_dt`` and its input held.
+
+    The plant is advanced by two classical Runge-Kutta steps per hold (the held
+    input makes it smooth); ``tau`` follows the held rate, clipped to
+    ``[0, 2T]``.  Returns the states at the times ``te`` and the state at ``tb``.
+    """
+    system = controller.system
+    n = system.n
+    f, g = system.f, system.g
+    two_T = 2.0 * controller.path.length
+    x, tau = y[:n].copy(), float(y[n])
+    out = np.empty((len(te), n + 1))
+    j = 0
+    steps = max(1, int(round((tb - ta) / hold_dt)))
+    h = (tb - ta) / steps
+    for k in range(steps + 1):
+        t = ta + k * h
+        while j < len(te) and te[j] <= t + 0.5 * h:
+            out[j, :n], out[j, n] = x, tau
+            j += 1
+        if k == steps:
+            break
+        u, tau_dot, _, _, _, _, res = controller._control(t, x, tau)
+        if res is not None and res[3]:
+            reasons[res[4]] += 1
+        sub = 0.5 * h
+        for _ in range(2):
+            k1 = f(x) + g(x) @ u
+            k2 = f(x + 0.5 * sub * k1) + g(x + 0.5 * sub * k1) @ u
+            k3 = f(x + 0.5 * sub * k2) + g(x + 0.5 * sub * k2) @ u
+            k4 = f(x + sub * k3) + g(x + sub * k3) @ u
+            x = x + (sub / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        tau = min(max(tau + tau_dot * h, 0.0), two_T)
+    return out, np.append(x, tau)
+
+
+def _assemble(controller, t, Y, reasons, rhs_calls, success, message, start, u=None, mode="continuous",
+              held=()):
     """Evaluate the controller at every sample and pack a :class:`Trajectory`."""
     system = controller.system
     n, m = system.n, system.m
@@ -259,4 +371,5 @@ def _assemble(controller, t, Y, reasons, rhs_calls, success, message, start, u=N
         fallback_reasons=dict(reasons), rhs_calls=int(rhs_calls),
         wall_time=time.perf_counter() - start, success=bool(success), message=str(message),
         endpoint=controller.path.endpoint.copy(), path_length=controller.path.length, mode=mode,
+        held_windows=held,
     )

@@ -1,0 +1,55 @@
+"""simulate(): continuous-time closed loop, its samples, and the chattering guard."""
+
+import numpy as np
+import pytest
+
+import mininav as mn
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return mn.scenarios.paper("double_integrator")
+
+
+def test_samples_and_shapes(scene):
+    ctrl = scene.controller(solver=None)
+    tr = mn.simulate(ctrl, scene.x0, 2.0, sample_dt=0.05)
+    assert tr.t.shape == (41,) and tr.x.shape == (41, 4) and tr.u.shape == (41, 2)
+    np.testing.assert_allclose(tr.z, tr.x[:, :2])
+    np.testing.assert_allclose(tr.clearance, scene.obstacles.distance(tr.z))
+    # the recorded input is the controller's at the sample
+    u, _, _ = ctrl.step(tr.t[7], tr.x[7], tr.tau[7])
+    np.testing.assert_allclose(tr.u[7], u)
+    assert tr.held_windows == () and tr.mode == "continuous"
+
+
+def test_windows_do_not_change_the_solution(scene):
+    ctrl = scene.controller(solver=None)
+    a = mn.simulate(ctrl, scene.x0, 12.0, window=12.0)
+    b = mn.simulate(ctrl, scene.x0, 12.0, window=0.7)
+    np.testing.assert_allclose(a.x, b.x, atol=1e-6)
+
+
+def bang_bang(goal):
+    # not Lipschitz: the sign of the velocity error flips at every crossing
+    def nu(t, x):
+        return -3.0 * np.sign(x[2:] - 0.2 * np.sign(goal - x[:2]) - 1e-3 * (goal - x[:2]))
+    return nu
+
+
+def test_chattering_nominal_is_held_and_the_run_completes(scene):
+    ctrl = scene.controller(solver="closed-form", nominal=bang_bang(scene.path.endpoint))
+    with pytest.warns(mn.ChatterWarning, match="chattered"):
+        tr = mn.simulate(ctrl, scene.x0, 20.0, rhs_budget=3000)
+    assert tr.success and tr.t[-1] == 20.0
+    assert len(tr.held_windows) >= 1
+    assert tr.min_clearance > 0.0  # the filter still keeps it safe
+    assert tr.tube_violation() <= 1e-3
+
+
+def test_guard_arguments_are_checked(scene):
+    ctrl = scene.controller(solver=None)
+    with pytest.raises(mn.MininavError, match="rhs_budget must be an integer >= 100"):
+        mn.simulate(ctrl, scene.x0, 1.0, rhs_budget=5)
+    with pytest.raises(mn.MininavError, match="window"):
+        mn.simulate(ctrl, scene.x0, 1.0, window=0.0)
