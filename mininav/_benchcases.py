@@ -215,28 +215,33 @@ def _simulate(case, t_final: float) -> dict:
     )
 
 
-def sim_ratio(t_final: float = 100.0) -> dict:
-    """Wall time of the paper's DI scene over ``t_final`` [s]: osqp filter against the explicit law."""
+def sim_ratio(t_final: float = 100.0, repeats: int = 3) -> dict:
+    """Wall time of the paper's DI scene over ``t_final`` [s]: osqp filter against the explicit law.
+
+    Each simulation runs ``repeats`` times, the four kinds interleaved, and the
+    median wall time is kept (a run lasts a fraction of a second: one is noisy).
+    """
     from . import scenarios
     from .simulate import simulate
 
     sc = scenarios.paper("double_integrator")
-    runs = {}
-    for label, solver, nominal in (
+    kinds = (
         ("explicit", None, None),
         ("osqp_explicit_nominal", "osqp", None),
         ("osqp_naive_nominal", "osqp", sc.nominal()),
         ("closed_form_naive_nominal", "closed-form", sc.nominal()),
-    ):
-        ctrl = sc.controller(solver=solver, nominal=nominal)
-        traj = simulate(ctrl, sc.x0, t_final)
-        runs[label] = dict(
-            wall_time=float(traj.wall_time),
-            rhs_calls=int(traj.rhs_calls),
-            final_error=float(traj.final_error),
-        )
-    base = runs["explicit"]["wall_time"]
-    for r in runs.values():
+    )
+    walls: dict = {label: [] for label, _, _ in kinds}
+    runs = {}
+    for _ in range(repeats):
+        for label, solver, nominal in kinds:
+            traj = simulate(sc.controller(solver=solver, nominal=nominal), sc.x0, t_final)
+            walls[label].append(float(traj.wall_time))
+            runs[label] = dict(rhs_calls=int(traj.rhs_calls), final_error=float(traj.final_error))
+    base = float(np.median(walls["explicit"]))
+    for label, r in runs.items():
+        r["wall_time"] = float(np.median(walls[label]))
+        r["wall_times"] = walls[label]
         r["ratio_to_explicit"] = r["wall_time"] / base
     return runs
 
