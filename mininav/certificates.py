@@ -277,17 +277,19 @@ def _radial_scalar(r: float) -> float:
     for _ in range(60):
         c1, s1, c2, s2 = cos(ps), sin(ps), cos(2.0 * ps), sin(2.0 * ps)
         d1 = 0.5 * r2 * (0.5 * s1 + c1) - 0.125 * r4 * s2
+        d2 = 0.5 * r2 * (0.5 * c1 - s1) - 0.25 * r4 * c2
+        if d2 > 0.0:
+            step = d1 / d2
+            if abs(step) <= 1e-9:  # Newton converges quadratically: g is exact to rounding
+                ps -= step
+                break
         if d1 > 0.0:
             hi = ps
         else:
             lo = ps
-        d2 = 0.5 * r2 * (0.5 * c1 - s1) - 0.25 * r4 * c2
         nxt = ps - d1 / d2 if d2 > 0.0 else 0.5 * (lo + hi)
         if not lo < nxt < hi:
             nxt = 0.5 * (lo + hi)
-        if abs(nxt - ps) <= 1e-15 * ps:
-            ps = nxt
-            break
         ps = nxt
     return 0.5 * r2 * (1.5 - 0.5 * cos(ps) + sin(ps)) + 0.25 * r4 * (0.75 + 0.25 * cos(2.0 * ps))
 
