@@ -2,9 +2,11 @@
 
 Usage::
 
-    python scripts/sampled_dt.py            # all four runs, full horizons
-    python scripts/sampled_dt.py --quick    # DI only
-    python scripts/sampled_dt.py --only EU  # the extended unicycle only
+    python examples/sampled_dt.py            # all four runs, full horizons
+    python examples/sampled_dt.py --quick    # DI explicit law only, coarse bisection (CI)
+    python examples/sampled_dt.py --only EU  # the extended unicycle only
+
+It writes a PNG (``--out``) of the min clearance against dt for every dt tried.
 
 "Safe" means: the sampled-data run over the scene's full horizon (60 s for the
 double integrator, 300 s for the extended unicycle) integrates to the end,
@@ -22,6 +24,7 @@ prints, for each dt tried, the min clearance, the worst tube violation
 from __future__ import annotations
 
 import argparse
+import os
 import warnings
 
 import mininav as mn
@@ -32,11 +35,9 @@ GRID = [0.005, 0.01, 0.02, 0.03, 0.05, 0.07, 0.1, 0.15, 0.2, 0.3, 0.5, 0.7, 1.0]
 def runs(quick: bool):
     di = mn.scenarios.paper("double_integrator")
     eu = mn.scenarios.paper("extended_unicycle")
-    out = [
-        ("DI explicit LQR", di, dict(solver=None)),
-        ("DI PD filtered (osqp)", di, dict(solver="osqp", nominal=di.nominal())),
-    ]
+    out = [("DI explicit LQR", di, dict(solver=None))]
     if not quick:
+        out += [("DI PD filtered (osqp)", di, dict(solver="osqp", nominal=di.nominal()))]
         out += [
             ("EU explicit backstepping", eu, dict(solver=None)),
             ("EU go-to-goal filtered (osqp)", eu, dict(solver="osqp", nominal=eu.nominal())),
@@ -47,12 +48,16 @@ def runs(quick: bool):
 TOL = {"double_integrator": 0.01, "extended_unicycle": 0.05}
 
 
-def trial(scene, opts, dt):
+TRIED: dict = {}
+
+
+def trial(scene, opts, dt, label=""):
     ctrl = scene.controller(**opts)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", mn.OutsideTubeWarning)
         tr = mn.simulate(ctrl, scene.x0, scene.t_final, dt=dt)
     safe = bool(tr.success and tr.min_clearance > 0.0 and tr.final_error < TOL[scene.name])
+    TRIED.setdefault(label, []).append((dt, tr.min_clearance, safe))
     print(
         f"    dt={dt:<8.4g} safe={safe!s:5} min_clearance={tr.min_clearance:+.4f} "
         f"tube_violation={tr.tube_violation():+.2e} final_error={tr.final_error:.3g} "
@@ -62,10 +67,10 @@ def trial(scene, opts, dt):
     return safe
 
 
-def largest_safe(scene, opts):
+def largest_safe(scene, opts, label, grid, width):
     last_safe, first_unsafe = None, None
-    for dt in GRID:
-        if trial(scene, opts, dt):
+    for dt in grid:
+        if trial(scene, opts, dt, label):
             last_safe = dt
         else:
             first_unsafe = dt
@@ -73,30 +78,60 @@ def largest_safe(scene, opts):
     if first_unsafe is None or last_safe is None:
         return last_safe, first_unsafe
     lo, hi = last_safe, first_unsafe
-    while hi / lo > 1.02:
+    while hi / lo > width:
         mid = (lo * hi) ** 0.5
-        if trial(scene, opts, mid):
+        if trial(scene, opts, mid, label):
             lo = mid
         else:
             hi = mid
     return lo, hi
 
 
-def main():
+def plot(out):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.2), layout="constrained")
+    for label, rows in TRIED.items():
+        rows = sorted(rows)
+        dts = [r[0] for r in rows]
+        ax.plot(dts, [r[1] for r in rows], "o-", label=label, ms=4)
+        bad = [r for r in rows if not r[2]]
+        if bad:
+            ax.plot([r[0] for r in bad], [r[1] for r in bad], "x", color="tab:red", ms=9)
+    ax.axhline(0.0, color="black", lw=1)
+    ax.set_xscale("log")
+    ax.set_xlabel("sampling period dt [s] (zero-order hold)")
+    ax.set_ylabel("min clearance [m]")
+    ax.set_title("Clearance against the sampling period (x: unsafe or not converged)", fontsize=10)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.savefig(out, dpi=130)
+
+
+def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="double integrator only")
+    ap.add_argument("--quick", action="store_true", default=os.environ.get("MININAV_QUICK") == "1",
+                    help="the DI explicit law only, coarse bisection (also MININAV_QUICK=1)")
     ap.add_argument("--only", default="", help="run only the runs whose label contains this text")
-    args = ap.parse_args()
+    ap.add_argument("--out", default="sampled_dt.png", help="PNG to write")
+    args = ap.parse_args(argv)
+    grid = [0.01, 0.03, 0.05, 0.07, 0.1] if args.quick else GRID
+    width = 1.1 if args.quick else 1.02
     results = []
     for label, scene, opts in runs(args.quick):
         if args.only not in label:
             continue
         print(f"{label}:", flush=True)
-        lo, hi = largest_safe(scene, opts)
+        lo, hi = largest_safe(scene, opts, label, grid, width)
         results.append((label, lo, hi))
     print("\nlargest safe dt (bisection bracket):")
     for label, lo, hi in results:
         print(f"  {label:32s} safe at dt = {lo}, unsafe at dt = {hi}")
+    plot(args.out)
+    print(f"figure written to {args.out}")
 
 
 if __name__ == "__main__":
