@@ -17,6 +17,18 @@ from .errors import InvalidArgumentError
 _F64 = np.dtype(np.float64)
 
 
+def as_float_array(name: str, value: Any, kind: str = "array") -> np.ndarray:
+    """``value`` as a float64 array; complex or non-numeric values raise, naming ``name``."""
+    if np.iscomplexobj(value):
+        raise InvalidArgumentError(f"{name} must be real (float64), got a complex {kind}")
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidArgumentError(
+            f"{name} must be a numeric {kind}, got {type(value).__name__}: {exc}"
+        ) from None
+
+
 def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     """Return ``value`` as a finite 1-D float64 array (a copy when converted).
 
@@ -35,14 +47,7 @@ def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     ):
         if math.isfinite(float(value @ value)):
             return value
-    if np.iscomplexobj(value):
-        raise InvalidArgumentError(f"{name} must be real (float64), got a complex array")
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidArgumentError(
-            f"{name} must be a numeric array, got {type(value).__name__}: {exc}"
-        ) from None
+    arr = as_float_array(name, value)
     if arr.ndim == 0 and size == 1:
         arr = arr.reshape(1)
     if arr.ndim != 1:
@@ -57,14 +62,7 @@ def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
 
 def as_matrix(name: str, value: Any, shape: tuple[int | None, int | None]) -> np.ndarray:
     """Return ``value`` as a finite 2-D float64 array of the given shape (None: any)."""
-    if np.iscomplexobj(value):
-        raise InvalidArgumentError(f"{name} must be real (float64), got a complex matrix")
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidArgumentError(
-            f"{name} must be a numeric matrix, got {type(value).__name__}: {exc}"
-        ) from None
+    arr = as_float_array(name, value, "matrix")
     if arr.ndim != 2 or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
         want = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"
         raise InvalidArgumentError(f"{name} must have shape {want}, got shape {arr.shape}")

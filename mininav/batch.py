@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._validation import as_float_array
 from .certificates import ExtendedUnicycleCertificate, QuadraticCertificate, UnicycleCertificate
 from .errors import InvalidArgumentError, SolverError
 from .solvers.closed_form import ClosedFormBackend
@@ -175,12 +176,7 @@ def lie_derivatives_batch(system, X: np.ndarray, G: np.ndarray):
 # Input checks
 # ---------------------------------------------------------------------------
 def _rows(name: str, value, width: int, n_rows: int | None) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidArgumentError(
-            f"{name} must be a numeric array, got {type(value).__name__}: {exc}"
-        ) from None
+    arr = as_float_array(name, value)
     if arr.ndim == 1 and n_rows is not None and arr.shape[0] == width:
         arr = np.broadcast_to(arr, (n_rows, width))
     if arr.ndim != 2 or arr.shape[1] != width or (n_rows is not None and arr.shape[0] != n_rows):

@@ -9,6 +9,14 @@ from scipy.integrate import solve_ivp
 import mininav as mn
 
 
+def unfiltered_clearance(sc, t_end):
+    """Integrate the plant under the naive nominal alone (no mininav controller)."""
+    nu = sc.nominal()
+    sol = solve_ivp(lambda t, x: sc.system.f(x) + sc.system.g(x) @ nu(t, x), (0, t_end), sc.x0,
+                    max_step=0.01, rtol=1e-9, atol=1e-12)
+    return sc.obstacles.distance(sol.y[:2].T), sol.y[:, -1]
+
+
 @pytest.fixture(scope="module")
 def di_explicit():
     sc = mn.scenarios.paper("double_integrator")
@@ -40,12 +48,9 @@ def test_double_integrator_V_nonincreasing_while_tau_rests(di_explicit):
 def test_unfiltered_pd_collides():
     # Negative control: the naive PD of the acceptance criteria, with no filter, hits (4, 1).
     sc = mn.scenarios.paper("double_integrator")
-    nu = sc.nominal()
-    sol = solve_ivp(lambda t, x: sc.system.f(x) + sc.system.g(x) @ nu(t, x), (0, 20), sc.x0,
-                    max_step=0.01, rtol=1e-9, atol=1e-12)
-    clearance = sc.obstacles.distance(sol.y[:2].T)
+    clearance, x_end = unfiltered_clearance(sc, 20.0)
     assert clearance.min() == pytest.approx(-0.159, abs=0.005)
-    assert np.linalg.norm(sol.y[:2, -1] - sc.path.endpoint) < 0.01  # it gets there, through the obstacle
+    assert np.linalg.norm(x_end[:2] - sc.path.endpoint) < 0.01  # it gets there, through the obstacle
 
 
 @pytest.fixture(scope="module")
@@ -103,8 +108,5 @@ def test_paper_law_full_run_reproduces_NOTES():
 
 def test_unfiltered_go_to_goal_collides():
     sc = mn.scenarios.paper("extended_unicycle")
-    nu = sc.nominal()
-    sol = solve_ivp(lambda t, x: sc.system.f(x) + sc.system.g(x) @ nu(t, x), (0, 15), sc.x0,
-                    max_step=0.01, rtol=1e-9, atol=1e-12)
-    clearance = sc.obstacles.distance(sol.y[:2].T)
+    clearance, _ = unfiltered_clearance(sc, 15.0)
     assert clearance.min() < -0.05  # NOTES: -0.148 with its go-to-goal law; ours reaches -0.087
