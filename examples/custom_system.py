@@ -101,8 +101,7 @@ def main(argv=None) -> int:
         ("naive PD + QP filter", dict(nominal=pd, solver="osqp")),
     ]:
         ctrl = mn.PathFollowingController(system, path, balls, certificate=cert, **kwargs)
-        # Radau copes with the switching of the filtered loop in far fewer steps than LSODA here.
-        traj = mn.simulate(ctrl, x0, t_final, method="Radau")
+        traj = mn.simulate(ctrl, x0, t_final)
         print(
             f"3-D, {label:>21}: min clearance {traj.min_clearance:.3f} m, "
             f"final error {traj.final_error:.1e} m, wall {traj.wall_time:.1f} s"

@@ -113,8 +113,12 @@ def plot(out):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", default=os.environ.get("MININAV_QUICK") == "1",
-                    help="the DI explicit law only, coarse bisection (also MININAV_QUICK=1)")
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        default=os.environ.get("MININAV_QUICK") == "1",
+        help="the DI explicit law only, coarse bisection (also MININAV_QUICK=1)",
+    )
     ap.add_argument("--only", default="", help="run only the runs whose label contains this text")
     ap.add_argument("--out", default="sampled_dt.png", help="PNG to write")
     args = ap.parse_args(argv)

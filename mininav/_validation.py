@@ -13,7 +13,6 @@ import numpy as np
 
 from .errors import InvalidArgumentError
 
-
 _F64 = np.dtype(np.float64)
 
 
@@ -42,8 +41,11 @@ def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
         If ``value`` is not numeric, not 1-D (scalars are accepted when
         ``size == 1``), has the wrong length, or holds NaN or inf.
     """
-    if type(value) is np.ndarray and value.dtype is _F64 and value.ndim == 1 and (
-        size is None or value.shape[0] == size
+    if (
+        type(value) is np.ndarray
+        and value.dtype is _F64
+        and value.ndim == 1
+        and (size is None or value.shape[0] == size)
     ):
         if math.isfinite(float(value @ value)):
             return value
@@ -63,7 +65,7 @@ def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
 def as_matrix(name: str, value: Any, shape: tuple[int | None, int | None]) -> np.ndarray:
     """Return ``value`` as a finite 2-D float64 array of the given shape (None: any)."""
     arr = as_float_array(name, value, "matrix")
-    if arr.ndim != 2 or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+    if arr.ndim != 2 or any(s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)):
         want = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"
         raise InvalidArgumentError(f"{name} must have shape {want}, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
@@ -106,7 +108,5 @@ def positive_definite(name: str, matrix: np.ndarray, *, semi: bool = False) -> n
     eig = np.linalg.eigvalsh(matrix)
     if (eig.min() < -1e-12 * max(1.0, eig.max())) if semi else (eig.min() <= 0.0):
         kind = "positive semidefinite" if semi else "positive definite"
-        raise InvalidArgumentError(
-            f"{name} must be {kind}, got smallest eigenvalue {eig.min():.6g}"
-        )
+        raise InvalidArgumentError(f"{name} must be {kind}, got smallest eigenvalue {eig.min():.6g}")
     return matrix

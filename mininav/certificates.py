@@ -64,8 +64,10 @@ class Certificate:
         from ._validation import as_vector
 
         sys_ = self.system
-        return (as_vector("x", x, None if sys_ is None else sys_.n),
-                as_vector("ze", ze, None if sys_ is None else sys_.p))
+        return (
+            as_vector("x", x, None if sys_ is None else sys_.n),
+            as_vector("ze", ze, None if sys_ is None else sys_.p),
+        )
 
     def value(self, x, ze) -> float:
         """``V_ze(x)`` (Assumption 2)."""
@@ -163,7 +165,7 @@ class QuadraticCertificate(Certificate):
         self._2P = 2.0 * self.P
 
     @classmethod
-    def lqr(cls, system, Q=None, R=None) -> "QuadraticCertificate":
+    def lqr(cls, system, Q=None, R=None) -> QuadraticCertificate:
         """Solve CARE (eq. 11) ``A'P + PA + Q - P B R^-1 B' P = 0``; ``K = -R^-1 B' P``.
 
         Parameters
@@ -211,7 +213,7 @@ class QuadraticCertificate(Certificate):
         return self.Ex @ ze, self.Eu @ ze
 
     def evaluate(self, x, ze):
-        """``V = e'Pe``, ``grad V = 2 P e``, ``u = u_e + K e`` with ``e = x - x_e(ze)`` (Example 3, NOTES E2)."""
+        """``V = e'Pe``, ``grad V = 2 P e``, ``u = u_e + K e``, ``e = x - x_e(ze)`` (Example 3, NOTES E2)."""
         if self._selector:
             e = x.copy()
             e[: ze.shape[0]] -= ze
@@ -413,9 +415,7 @@ class ExtendedUnicycleCertificate(_UnicycleEta, Certificate):
         # dW/dzb = g - Ju' e ; dzb/dz = -R', dzb/dtheta = (zb2, -zb1).
         h1 = g1 - (j11 * e1 + j21 * e2)
         h2 = g2 - (j12 * e1 + j22 * e2)
-        grad = np.array(
-            [-(c * h1 - s * h2), -(s * h1 + c * h2), h1 * b2 - h2 * b1, e1, e2]
-        )
+        grad = np.array([-(c * h1 - s * h2), -(s * h1 + c * h2), h1 * b2 - h2 * b1, e1, e2])
         if self.certified:
             k = self.k
             u = np.array([du1 + g1 - k * e1, du2 - (g1 * b2 - g2 * b1) - k * e2])

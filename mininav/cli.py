@@ -20,7 +20,11 @@ def _demo(args: argparse.Namespace) -> int:
     solver = None if args.solver in (None, "none", "explicit") else args.solver
     nominal = sc.nominal() if (solver is not None and args.nominal == "naive") else None
     ctrl = sc.controller(solver=solver, nominal=nominal, c=args.c)
-    label = "explicit law" if solver is None else f"{'naive nominal' if nominal else 'explicit law'} filtered by {solver}"
+    label = (
+        "explicit law"
+        if solver is None
+        else f"{'naive nominal' if nominal else 'explicit law'} filtered by {solver}"
+    )
     print(f"mininav demo: {sc.name} on the paper's scene (Fig. 1), {label}, t_final = {t_final:g} s")
     import warnings
 
@@ -38,13 +42,29 @@ def _demo(args: argparse.Namespace) -> int:
     goal_tol = args.tol
     reached = traj.time_to_goal(goal_tol)
     converged = traj.final_error < goal_tol
-    print(f"  converged (|z - s*| < {goal_tol:g}): {'yes' if converged else 'no'}"
-          f"  (final error {traj.final_error:.3g})")
-    print(f"  time to reach the goal:    {reached:.2f} s" if np.isfinite(reached) else "  time to reach the goal:    never")
-    print(f"  min clearance:             {s['min_clearance']:.3f}  ({'no collision' if s['min_clearance'] > 0 else 'COLLISION'})")
+    print(
+        f"  converged (|z - s*| < {goal_tol:g}): {'yes' if converged else 'no'}"
+        f"  (final error {traj.final_error:.3g})"
+    )
+    print(
+        f"  time to reach the goal:    {reached:.2f} s"
+        if np.isfinite(reached)
+        else "  time to reach the goal:    never"
+    )
+    print(
+        f"  min clearance:             {s['min_clearance']:.3f}  "
+        f"({'no collision' if s['min_clearance'] > 0 else 'COLLISION'})"
+    )
     tt = s["tau_reached_T"]
-    print(f"  tau reached T = {traj.path_length:.3f}:     {tt:.2f} s" if np.isfinite(tt) else "  tau reached T:             never")
-    print(f"  safe tube V <= d:          {'held' if traj.tube_violation() <= 1e-9 else 'violated'} after t = {s['first_in_tube']:.2f} s")
+    print(
+        f"  tau reached T = {traj.path_length:.3f}:     {tt:.2f} s"
+        if np.isfinite(tt)
+        else "  tau reached T:             never"
+    )
+    print(
+        f"  safe tube V <= d:          {'held' if traj.tube_violation() <= 1e-9 else 'violated'} "
+        f"after t = {s['first_in_tube']:.2f} s"
+    )
     print(f"  fallbacks:                 {s['fallbacks']}")
     print(f"  wall time:                 {wall:.2f} s ({s['rhs_calls']} right-hand-side calls)")
     if args.plot:
@@ -67,27 +87,45 @@ def _bench(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mininav", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="run a paper scene and print a summary",
-                          description="Run one of the paper's scenes (Fig. 1-3) and print a summary.")
-    demo.add_argument("--system", default="double_integrator",
-                      choices=["double_integrator", "extended_unicycle", "extended_unicycle_paper"],
-                      help="which scene (default: double_integrator)")
-    demo.add_argument("--solver", default="osqp",
-                      help="QP backend, or 'none' for the explicit law (default: osqp)")
-    demo.add_argument("--nominal", default="naive", choices=["naive", "explicit"],
-                      help="nominal controller for the filter: the naive go-to-goal law that ignores "
-                           "obstacles, or the explicit law (default: naive)")
+    demo = sub.add_parser(
+        "demo",
+        help="run a paper scene and print a summary",
+        description="Run one of the paper's scenes (Fig. 1-3) and print a summary.",
+    )
+    demo.add_argument(
+        "--system",
+        default="double_integrator",
+        choices=["double_integrator", "extended_unicycle", "extended_unicycle_paper"],
+        help="which scene (default: double_integrator)",
+    )
+    demo.add_argument(
+        "--solver", default="osqp", help="QP backend, or 'none' for the explicit law (default: osqp)"
+    )
+    demo.add_argument(
+        "--nominal",
+        default="naive",
+        choices=["naive", "explicit"],
+        help="nominal controller for the filter: the naive go-to-goal law that ignores "
+        "obstacles, or the explicit law (default: naive)",
+    )
     demo.add_argument("--t-final", type=float, default=None, help="horizon in seconds (default: the scene's)")
     demo.add_argument("--c", type=float, default=10.0, help="governor gain c of eq. 19 (default: 10)")
-    demo.add_argument("--tol", type=float, default=None, help="goal tolerance (default: 0.01, 0.05 for the unicycle)")
-    demo.add_argument("--plot", metavar="PNG", default=None, help="write a figure like Fig. 2/3 (needs matplotlib)")
+    demo.add_argument(
+        "--tol", type=float, default=None, help="goal tolerance (default: 0.01, 0.05 for the unicycle)"
+    )
+    demo.add_argument(
+        "--plot", metavar="PNG", default=None, help="write a figure like Fig. 2/3 (needs matplotlib)"
+    )
     demo.set_defaults(func=_demo)
     try:
         from .bench import add_arguments
     except ImportError:  # pragma: no cover
         add_arguments = None
-    bench = sub.add_parser("bench", help="compare the QP backends on closed-loop QP streams",
-                           description="Compare the installed QP backends on the QP streams of real closed-loop runs.")
+    bench = sub.add_parser(
+        "bench",
+        help="compare the QP backends on closed-loop QP streams",
+        description="Compare the installed QP backends on the QP streams of real closed-loop runs.",
+    )
     if add_arguments is not None:
         add_arguments(bench)
     bench.set_defaults(func=_bench)

@@ -9,12 +9,12 @@ One direction, no back and forth::
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
 from ._validation import as_vector, in_range, positive
-from .errors import InfeasibleError, InvalidArgumentError, SolverError
+from .errors import InfeasibleError, InvalidArgumentError
 from .filter import MinimallyInvasiveFilter
 from .geometry import Circles, Path
 from .governor import Governor
@@ -111,13 +111,17 @@ class PathFollowingController:
                 f"system must be a mininav.ControlAffineSystem, got {type(system).__name__}"
             )
         if path.dim != system.p:
-            raise InvalidArgumentError(f"path lives in R^{path.dim}, but the system's output z is in R^{system.p}")
+            raise InvalidArgumentError(
+                f"path lives in R^{path.dim}, but the system's output z is in R^{system.p}"
+            )
         if len(obstacles) and obstacles.dim != system.p:
             raise InvalidArgumentError(
                 f"obstacles live in R^{obstacles.dim}, but the system's output z is in R^{system.p}"
             )
         if nominal is not None and not callable(nominal):
-            raise InvalidArgumentError(f"nominal must be a callable nu(t, x) or None, got {type(nominal).__name__}")
+            raise InvalidArgumentError(
+                f"nominal must be a callable nu(t, x) or None, got {type(nominal).__name__}"
+            )
         clearance, arc, idx = obstacles.path_clearance(path)
         if clearance <= 0.0:
             raise InfeasibleError(
@@ -131,13 +135,19 @@ class PathFollowingController:
         self.certificate = system.default_certificate() if certificate is None else certificate
         if self.certificate.system is not None and self.certificate.system.n != system.n:
             raise InvalidArgumentError(
-                f"certificate is for a system with n={self.certificate.system.n}, got system with n={system.n}"
+                f"certificate is for a system with n={self.certificate.system.n}, "
+                f"got system with n={system.n}"
             )
         self.governor = Governor(c, path.length)
         self.c = self.governor.c
-        if isinstance(points_per_circle, bool) or not isinstance(points_per_circle, (int, np.integer)) \
-                or points_per_circle < 3:
-            raise InvalidArgumentError(f"points_per_circle must be an integer >= 3, got {points_per_circle!r}")
+        if (
+            isinstance(points_per_circle, bool)
+            or not isinstance(points_per_circle, (int, np.integer))
+            or points_per_circle < 3
+        ):
+            raise InvalidArgumentError(
+                f"points_per_circle must be an integer >= 3, got {points_per_circle!r}"
+            )
         self.level = make_safe_level(self.certificate, obstacles, safe_level, points_per_circle)
         self.nominal = nominal
         self.strict = bool(strict)
@@ -145,8 +155,16 @@ class PathFollowingController:
         self.filter = None
         if solver is not None:
             self.filter = MinimallyInvasiveFilter(
-                system, self.certificate, solver, alpha3=alpha3, sigma=sigma, bounds=bounds,
-                slack=slack, rtol=rtol, time_limit=time_limit, strict=strict,
+                system,
+                self.certificate,
+                solver,
+                alpha3=alpha3,
+                sigma=sigma,
+                bounds=bounds,
+                slack=slack,
+                rtol=rtol,
+                time_limit=time_limit,
+                strict=strict,
                 solver_options=solver_options,
             )
         elif bounds is not None or slack is not None:
@@ -196,8 +214,7 @@ class PathFollowingController:
         if nu.shape != (self._m,):
             if nu.size != self._m or nu.dtype == object:
                 raise InvalidArgumentError(
-                    f"nominal(t, x) must return an input of shape ({self._m},), "
-                    f"got shape {np.shape(raw)}"
+                    f"nominal(t, x) must return an input of shape ({self._m},), got shape {np.shape(raw)}"
                 )
             nu = nu.reshape(-1)
         if not math.isfinite(float(nu @ nu)) and not np.all(np.isfinite(nu)):
@@ -243,10 +260,27 @@ class PathFollowingController:
         t = self._check_time(t)
         u, tau_dot, V, d, ze, nu, out = self._control(t, x, tau)
         if out is None:
-            info = StepInfo("explicit", False, False, None, None, 0.0, 0.0, _NAN, None, V, d, tau, tau_dot, ze, None)
+            info = StepInfo(
+                "explicit", False, False, None, None, 0.0, 0.0, _NAN, None, V, d, tau, tau_dot, ze, None
+            )
         else:
-            info = StepInfo(out[1], out[2], out[3], out[4], self.solver, out[5], out[6], out[7], out[8],
-                            V, d, tau, tau_dot, ze, nu)
+            info = StepInfo(
+                out[1],
+                out[2],
+                out[3],
+                out[4],
+                self.solver,
+                out[5],
+                out[6],
+                out[7],
+                out[8],
+                V,
+                d,
+                tau,
+                tau_dot,
+                ze,
+                nu,
+            )
         return u, tau_dot, info
 
     def tube(self, x, tau: float) -> tuple[float, float]:
@@ -256,8 +290,7 @@ class PathFollowingController:
         return self._evaluate(x, ze)[0], self.level(x, ze)
 
     def __repr__(self) -> str:
-        return (f"PathFollowingController(system={self.system.name}, solver={self.solver!r}, "
-                f"c={self.c}, nominal={'explicit law' if self.nominal is None else 'user'})")
-
-
-
+        return (
+            f"PathFollowingController(system={self.system.name}, solver={self.solver!r}, "
+            f"c={self.c}, nominal={'explicit law' if self.nominal is None else 'user'})"
+        )

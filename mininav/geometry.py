@@ -17,7 +17,7 @@ __all__ = ["Path", "Circles"]
 
 
 class Path:
-    """A normalized path with endpoint (Def. 1): ``|s'(t)| = 1`` on ``[0, T]`` and ``s(t) = s*`` for ``t >= T``.
+    """A normalized path with endpoint (Def. 1): ``|s'| = 1`` on ``[0, T]``, ``s(t) = s*`` for ``t >= T``.
 
     Build one with :meth:`polyline` or :meth:`paper`.  Calling the path
     evaluates it at arc length ``t`` (scalar or array), clamped to ``[0, T]``.
@@ -64,7 +64,7 @@ class Path:
             arr.setflags(write=False)
 
     @classmethod
-    def polyline(cls, points) -> "Path":
+    def polyline(cls, points) -> Path:
         """A polyline through ``points`` (shape ``(k, p)``), parametrized by arc length.
 
         Repeated consecutive points are dropped; fewer than 2 distinct points,
@@ -73,7 +73,7 @@ class Path:
         return cls(points)
 
     @classmethod
-    def paper(cls) -> "Path":
+    def paper(cls) -> Path:
         """The zig-zag of eq. (21): (0,0), (1,1), ..., (5,1); ``T = 5 sqrt(2)``, ``s* = (5, 1)``."""
         return cls(np.array([[0, 0], [1, 1], [2, 0], [3, 1], [4, 0], [5, 1]], dtype=float))
 
@@ -91,7 +91,7 @@ class Path:
             p, d = self._p[i], self._d[i]
             if self.dim == 2:
                 return np.array((p[0] + ds * d[0], p[1] + ds * d[1]))
-            return np.array([pk + ds * dk for pk, dk in zip(p, d)])
+            return np.array([pk + ds * dk for pk, dk in zip(p, d, strict=True)])
         tt = np.asarray(t, dtype=float)
         if not np.all(np.isfinite(tt)):
             raise InvalidArgumentError("t must be finite")
@@ -141,9 +141,7 @@ class Circles:
             )
         if not np.all(np.isfinite(r)) or np.any(r <= 0):
             bad = int(np.flatnonzero(~(np.isfinite(r) & (r > 0)))[0])
-            raise InvalidArgumentError(
-                f"radii must be finite and > 0, got radii[{bad}] = {r[bad]!r}"
-            )
+            raise InvalidArgumentError(f"radii must be finite and > 0, got radii[{bad}] = {r[bad]!r}")
         self.centers = c.copy()
         self.radii = r.copy()
         self.dim = c.shape[1]
@@ -152,8 +150,11 @@ class Circles:
         self._cx = self.centers[:, 0].copy() if len(c) else np.zeros(0)
         self._cy = self.centers[:, 1].copy() if len(c) and self.dim > 1 else np.zeros(0)
         # Python floats for the scalar fast path: a plain loop beats numpy below ~30 circles.
-        self._small = list(zip(self._cx.tolist(), self._cy.tolist(), self.radii.tolist())) \
-            if self.dim == 2 and 0 < len(self.radii) <= 32 else None
+        self._small = (
+            list(zip(self._cx.tolist(), self._cy.tolist(), self.radii.tolist(), strict=True))
+            if self.dim == 2 and 0 < len(self.radii) <= 32
+            else None
+        )
 
     def __len__(self) -> int:
         return len(self.radii)
@@ -176,9 +177,7 @@ class Circles:
                 return best
         z = np.asarray(z, dtype=float)
         if z.shape[-1] != self.dim:
-            raise InvalidArgumentError(
-                f"z must have {self.dim} coordinates per point, got shape {z.shape}"
-            )
+            raise InvalidArgumentError(f"z must have {self.dim} coordinates per point, got shape {z.shape}")
         if not np.all(np.isfinite(z)):
             raise InvalidArgumentError("z must be finite (points in the output space)")
         if len(self.radii) == 0:

@@ -8,8 +8,8 @@ at clearance 0.300 from the path, ``x0 = [-0.25, 0.25, 0, ...]``.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -30,9 +30,19 @@ __all__ = [
 
 #: (center, radius) of the reconstructed Fig. 1 obstacles (NOTES).
 _PAPER_CIRCLES = [
-    ((1, 0), 0.30), ((2, 1), 0.30), ((3, 0), 0.30), ((4, 1), 0.30),
-    ((1, 1.5), 0.20), ((2, -0.5), 0.20), ((3, 1.5), 0.20), ((4, -0.5), 0.20),
-    ((0, 1), 0.30), ((5, 0), 0.30), ((6, 1), 0.30), ((-1, -0.2), 0.30), ((5.6, 1.9), 0.25),
+    ((1, 0), 0.30),
+    ((2, 1), 0.30),
+    ((3, 0), 0.30),
+    ((4, 1), 0.30),
+    ((1, 1.5), 0.20),
+    ((2, -0.5), 0.20),
+    ((3, 1.5), 0.20),
+    ((4, -0.5), 0.20),
+    ((0, 1), 0.30),
+    ((5, 0), 0.30),
+    ((6, 1), 0.30),
+    ((-1, -0.2), 0.30),
+    ((5.6, 1.9), 0.25),
 ]
 
 
@@ -104,11 +114,19 @@ def paper(name: str = "double_integrator") -> Scenario:
     if name == "double_integrator":
         return Scenario(name, DoubleIntegrator(), path, obstacles, np.array([-0.25, 0.25, 0.0, 0.0]), 60.0)
     if name == "extended_unicycle":
-        return Scenario(name, ExtendedUnicycle(), path, obstacles, np.array([-0.25, 0.25, 0.0, 0.0, 0.0]), 300.0)
+        return Scenario(
+            name, ExtendedUnicycle(), path, obstacles, np.array([-0.25, 0.25, 0.0, 0.0, 0.0]), 300.0
+        )
     if name == "extended_unicycle_paper":
         return Scenario(
-            name, ExtendedUnicycle(), path, obstacles, np.array([-0.25, 0.25, 0.0, 0.0, 0.0]), 400.0,
-            certificate=ExtendedUnicycleCertificate(law="paper"), safe_level="sampled-raw",
+            name,
+            ExtendedUnicycle(),
+            path,
+            obstacles,
+            np.array([-0.25, 0.25, 0.0, 0.0, 0.0]),
+            400.0,
+            certificate=ExtendedUnicycleCertificate(law="paper"),
+            safe_level="sampled-raw",
         )
     raise InvalidArgumentError(f"name must be one of {', '.join(PAPER_SCENES)}, got {name!r}")
 
@@ -127,8 +145,9 @@ def pd_to_goal(goal, kp: float = 4.0, kd: float = 4.0, dim: int | None = None) -
     return nu
 
 
-def go_to_goal(goal, kv: float = 1.0, kw: float = 2.0, ka: float = 2.0, kq: float = 4.0,
-               radius: float = 0.1) -> Callable:
+def go_to_goal(
+    goal, kv: float = 1.0, kw: float = 2.0, ka: float = 2.0, kq: float = 4.0, radius: float = 0.1
+) -> Callable:
     """Go-to-goal in the body frame for the extended unicycle (it ignores the obstacles).
 
     With the goal at ``(fwd, lat)`` in the body frame, at distance ``rho``,
@@ -231,7 +250,9 @@ def random_scene(
             raise InvalidArgumentError(
                 f"system must be 'double_integrator' or 'extended_unicycle', got {system!r}"
             )
-        return Scenario(f"random-{system}-{seed}", sys_, path, obstacles, x0, tf if t_final is None else t_final)
+        return Scenario(
+            f"random-{system}-{seed}", sys_, path, obstacles, x0, tf if t_final is None else t_final
+        )
     raise RuntimeError(f"random_scene: could not place a scene for seed {seed}")  # pragma: no cover
 
 

@@ -126,7 +126,7 @@ class Trajectory:
         idx = np.flatnonzero(self.V <= self.d)
         if not len(idx):
             return float("inf")
-        return float(np.max((self.V - self.d)[idx[0]:]))
+        return float(np.max((self.V - self.d)[idx[0] :]))
 
     def summary(self) -> dict:
         """Headline numbers of the run."""
@@ -206,12 +206,16 @@ def simulate(
     t_final = positive("t_final", t_final)
     tau0 = controller._check_tau(tau0, "tau0")
     if tau0 > 2 * controller.path.length:
-        raise InvalidArgumentError(f"tau0 must lie in [0, 2T] = [0, {2 * controller.path.length:.4g}], got {tau0}")
+        raise InvalidArgumentError(
+            f"tau0 must lie in [0, 2T] = [0, {2 * controller.path.length:.4g}], got {tau0}"
+        )
     V0, d0 = controller.tube(x0, tau0)
     if V0 > d0:
         warnings.warn(
             f"x0 lies outside the safe tube (V = {V0:.4g} > d = {d0:.4g}); the governor holds the "
-            "reference until the state enters it", OutsideTubeWarning, stacklevel=2,
+            "reference until the state enters it",
+            OutsideTubeWarning,
+            stacklevel=2,
         )
     if dt is not None:
         from .sampled import simulate_sampled
@@ -257,15 +261,23 @@ def simulate(
     success, message = True, "reached t_final"
     skip, backoff = 0, 1
     edges = np.append(np.arange(0.0, t_final, window), t_final)
-    for ta, tb in zip(edges[:-1], edges[1:]):
+    for ta, tb in zip(edges[:-1], edges[1:], strict=True):
         last = tb >= t_final
         te = t_eval[(t_eval >= ta) & ((t_eval <= tb) if last else (t_eval < tb))]
         sol = None
         if skip == 0:
             limit[0] = calls[0] + rhs_budget
             try:
-                sol = solve_ivp(rhs, (ta, tb), y, method=method, t_eval=np.append(te, tb) if not last else te,
-                                rtol=rtol, atol=atol, max_step=max_step)
+                sol = solve_ivp(
+                    rhs,
+                    (ta, tb),
+                    y,
+                    method=method,
+                    t_eval=np.append(te, tb) if not last else te,
+                    rtol=rtol,
+                    atol=atol,
+                    max_step=max_step,
+                )
             except _Chatter:
                 sol = None
             limit[0] = math.inf
@@ -293,7 +305,8 @@ def simulate(
             f"on {len(held)} window(s) starting at t = {held[0][0]:g} s; they were integrated with the "
             f"controller sampled every {hold_dt:g} s (zero-order hold). A nominal law that is not "
             "Lipschitz (e.g. a bearing atan2 at its goal) is the usual cause.",
-            ChatterWarning, stacklevel=2,
+            ChatterWarning,
+            stacklevel=2,
         )
     t = np.concatenate(T_out) if T_out else np.zeros(0)
     Y = np.vstack(Y_out) if Y_out else np.zeros((0, n + 1))
@@ -341,8 +354,9 @@ def _hold_window(controller, y, ta, tb, te, hold_dt, reasons):
     return out, np.append(x, tau)
 
 
-def _assemble(controller, t, Y, reasons, rhs_calls, success, message, start, u=None, mode="continuous",
-              held=()):
+def _assemble(
+    controller, t, Y, reasons, rhs_calls, success, message, start, u=None, mode="continuous", held=()
+):
     """Evaluate the controller at every sample and pack a :class:`Trajectory`."""
     system = controller.system
     n, m = system.n, system.m
@@ -366,10 +380,25 @@ def _assemble(controller, t, Y, reasons, rhs_calls, success, message, start, u=N
     Z = system.h_batch(X)
     clearance = controller.obstacles.distance(Z) if len(controller.obstacles) else np.full(N, np.inf)
     return Trajectory(
-        t=t, x=X, z=Z, tau=tau, u=U, V=V, d=D, clearance=clearance, status=status.astype(str),
-        fallback=fb, solve_time=st, fallback_count=int(sum(reasons.values())),
-        fallback_reasons=dict(reasons), rhs_calls=int(rhs_calls),
-        wall_time=time.perf_counter() - start, success=bool(success), message=str(message),
-        endpoint=controller.path.endpoint.copy(), path_length=controller.path.length, mode=mode,
+        t=t,
+        x=X,
+        z=Z,
+        tau=tau,
+        u=U,
+        V=V,
+        d=D,
+        clearance=clearance,
+        status=status.astype(str),
+        fallback=fb,
+        solve_time=st,
+        fallback_count=int(sum(reasons.values())),
+        fallback_reasons=dict(reasons),
+        rhs_calls=int(rhs_calls),
+        wall_time=time.perf_counter() - start,
+        success=bool(success),
+        message=str(message),
+        endpoint=controller.path.endpoint.copy(),
+        path_length=controller.path.length,
+        mode=mode,
         held_windows=held,
     )

@@ -8,7 +8,7 @@ double integrator (eq. 4), unicycle (eq. 6) and extended unicycle (eq. 28).
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -77,9 +77,7 @@ class ControlAffineSystem:
             except Exception as exc:  # the user's callable failed: say which one
                 raise InvalidArgumentError(f"{label}(x) raised {type(exc).__name__}: {exc}") from exc
             if out.shape != shape:
-                raise InvalidArgumentError(
-                    f"{label}(x) must return shape {shape}, got shape {out.shape}"
-                )
+                raise InvalidArgumentError(f"{label}(x) must return shape {shape}, got shape {out.shape}")
             if not np.all(np.isfinite(out)):
                 raise InvalidArgumentError(
                     f"{label}(x) must return finite values, got {out.tolist()} at the zero state"
@@ -144,8 +142,13 @@ class LinearSystem(ControlAffineSystem):
         self._R = R
         self._Q = Q
         super().__init__(
-            f=lambda x: self.A @ x, g=lambda x: self.B, h=lambda x: self.C @ x,
-            n=n, m=m, p=p, name=name,
+            f=lambda x: self.A @ x,
+            g=lambda x: self.B,
+            h=lambda x: self.C @ x,
+            n=n,
+            m=m,
+            p=p,
+            name=name,
         )
 
     def f(self, x):

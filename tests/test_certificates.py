@@ -1,4 +1,4 @@
-"""Certificates (Assumption 2): the paper's values, analytic gradients, and decrease along the explicit laws."""
+"""Certificates (Assumption 2): the paper's values, analytic gradients, decrease along the explicit laws."""
 
 import math
 
@@ -107,7 +107,7 @@ def test_unicycle_error_dynamics_E4():
         x, ze, u = rng.normal(size=3), rng.normal(size=2), rng.normal(size=2)
         h = 1e-6
 
-        def zb(xx):
+        def zb(xx, ze=ze):
             return np.array(_zbar(xx[0] - ze[0], xx[1] - ze[1], math.cos(xx[2]), math.sin(xx[2])))
 
         xd = uni.dynamics(x, u)
@@ -151,7 +151,9 @@ def test_backstepping_W_never_increases_but_paper_law_does_E5():
 
 def test_paper_law_is_refused_by_the_filter():
     with pytest.raises(mn.MininavError, match="not certified"):
-        mn.MinimallyInvasiveFilter(mn.ExtendedUnicycle(), mn.ExtendedUnicycleCertificate("paper"), "closed-form")
+        mn.MinimallyInvasiveFilter(
+            mn.ExtendedUnicycle(), mn.ExtendedUnicycleCertificate("paper"), "closed-form"
+        )
 
 
 # --- the heading-free level of NOTES E6 ------------------------------------------------------------

@@ -49,7 +49,14 @@ def test_docs_code_runs(page, tmp_path, monkeypatch):
         assert png.stat().st_size > 10_000, f"{png.name} looks empty"
 
 
-EXAMPLE_FILES = ["double_integrator", "extended_unicycle", "wrap_nominal", "custom_system", "compare_solvers"]
+EXAMPLE_FILES = [
+    "double_integrator",
+    "extended_unicycle",
+    "wrap_nominal",
+    "custom_system",
+    "compare_solvers",
+    "sampled_dt",
+]
 
 
 def test_every_example_is_listed():

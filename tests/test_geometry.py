@@ -65,7 +65,7 @@ def test_signed_distance_matches_sampled_boundaries():
     assert np.all((d < 0) == inside)
     gap = brute[~inside] - np.abs(d[~inside])  # samples are a subset of the boundary
     assert np.all(gap >= -1e-12) and np.all(gap <= np.pi * 0.3 / 1000)
-    for z, dz in zip(Z[:20], d[:20]):
+    for z, dz in zip(Z[:20], d[:20], strict=True):
         assert obs.distance(z) == pytest.approx(dz, abs=1e-12)
 
 

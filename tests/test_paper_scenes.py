@@ -12,8 +12,14 @@ import mininav as mn
 def unfiltered_clearance(sc, t_end):
     """Integrate the plant under the naive nominal alone (no mininav controller)."""
     nu = sc.nominal()
-    sol = solve_ivp(lambda t, x: sc.system.f(x) + sc.system.g(x) @ nu(t, x), (0, t_end), sc.x0,
-                    max_step=0.01, rtol=1e-9, atol=1e-12)
+    sol = solve_ivp(
+        lambda t, x: sc.system.f(x) + sc.system.g(x) @ nu(t, x),
+        (0, t_end),
+        sc.x0,
+        max_step=0.01,
+        rtol=1e-9,
+        atol=1e-12,
+    )
     return sc.obstacles.distance(sol.y[:2].T), sol.y[:, -1]
 
 

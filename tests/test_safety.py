@@ -69,7 +69,8 @@ def test_unicycle_levels_heading_free_below_heading_dependent(obstacles):
         assert raw(x, ze) >= d_theta - 1e-15  # fewer samples, larger minimum
         assert raw(x, ze) - safe(x, ze) <= 0.2 * raw(x, ze)  # the first-order margin costs <= 20% here
     assert d_rot(None, np.array([0.0, 0.0])) == pytest.approx(
-        mn.certificates.unicycle_radial_level(obstacles.distance(np.zeros(2))))
+        mn.certificates.unicycle_radial_level(obstacles.distance(np.zeros(2)))
+    )
 
 
 def test_tube_sublevel_set_misses_the_obstacles(obstacles):

@@ -1,7 +1,7 @@
 """Sampled-data mode: zero-order hold of period dt, the plant integrated exactly between samples.
 
 The margin degrades with dt: measured on the paper scenes by
-``python scripts/sampled_dt.py`` (largest safe dt: DI explicit LQR 0.061 s,
+``python examples/sampled_dt.py`` (largest safe dt: DI explicit LQR 0.061 s,
 where the sampled LQR loses stability; DI filtered PD 0.118 s; EU explicit
 backstepping 0.561 s; EU filtered go-to-goal 0.0296 s; the table is in
 :mod:`mininav.sampled`).

@@ -34,6 +34,7 @@ def bang_bang(goal):
     # not Lipschitz: the sign of the velocity error flips at every crossing
     def nu(t, x):
         return -3.0 * np.sign(x[2:] - 0.2 * np.sign(goal - x[:2]) - 1e-3 * (goal - x[:2]))
+
     return nu
 
 
