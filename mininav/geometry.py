@@ -141,7 +141,7 @@ class Circles:
             )
         if not np.all(np.isfinite(r)) or np.any(r <= 0):
             bad = int(np.flatnonzero(~(np.isfinite(r) & (r > 0)))[0])
-            raise InvalidArgumentError(f"radii must be finite and > 0, got radii[{bad}] = {r[bad]!r}")
+            raise InvalidArgumentError(f"radii must be finite and > 0, got radii[{bad}] = {float(r[bad])!r}")
         self.centers = c.copy()
         self.radii = r.copy()
         self.dim = c.shape[1]
