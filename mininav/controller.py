@@ -238,8 +238,9 @@ class PathFollowingController:
             nu, bad = self._nominal(t, x, u_ze)
         if bad is not None:
             return u_ze, tau_dot, V, d, ze, nu, (u_ze, "fallback", False, True, bad, 0.0, 0.0, _NAN, None)
-        relax = self._floor * d - V
-        out = self.filter._filter(x, nu, V, grad, u_ze, self._floor_rate * relax if relax > 0.0 else 0.0)
+        relax = self._floor * d - V  # the floor (see the class docstring); none without obstacles (d = inf)
+        relax = self._floor_rate * relax if 0.0 < relax < math.inf else 0.0
+        out = self.filter._filter(x, nu, V, grad, u_ze, relax)
         return out[0], tau_dot, V, d, ze, nu, out
 
     def step(self, t: float, x, tau: float) -> tuple[np.ndarray, float, StepInfo]:

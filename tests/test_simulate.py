@@ -54,3 +54,19 @@ def test_guard_arguments_are_checked(scene):
         mn.simulate(ctrl, scene.x0, 1.0, rhs_budget=5)
     with pytest.raises(mn.MininavError, match="window"):
         mn.simulate(ctrl, scene.x0, 1.0, window=0.0)
+
+
+def test_without_obstacles_the_filter_still_enforces_the_decay():
+    # d = inf: the floor must not relax the row to nothing, or a biased nominal would never converge.
+    path = mn.Path.polyline([[0, 0], [2, 0]])
+    goal = path.endpoint
+
+    def biased(t, x):
+        return -4 * (x[:2] - goal) - 4 * x[2:] + np.array([0.0, 3.0])
+
+    ctrl = mn.PathFollowingController(
+        mn.DoubleIntegrator(), path, mn.Circles(np.zeros((0, 2)), []), nominal=biased, solver="closed-form"
+    )
+    tr = mn.simulate(ctrl, np.array([0.5, 0.5, 0, 0]), 30.0)
+    assert np.all(np.isinf(tr.d))
+    assert tr.final_error < 1e-3  # the bias alone would leave it 0.75 off
