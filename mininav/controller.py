@@ -18,7 +18,7 @@ from .errors import InfeasibleError, InvalidArgumentError
 from .filter import MinimallyInvasiveFilter
 from .geometry import Circles, Path
 from .governor import Governor
-from .info import StepInfo
+from .info import StepInfo, step_info
 from .safety import make_safe_level
 
 __all__ = ["PathFollowingController"]
@@ -265,23 +265,7 @@ class PathFollowingController:
                 "explicit", False, False, None, None, 0.0, 0.0, _NAN, None, V, d, tau, tau_dot, ze, None
             )
         else:
-            info = StepInfo(
-                out[1],
-                out[2],
-                out[3],
-                out[4],
-                self.solver,
-                out[5],
-                out[6],
-                out[7],
-                out[8],
-                V,
-                d,
-                tau,
-                tau_dot,
-                ze,
-                nu,
-            )
+            info = step_info(out, self.solver, V, d, tau, tau_dot, ze, nu)
         return u, tau_dot, info
 
     def tube(self, x, tau: float) -> tuple[float, float]:

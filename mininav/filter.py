@@ -32,7 +32,7 @@ import numpy as np
 
 from ._validation import as_vector, in_range, positive
 from .errors import InvalidArgumentError, SolverError
-from .info import QuadraticProgram, StepInfo
+from .info import QuadraticProgram, StepInfo, step_info
 from .solvers import BackendResult, make_backend
 from .solvers.closed_form import ClosedFormBackend
 
@@ -234,23 +234,7 @@ class MinimallyInvasiveFilter:
         V, grad, u_ze = self.certificate.evaluate(x, ze)
         out = self._filter(x, nu, V, grad, u_ze)
         u = out[0]
-        return u, StepInfo(
-            out[1],
-            out[2],
-            out[3],
-            out[4],
-            self.solver,
-            out[5],
-            out[6],
-            out[7],
-            out[8],
-            V,
-            _NAN,
-            _NAN,
-            _NAN,
-            ze,
-            nu,
-        )
+        return u, step_info(out, self.solver, V, _NAN, _NAN, _NAN, ze, nu)
 
     def _fail(self, reason: str, u_ze):
         """The explicit law ``u_ze(x)`` in place of a failed answer (or :class:`SolverError` if strict)."""

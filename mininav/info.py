@@ -90,3 +90,13 @@ class QuadraticProgram:
     h: np.ndarray
     lb: np.ndarray | None
     ub: np.ndarray | None
+
+
+def step_info(out, solver, V, d, tau, tau_dot, ze, nu) -> StepInfo:
+    """A :class:`StepInfo` from the filter's hot-path tuple ``out`` and the governor's values.
+
+    ``out = (u, status, active, fallback, reason, solve_time, slack, residual, iterations)``.
+    """
+    return StepInfo(
+        out[1], out[2], out[3], out[4], solver, out[5], out[6], out[7], out[8], V, d, tau, tau_dot, ze, nu
+    )
