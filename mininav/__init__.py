@@ -8,12 +8,7 @@ invasive QP of its Remark 5 that wraps any nominal controller.
 from __future__ import annotations
 
 from . import scenarios
-from .certificates import (
-    Certificate,
-    ExtendedUnicycleCertificate,
-    QuadraticCertificate,
-    UnicycleCertificate,
-)
+from ._aliases import install as _install_aliases
 from .controller import PathFollowingController
 from .errors import (
     ChatterWarning,
@@ -26,14 +21,28 @@ from .errors import (
     SolverNotInstalledError,
 )
 from .filter import MinimallyInvasiveFilter
-from .geometry import Circles, Path
+from .filter import batch as batch  # mn.batch.filter_batch, right after `import mininav as mn`
+from .geometry import Circles, Inflated, Obstacles, Path, Union
 from .governor import Governor
 from .info import QuadraticProgram, StepInfo
+from .model import (
+    Certificate,
+    ControlAffineSystem,
+    DoubleIntegrator,
+    ExtendedUnicycle,
+    ExtendedUnicycleCertificate,
+    LinearSystem,
+    QuadraticCertificate,
+    Unicycle,
+    UnicycleCertificate,
+    default_certificate,
+)
 from .safety import QuadraticLevel, RadialLevel, SafeLevel, SampledLevel, make_safe_level
-from .simulate import Trajectory, simulate
+from .sim import Trajectory, simulate
 from .solvers import available_solvers
-from .sweep import sweep  # the function; the module stays importable as mininav.sweep
-from .systems import ControlAffineSystem, DoubleIntegrator, ExtendedUnicycle, LinearSystem, Unicycle
+from .tools.sweep import sweep  # the function; its module is mininav.tools.sweep
+
+_install_aliases()
 
 __version__ = "0.1.0"
 
@@ -46,12 +55,14 @@ __all__ = [
     "ExtendedUnicycle",
     "ExtendedUnicycleCertificate",
     "Governor",
+    "Inflated",
     "InfeasibleError",
     "InvalidArgumentError",
     "LinearSystem",
     "MinimallyInvasiveFilter",
     "MininavError",
     "MininavWarning",
+    "Obstacles",
     "OutsideTubeWarning",
     "Path",
     "PathFollowingController",
@@ -66,8 +77,11 @@ __all__ = [
     "StepInfo",
     "Trajectory",
     "Unicycle",
+    "Union",
     "UnicycleCertificate",
     "available_solvers",
+    "batch",
+    "default_certificate",
     "make_safe_level",
     "scenarios",
     "simulate",

@@ -16,7 +16,7 @@ import numpy as np
 from ._validation import as_vector, in_range, positive
 from .errors import InfeasibleError, InvalidArgumentError
 from .filter import MinimallyInvasiveFilter
-from .geometry import Circles, Path
+from .geometry import Obstacles, Path
 from .governor import Governor
 from .info import StepInfo, step_info
 from .safety import make_safe_level
@@ -38,7 +38,8 @@ class PathFollowingController:
     system : ControlAffineSystem
     path : Path
         Normalized path with endpoint (Def. 1), in the output space.
-    obstacles : Circles
+    obstacles : Obstacles
+        Any obstacle set (:class:`~mininav.Circles`, ...).
     certificate : Certificate, optional
         Default: the system's certified pair.
     c : float
@@ -104,8 +105,11 @@ class PathFollowingController:
     ) -> None:
         if not isinstance(path, Path):
             raise InvalidArgumentError(f"path must be a mininav.Path, got {type(path).__name__}")
-        if not isinstance(obstacles, Circles):
-            raise InvalidArgumentError(f"obstacles must be mininav.Circles, got {type(obstacles).__name__}")
+        if not isinstance(obstacles, Obstacles):
+            raise InvalidArgumentError(
+                "obstacles must be a mininav obstacle set (Circles, or any mininav.Obstacles), "
+                f"got {type(obstacles).__name__}"
+            )
         if not hasattr(system, "lie_derivatives"):
             raise InvalidArgumentError(
                 f"system must be a mininav.ControlAffineSystem, got {type(system).__name__}"
@@ -125,9 +129,8 @@ class PathFollowingController:
         clearance, arc, idx = obstacles.path_clearance(path)
         if clearance <= 0.0:
             raise InfeasibleError(
-                f"path passes through obstacle {idx} (center {obstacles.centers[idx].tolist()}, "
-                f"radius {obstacles.radii[idx]:g}) at arc length {arc:.4g}: the safe level d is 0 there; "
-                "the path must keep a positive clearance"
+                f"path passes through {obstacles.describe(idx)} at arc length {arc:.4g}: the safe level d "
+                "is 0 there; the path must keep a positive clearance"
             )
         self.system = system
         self.path = path

@@ -52,11 +52,9 @@ def _check_planar(obstacles, path) -> None:
 
 def _bounds(path, obstacles, z=None, margin: float = 0.35):
     pts = [path.points]
-    if len(obstacles):
-        r = obstacles.radii[:, None]
-        pts += [obstacles.centers - r, obstacles.centers + r]
-    if z is not None:
-        pts.append(np.asarray(z)[:, :2])
+    box = obstacles.extent() if len(obstacles) else None
+    if box is not None:
+        pts += [np.asarray(box[0])[None, :], np.asarray(box[1])[None, :]]
     allp = np.vstack(pts)
     allp = allp[np.all(np.isfinite(allp), axis=1)]
     lo, hi = allp.min(axis=0) - margin, allp.max(axis=0) + margin
@@ -79,19 +77,10 @@ def plot_scene(ax, path, obstacles, *, label: bool = True, bounds=None) -> None:
         Axis limits; default: the scene with a margin.
     """
     _pyplot()
-    from matplotlib.patches import Circle
-
     _check_planar(obstacles, path)
-    for i, (c, r) in enumerate(zip(obstacles.centers, obstacles.radii, strict=True)):
-        ax.add_patch(
-            Circle(
-                tuple(c),
-                r,
-                facecolor=OBSTACLE,
-                edgecolor=OBSTACLE,
-                zorder=3,
-                label="obstacles" if (label and i == 0) else None,
-            )
+    if len(obstacles):
+        obstacles.draw(
+            ax, facecolor=OBSTACLE, edgecolor=OBSTACLE, zorder=3, label="obstacles" if label else None
         )
     ax.plot(
         path.points[:, 0],

@@ -8,11 +8,16 @@ implementations:
   bounded below by a monotone function ``g`` of ``|q - z_e|`` that it attains:
   the isotropic quadratic of eq. (27) (``g(r) = s r^2``) and the heading-free
   unicycle level ``d_rot`` of NOTES E6.  O(circles) per call.
-* :class:`QuadraticLevel` - exact for an anisotropic quadratic ``eta`` over
-  discs (secular equation of the trust-region problem).
+* :class:`QuadraticLevel` - exact for an anisotropic quadratic ``eta`` where
+  the obstacle set computes the quadratic minimum (circles: the secular
+  equation of the trust-region problem); elsewhere the conservative
+  ``lambda_min(S) dist^2`` radial bound.
 * :class:`SampledLevel` - the paper's boundary points (eqs. 23, 26, 30), minus
   a rigorous discretization margin (footnote 1) so that it never overstates
   the exact level.
+
+:func:`make_safe_level` picks one by what the certificate and the obstacle
+set can do (a radial bound, a quadratic form, boundary samples), not by type.
 """
 
 from __future__ import annotations
@@ -22,16 +27,13 @@ import math
 import numpy as np
 
 from .errors import InvalidArgumentError
-from .geometry import Circles
+from .geometry import Obstacles
 
 __all__ = ["SafeLevel", "RadialLevel", "QuadraticLevel", "SampledLevel", "make_safe_level"]
 
 
 class SafeLevel:
     """``d(x, z_e)``, a positive level (Def. 2).  Call it as ``level(x, ze)``."""
-
-    exact: bool = False
-    depends_on_state: bool = False
 
     def __call__(self, x: np.ndarray, ze: np.ndarray) -> float:
         raise NotImplementedError
@@ -44,12 +46,11 @@ class RadialLevel(SafeLevel):
     ----------
     radial : callable
         Increasing ``g(r)`` with ``eta_ze(q) >= g(|q - ze|)`` for every state.
-    obstacles : Circles
+    obstacles : Obstacles
+        Only its ``distance`` is used.
     """
 
-    exact = True
-
-    def __init__(self, radial, obstacles: Circles) -> None:
+    def __init__(self, radial, obstacles: Obstacles) -> None:
         self.radial = radial
         self.obstacles = obstacles
 
@@ -66,44 +67,26 @@ class RadialLevel(SafeLevel):
 
 
 class QuadraticLevel(SafeLevel):
-    """Exact ``d(z_e) = min over O of (q - ze)' S (q - ze)`` for discs (eqs. 26-27, no discretization).
+    """Exact ``d(z_e) = min over O of (q - ze)' S (q - ze)`` (eqs. 26-27, no discretization).
 
-    For each disc with ``z_e`` outside it, the minimizer on the disc solves
-    ``S (q - ze) + lambda (q - c) = 0``; ``lambda >= 0`` is the root of the
-    secular equation ``|(S + lambda I)^-1 S (ze - c)| = r``, found by Newton's
-    method on ``1/|y(lambda)| - 1/r`` (monotone and nearly linear).
+    Needs an obstacle set that computes the minimum
+    (:meth:`~mininav.geometry.Obstacles.quadratic_minimum`; circles do, by the
+    secular equation of the trust-region problem).
     """
 
-    exact = True
-
-    def __init__(self, S: np.ndarray, obstacles: Circles) -> None:
-        S = 0.5 * (np.asarray(S, float) + np.asarray(S, float).T)
-        self.s, self.U = np.linalg.eigh(S)
+    def __init__(self, S: np.ndarray, obstacles: Obstacles) -> None:
+        minimum = obstacles.quadratic_minimum(S)
+        if minimum is None:
+            raise InvalidArgumentError(
+                f"obstacles of type {type(obstacles).__name__} cannot compute the exact quadratic minimum; "
+                "use make_safe_level, which falls back to the conservative lambda_min(S) r^2 bound"
+            )
+        self.S = np.asarray(S, float)
         self.obstacles = obstacles
-        self._c = obstacles.centers @ self.U  # centres in the eigenbasis
-        self._r = obstacles.radii
+        self._minimum = minimum
 
     def __call__(self, x, ze):
-        if len(self._r) == 0:
-            return math.inf
-        w = (np.asarray(ze, float) @ self.U)[None, :] - self._c  # (N, p): ze - c
-        s, r = self.s[None, :], self._r
-        nw = np.linalg.norm(w, axis=1)
-        if np.any(nw <= r):
-            return 0.0
-        lam = np.zeros(len(r))
-        for _ in range(60):
-            y = s * w / (s + lam[:, None])
-            ny = np.linalg.norm(y, axis=1)
-            # phi(lam) = 1/|y| - 1/r ; phi' = (y . dy/dlam) / -|y|^3, dy/dlam = -y/(s+lam)
-            dphi = np.sum(y * y / (s + lam[:, None]), axis=1) / ny**3
-            step = (1.0 / ny - 1.0 / r) / dphi
-            lam = np.maximum(lam - step, 0.0)
-            if np.all(np.abs(step) <= 1e-15 * (1.0 + lam)):
-                break
-        y = s * w / (s + lam[:, None])
-        dq = y - w  # q - ze in the eigenbasis
-        return float(np.min(np.sum(s * dq * dq, axis=1)))
+        return self._minimum(ze)
 
 
 class SampledLevel(SafeLevel):
@@ -119,21 +102,25 @@ class SampledLevel(SafeLevel):
     ----------
     certificate : Certificate
         Provides ``eta(q, ze, x)`` and ``eta_lipschitz(rho)``.
-    obstacles : Circles
+    obstacles : Obstacles
+        Must provide :meth:`~mininav.geometry.Obstacles.boundary_samples`.
     points_per_circle : int
         ``M`` of eq. (23) per circle (180 in NOTES).
     margin : bool
         Subtract the discretization margin (default True).
     """
 
-    def __init__(self, certificate, obstacles: Circles, points_per_circle: int = 180, margin: bool = True):
+    def __init__(self, certificate, obstacles: Obstacles, points_per_circle: int = 180, margin: bool = True):
+        samples = obstacles.boundary_samples(points_per_circle)
+        if samples is None:
+            raise InvalidArgumentError(
+                f"safe_level='sampled' needs boundary samples, which obstacles of type "
+                f"{type(obstacles).__name__} do not provide; use safe_level='exact'"
+            )
         self.certificate = certificate
         self.obstacles = obstacles
-        self.points = obstacles.boundary(points_per_circle) if len(obstacles) else np.zeros((0, 2))
-        M = int(points_per_circle)
-        self.delta = np.repeat(2.0 * obstacles.radii * math.sin(math.pi / (2 * M)), M)
+        self.points, self.delta = samples
         self.margin = bool(margin)
-        self.depends_on_state = not isinstance(getattr(certificate, "quadratic_form", None), np.ndarray)
 
     def __call__(self, x, ze):
         if len(self.points) == 0:
@@ -145,15 +132,24 @@ class SampledLevel(SafeLevel):
         return max(float(np.min(vals)), 0.0)
 
 
-def make_safe_level(certificate, obstacles: Circles, kind="exact", points_per_circle: int = 180) -> SafeLevel:
-    """Choose the safe level for a certificate.
+def make_safe_level(
+    certificate, obstacles: Obstacles, kind="exact", points_per_circle: int = 180
+) -> SafeLevel:
+    """Choose the safe level by what the certificate and the obstacles can do.
 
     Parameters
     ----------
     kind : {"exact", "sampled", "sampled-raw"} or callable
-        ``"exact"`` (default): :class:`RadialLevel` for an isotropic quadratic
-        eta or the unicycle's heading-free ``d_rot``, :class:`QuadraticLevel`
-        for an anisotropic quadratic, and :class:`SampledLevel` otherwise.
+        ``"exact"`` (default), in this order:
+
+        * an isotropic quadratic eta (eq. 27), or a certificate with a
+          ``radial_level`` (the unicycles' heading-free ``d_rot``, NOTES E6):
+          :class:`RadialLevel`, which needs only the obstacles' distance;
+        * an anisotropic quadratic eta: :class:`QuadraticLevel` where the
+          obstacles compute the quadratic minimum, else the certificate's
+          conservative radial bound ``lambda_min(S) r^2``;
+        * otherwise :class:`SampledLevel` on the obstacles' boundary samples.
+
         ``"sampled"``: the paper's boundary points with the conservative
         margin (eq. 26; eq. 30 for the unicycles, heading-dependent).
         ``"sampled-raw"``: the paper's level exactly, without margin.
@@ -163,15 +159,14 @@ def make_safe_level(certificate, obstacles: Circles, kind="exact", points_per_ci
         return kind
     if kind == "exact":
         S = getattr(certificate, "quadratic_form", None)
-        if S is not None:
-            if getattr(certificate, "isotropic", False):
-                return RadialLevel(certificate.radial_level, obstacles)
-            return QuadraticLevel(S, obstacles)
+        if S is not None and not getattr(certificate, "isotropic", False):
+            if obstacles.quadratic_minimum(S) is not None:
+                return QuadraticLevel(S, obstacles)
         try:
             radial = certificate.radial_level(1.0)
         except NotImplementedError:
             radial = None
-        if radial is not None:
+        if radial is not None:  # the quadratic pair's is lambda_min(S) r^2: exact when isotropic
             return RadialLevel(certificate.radial_level, obstacles)
         return SampledLevel(certificate, obstacles, points_per_circle)
     if kind in ("sampled", "sampled-raw"):

@@ -15,7 +15,8 @@ import numpy as np
 
 from .errors import InvalidArgumentError
 from .geometry import Circles, Path
-from .systems import DoubleIntegrator, ExtendedUnicycle
+from .model.certificates import ExtendedUnicycleCertificate
+from .model.systems import DoubleIntegrator, ExtendedUnicycle
 
 __all__ = [
     "Scenario",
@@ -108,8 +109,6 @@ def paper(name: str = "double_integrator") -> Scenario:
         uses the printed law with the heading-dependent level of eq. (30), as
         in Fig. 3.
     """
-    from .certificates import ExtendedUnicycleCertificate
-
     path, obstacles = Path.paper(), paper_obstacles()
     if name == "double_integrator":
         return Scenario(name, DoubleIntegrator(), path, obstacles, np.array([-0.25, 0.25, 0.0, 0.0]), 60.0)

@@ -10,9 +10,9 @@ import pytest
 
 import mininav as mn
 from mininav import bench
-from mininav._benchcases import batch_rate, level_cost, record_stream
-from mininav._benchraw import native_replay
-from mininav.cli import main
+from mininav.tools.bench.measure import batch_rate, level_cost, record_stream
+from mininav.tools.bench.raw import native_replay
+from mininav.tools.cli import main
 
 INSTALLED = mn.available_solvers()
 NATIVE = [s for s in ("osqp", "clarabel", "daqp") if s in INSTALLED]

@@ -99,7 +99,7 @@ def test_lqr_decrease_is_exactly_minus_eWe():
 
 def test_unicycle_error_dynamics_E4():
     # zb1' = w zb2 - v, zb2' = -w zb1 along the unicycle (NOTES E4).
-    from mininav.certificates import _zbar
+    from mininav.model.certificates.unicycle import _zbar
 
     rng = np.random.default_rng(3)
     uni = mn.Unicycle()

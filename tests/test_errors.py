@@ -139,7 +139,7 @@ BAD_INPUTS = [
     (
         "obstacles-type",
         lambda c: mn.PathFollowingController(DI, c.path, [[1, 1]]),
-        r"obstacles must be mininav.Circles",
+        r"obstacles must be a mininav obstacle set",
     ),
     (
         "system-type",

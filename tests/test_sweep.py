@@ -8,7 +8,7 @@ from concurrent.futures import ThreadPoolExecutor
 import pytest
 
 import mininav as mn
-from mininav.sweep import Case, ProgressBar, cases, run_cases
+from mininav.tools.sweep import Case, ProgressBar, cases, run_cases
 
 GRID = dict(scenes=["paper", 2], systems=["double_integrator"], backends=["closed-form", None], t_final=3.0)
 

@@ -57,8 +57,9 @@ import numpy as np
 import scipy.linalg
 from scipy.integrate import solve_ivp
 
-from ._validation import as_vector, positive
-from .systems import LinearSystem
+from .._validation import as_vector, positive
+from ..model.systems import LinearSystem
+from .trajectory import Trajectory
 
 __all__ = ["simulate_sampled"]
 
@@ -120,8 +121,6 @@ def simulate_sampled(
         over, by reason in ``fallback_reasons``; ``rhs_calls`` counts
         the plant evaluations of the integrator.
     """
-    from .simulate import Trajectory
-
     system = controller.system
     n = system.n
     x = as_vector("x0", x0, n).copy()

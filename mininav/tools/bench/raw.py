@@ -161,7 +161,7 @@ def native_replay(filt, records, rows):
 
     ``fn`` is None when no baseline applies (no QP reached the solver).
     """
-    from .solvers.closed_form import project_halfspace
+    from ...solvers.closed_form import project_halfspace
 
     backend = filt.backend
     name = getattr(backend, "name", type(backend).__name__)

@@ -23,7 +23,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass
 from functools import lru_cache
 
-from .errors import InvalidArgumentError, SolverNotInstalledError
+from ..errors import InvalidArgumentError, SolverNotInstalledError
 
 __all__ = ["Case", "cases", "run_case", "sweep", "ProgressBar", "SYSTEMS"]
 
@@ -80,7 +80,7 @@ class Case:
 
 @lru_cache(maxsize=64)
 def _scenario(scene, system):
-    from . import scenarios
+    from .. import scenarios
 
     if scene == "paper":
         return scenarios.paper(system)
@@ -109,7 +109,7 @@ def cases(
 
     Parameters are those of :func:`sweep`.
     """
-    from .solvers import available_solvers
+    from ..solvers import available_solvers
 
     if isinstance(scenes, (str, int)):
         scenes = [scenes]
@@ -160,7 +160,7 @@ def run_case(case: Case) -> dict:
     """
     import numpy as np
 
-    from .simulate import simulate
+    from ..sim.continuous import simulate
 
     sc = case.scenario()
     ctrl = case.controller()

@@ -30,11 +30,11 @@ from operator import mul as _mul
 
 import numpy as np
 
-from ._validation import as_vector, in_range, positive
-from .errors import InvalidArgumentError, SolverError
-from .info import QuadraticProgram, StepInfo, step_info
-from .solvers import BackendResult, make_backend
-from .solvers.closed_form import ClosedFormBackend
+from .._validation import as_vector, in_range, positive
+from ..errors import InvalidArgumentError, SolverError
+from ..info import QuadraticProgram, StepInfo, step_info
+from ..solvers import BackendResult, make_backend
+from ..solvers.closed_form import ClosedFormBackend
 
 __all__ = ["MinimallyInvasiveFilter"]
 

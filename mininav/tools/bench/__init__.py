@@ -39,10 +39,10 @@ from typing import Any
 
 import numpy as np
 
-from ._benchcases import batch_rate, bench_case, level_cost, record_stream, sim_ratio, stats
-from ._benchreport import format_table, plot_latencies
-from .errors import InvalidArgumentError, MininavError
-from .sweep import ProgressBar, cases, run_cases
+from ...errors import InvalidArgumentError, MininavError
+from ..sweep import ProgressBar, cases, run_cases
+from .measure import batch_rate, bench_case, level_cost, record_stream, sim_ratio, stats
+from .report import format_table, plot_latencies
 
 __all__ = [
     "add_arguments",
@@ -262,7 +262,7 @@ def run_bench(
     targets : bool
         Also measure the issue's targets (100 s simulation, ``filter_batch``, cost of ``d``).
     """
-    from .solvers import available_solvers
+    from ...solvers import available_solvers
 
     start = time.perf_counter()
     prof: dict[str, Any] = dict(_QUICK if quick else _FULL)

@@ -12,8 +12,8 @@ __all__ = ["main"]
 def _demo(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from . import scenarios
-    from .simulate import simulate
+    from .. import scenarios
+    from ..sim.continuous import simulate
 
     sc = scenarios.paper(args.system)
     t_final = sc.t_final if args.t_final is None else args.t_final
@@ -28,7 +28,7 @@ def _demo(args: argparse.Namespace) -> int:
     print(f"mininav demo: {sc.name} on the paper's scene (Fig. 1), {label}, t_final = {t_final:g} s")
     import warnings
 
-    from .errors import OutsideTubeWarning
+    from ..errors import OutsideTubeWarning
 
     start = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
@@ -69,7 +69,7 @@ def _demo(args: argparse.Namespace) -> int:
     print(f"  wall time:                 {wall:.2f} s ({s['rhs_calls']} right-hand-side calls)")
     if args.plot:
         try:
-            from .plotting import plot_trajectory
+            from ..plotting import plot_trajectory
         except ImportError as exc:
             print(f"  (no figure: {exc}; pip install 'mininav[plot]')")
         else:

@@ -12,8 +12,16 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ._validation import as_vector
-from .errors import InvalidArgumentError
+from .._validation import as_matrix, as_vector
+from ..errors import InvalidArgumentError
+
+_DEFAULT_CERTIFICATES: dict[type, Callable] = {}
+
+
+def register_default_certificate(system_class: type, factory: Callable) -> None:
+    """Make ``factory(system)`` the default certificate of ``system_class`` and its subclasses."""
+    _DEFAULT_CERTIFICATES[system_class] = factory
+
 
 __all__ = ["ControlAffineSystem", "LinearSystem", "DoubleIntegrator", "Unicycle", "ExtendedUnicycle"]
 
@@ -110,8 +118,17 @@ class ControlAffineSystem:
         """``(L_f V, L_g V) = (<grad, f(x)>, grad' g(x))`` for a gradient ``grad``."""
         return float(grad @ self.f(x)), grad @ self.g(x)
 
-    def default_certificate(self):  # pragma: no cover - overridden by the shipped systems
-        """The system's certified Lyapunov pair (Assumption 2), when it ships one."""
+    def default_certificate(self):
+        """The system's certified Lyapunov pair (Assumption 2), when one is registered for its class.
+
+        The certificate modules register their factories with
+        :func:`register_default_certificate` (certificates import systems, never
+        the reverse).
+        """
+        for cls in type(self).__mro__:
+            factory = _DEFAULT_CERTIFICATES.get(cls)
+            if factory is not None:
+                return factory(self)
         raise InvalidArgumentError(
             f"certificate must be given for {self.name}: it ships no default certificate "
             "(use mininav.QuadraticCertificate.lqr for a linear system, or write a Certificate)"
@@ -129,8 +146,6 @@ class LinearSystem(ControlAffineSystem):
     """
 
     def __init__(self, A, B, C, *, R: float | np.ndarray = 1e-3, Q=None, name: str | None = None):
-        from ._validation import as_matrix
-
         A = as_matrix("A", A, (None, None))
         n = A.shape[0]
         if A.shape != (n, n):
@@ -139,8 +154,8 @@ class LinearSystem(ControlAffineSystem):
         C = as_matrix("C", C, (None, n))
         self.A, self.B, self.C = A.copy(), B.copy(), C.copy()
         m, p = B.shape[1], C.shape[0]
-        self._R = R
-        self._Q = Q
+        self.R = R * np.eye(m) if np.isscalar(R) else as_matrix("R", R, (m, m))
+        self.Q = np.eye(n) if Q is None else as_matrix("Q", Q, (n, n))
         super().__init__(
             f=lambda x: self.A @ x,
             g=lambda x: self.B,
@@ -165,13 +180,6 @@ class LinearSystem(ControlAffineSystem):
 
     def lie_derivatives(self, x, grad):
         return float(grad @ (self.A @ x)), grad @ self.B
-
-    def default_certificate(self):
-        from .certificates import QuadraticCertificate
-
-        R = self._R * np.eye(self.m) if np.isscalar(self._R) else self._R
-        Q = np.eye(self.n) if self._Q is None else self._Q
-        return QuadraticCertificate.lqr(self, Q=Q, R=R)
 
 
 class DoubleIntegrator(LinearSystem):
@@ -238,11 +246,6 @@ class Unicycle(ControlAffineSystem):
         c, s = math.cos(x[2]), math.sin(x[2])
         return 0.0, np.array([grad[0] * c + grad[1] * s, grad[2]])
 
-    def default_certificate(self):
-        from .certificates import UnicycleCertificate
-
-        return UnicycleCertificate()
-
 
 class ExtendedUnicycle(ControlAffineSystem):
     """The dynamic extension of the unicycle (eq. 28).
@@ -274,8 +277,3 @@ class ExtendedUnicycle(ControlAffineSystem):
         th, v = x[2], x[3]
         lf = v * (grad[0] * math.cos(th) + grad[1] * math.sin(th)) + grad[2] * x[4]
         return lf, np.array([grad[3], grad[4]])
-
-    def default_certificate(self):
-        from .certificates import ExtendedUnicycleCertificate
-
-        return ExtendedUnicycleCertificate(law="backstepping")

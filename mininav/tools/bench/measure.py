@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ._benchraw import native_replay, time_calls
+from .raw import native_replay, time_calls
 
 __all__ = ["record_stream", "bench_case", "sim_ratio", "batch_rate", "level_cost", "stats"]
 
@@ -34,8 +34,8 @@ def record_stream(scene, system: str, t_final: float, n_qps: int) -> tuple:
     (the row relaxation the controller applies near ``V = 0`` included).
     ``u_ref`` is the closed form's answer: the exact projection.
     """
-    from .simulate import simulate
-    from .sweep import Case
+    from ...sim.continuous import simulate
+    from ..sweep import Case
 
     case = Case(scene, system, "closed-form", t_final)
     sc, ctrl = case.scenario(), case.controller()
@@ -199,7 +199,7 @@ def _filter_measures(ctrl, stream, reps, out_samples) -> dict:
 
 
 def _simulate(case, t_final: float) -> dict:
-    from .simulate import simulate
+    from ...sim.continuous import simulate
 
     ctrl = case.controller()
     with warnings.catch_warnings():
@@ -221,8 +221,8 @@ def sim_ratio(t_final: float = 100.0, repeats: int = 3) -> dict:
     Each simulation runs ``repeats`` times, the four kinds interleaved, and the
     median wall time is kept (a run lasts a fraction of a second: one is noisy).
     """
-    from . import scenarios
-    from .simulate import simulate
+    from ... import scenarios
+    from ...sim.continuous import simulate
 
     sc = scenarios.paper("double_integrator")
     kinds = (
@@ -248,8 +248,8 @@ def sim_ratio(t_final: float = 100.0, repeats: int = 3) -> dict:
 
 def batch_rate(n: int, seed: int) -> dict:
     """``filter_batch`` throughput with the closed form [QPs/s], on perturbed states of the paper scenes."""
-    from . import scenarios
-    from .filter import MinimallyInvasiveFilter
+    from ... import scenarios
+    from ...filter import MinimallyInvasiveFilter
 
     rng = np.random.default_rng(seed)
     out = {}
@@ -281,9 +281,9 @@ def level_cost(seed: int, circles=(1, 4, 13, 40, 120), points=(45, 180, 720), bu
 
     Each level is called until ``budget`` seconds have passed (at least 5 calls).
     """
-    from . import scenarios
-    from .geometry import Circles
-    from .safety import make_safe_level
+    from ... import scenarios
+    from ...geometry import Circles
+    from ...safety import make_safe_level
 
     rng = np.random.default_rng(seed)
     out: dict = {}

@@ -24,11 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validation import as_float_array
-from .certificates import ExtendedUnicycleCertificate, QuadraticCertificate, UnicycleCertificate
-from .errors import InvalidArgumentError, SolverError
-from .solvers.closed_form import ClosedFormBackend
-from .systems import DoubleIntegrator, ExtendedUnicycle, LinearSystem, Unicycle
+from .._validation import as_float_array
+from ..errors import InvalidArgumentError, SolverError
+from ..model.certificates import ExtendedUnicycleCertificate, QuadraticCertificate, UnicycleCertificate
+from ..model.systems import DoubleIntegrator, ExtendedUnicycle, LinearSystem, Unicycle
+from ..solvers.closed_form import ClosedFormBackend
 
 _STATUS_DTYPE = np.dtype("<U9")  # "unchanged", "modified", "vacuous", "fallback"
 

@@ -1,124 +1,20 @@
-"""Paths with endpoint (Def. 1) and circular obstacles (eq. 22).
-
-The geometry knows nothing of systems: points in, points out.
-"""
+"""Circular obstacles: a union of closed balls (eq. 22), discs in the plane."""
 
 from __future__ import annotations
 
-import bisect
 import math
 
 import numpy as np
 
-from ._validation import as_matrix
-from .errors import InvalidArgumentError
+from .._validation import as_matrix, positive
+from ..errors import InvalidArgumentError
+from .obstacles import Obstacles, PathClearance
+from .path import Path
 
-__all__ = ["Path", "Circles"]
-
-
-class Path:
-    """A normalized path with endpoint (Def. 1): ``|s'| = 1`` on ``[0, T]``, ``s(t) = s*`` for ``t >= T``.
-
-    Build one with :meth:`polyline` or :meth:`paper`.  Calling the path
-    evaluates it at arc length ``t`` (scalar or array), clamped to ``[0, T]``.
-
-    Attributes
-    ----------
-    points : ndarray (k, p)
-        The vertices, with repeated points dropped.
-    length : float
-        ``T``, the arc length in the output's units.
-    endpoint : ndarray (p,)
-        ``s* = s(T)``.
-    breaks : ndarray (k,)
-        The arc length at each vertex.
-    """
-
-    def __init__(self, points: np.ndarray) -> None:
-        pts = as_matrix("points", points, (None, None))
-        if pts.shape[0] < 1 or pts.shape[1] < 1:
-            raise InvalidArgumentError(f"points must have shape (k, p) with k >= 2, got {pts.shape}")
-        keep = np.ones(len(pts), dtype=bool)
-        keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > 0.0
-        pts = pts[keep]
-        if len(pts) < 2:
-            raise InvalidArgumentError(
-                "points must hold at least 2 distinct consecutive points, got "
-                f"{len(pts)} after dropping repeats"
-            )
-        seg = np.diff(pts, axis=0)
-        lengths = np.linalg.norm(seg, axis=1)
-        self.points = pts
-        self.dim = pts.shape[1]
-        self.breaks = np.concatenate([[0.0], np.cumsum(lengths)])
-        self.length = float(self.breaks[-1])
-        self.endpoint = pts[-1].copy()
-        self.start = pts[0].copy()
-        self._dirs = seg / lengths[:, None]
-        # Python-float copies for the scalar fast path of __call__.
-        self._b = self.breaks.tolist()
-        self._p = [tuple(p) for p in pts.tolist()]
-        self._d = [tuple(d) for d in self._dirs.tolist()]
-        self._nseg = len(lengths)
-        for arr in (self.points, self.breaks, self.endpoint, self.start, self._dirs):
-            arr.setflags(write=False)
-
-    @classmethod
-    def polyline(cls, points) -> Path:
-        """A polyline through ``points`` (shape ``(k, p)``), parametrized by arc length.
-
-        Repeated consecutive points are dropped; fewer than 2 distinct points,
-        or a non-finite value, raise :class:`InvalidArgumentError`.
-        """
-        return cls(points)
-
-    @classmethod
-    def paper(cls) -> Path:
-        """The zig-zag of eq. (21): (0,0), (1,1), ..., (5,1); ``T = 5 sqrt(2)``, ``s* = (5, 1)``."""
-        return cls(np.array([[0, 0], [1, 1], [2, 0], [3, 1], [4, 0], [5, 1]], dtype=float))
-
-    def __call__(self, t):
-        """``s(t)``: the point at arc length ``t`` (clamped: ``s(t) = s*`` for ``t >= T``)."""
-        if isinstance(t, (float, int)) and not isinstance(t, bool):
-            if t >= self.length:
-                return self.endpoint.copy()
-            if t <= 0.0:
-                return self.start.copy()
-            if t != t:
-                raise InvalidArgumentError("t must be a finite arc length, got nan")
-            i = bisect.bisect_right(self._b, t) - 1
-            ds = t - self._b[i]
-            p, d = self._p[i], self._d[i]
-            if self.dim == 2:
-                return np.array((p[0] + ds * d[0], p[1] + ds * d[1]))
-            return np.array([pk + ds * dk for pk, dk in zip(p, d, strict=True)])
-        tt = np.asarray(t, dtype=float)
-        if not np.all(np.isfinite(tt)):
-            raise InvalidArgumentError("t must be finite")
-        tc = np.clip(tt, 0.0, self.length)
-        i = np.clip(np.searchsorted(self.breaks, tc, side="right") - 1, 0, self._nseg - 1)
-        out = self.points[i] + (tc - self.breaks[i])[..., None] * self._dirs[i]
-        return out
-
-    def tangent(self, t):
-        """``s'(t)``: the unit tangent on ``[0, T)``, zero for ``t >= T``."""
-        tt = np.asarray(t, dtype=float)
-        i = np.clip(np.searchsorted(self.breaks, tt, side="right") - 1, 0, self._nseg - 1)
-        out = self._dirs[i].copy()
-        out[tt >= self.length] = 0.0
-        return out
-
-    def sample(self, spacing: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
-        """Arc lengths and points every ``spacing`` (plus every vertex)."""
-        n = max(2, int(math.ceil(self.length / spacing)) + 1)
-        t = np.union1d(np.linspace(0.0, self.length, n), self.breaks)
-        return t, self(t)
-
-    def __repr__(self) -> str:
-        return f"Path(points={len(self.points)}, length={self.length:.4g}, endpoint={self.endpoint.tolist()})"
+__all__ = ["Circles"]
 
 
-class Circles:
+class Circles(Obstacles):
     """A union of closed balls ``O = U_i B_{r_i}(c_i)`` (eq. 22), discs in the plane.
 
     Parameters
@@ -211,22 +107,91 @@ class Circles:
         ring = np.stack([np.cos(phi), np.sin(phi)], axis=1)
         return (self.centers[:, None, :] + self.radii[:, None, None] * ring[None]).reshape(-1, 2)
 
-    def path_clearance(self, path: Path, spacing: float | None = None) -> tuple[float, float, int]:
+    def path_clearance(self, path: Path, spacing: float | None = None) -> PathClearance:
         """Smallest signed distance from the path to the obstacles, exactly (segment to center).
 
-        Returns ``(clearance, arc_length, circle_index)`` of the closest approach.
+        Returns ``(clearance, arc_length, circle_index)`` of the closest approach
+        (``spacing`` is not used: the computation is exact).
         """
         if len(self.radii) == 0:
-            return math.inf, 0.0, -1
+            return PathClearance(math.inf, 0.0, -1)
         a = path.points[:-1][:, None, :]  # (S, 1, p)
-        d = path._dirs[:, None, :]
+        d = path.directions[:, None, :]
         L = np.diff(path.breaks)[:, None]
         w = self.centers[None, :, :] - a  # (S, N, p)
         s = np.clip(np.sum(w * d, axis=2), 0.0, L)  # (S, N)
         closest = a + s[..., None] * d
         dist = np.linalg.norm(self.centers[None] - closest, axis=2) - self.radii[None]
         k = np.unravel_index(int(np.argmin(dist)), dist.shape)
-        return float(dist[k]), float(path.breaks[k[0]] + s[k]), int(k[1])
+        return PathClearance(float(dist[k]), float(path.breaks[k[0]] + s[k]), int(k[1]))
+
+    def describe(self, index: int) -> str:
+        if not 0 <= index < len(self):
+            return super().describe(index)
+        return f"obstacle {index} (center {self.centers[index].tolist()}, radius {self.radii[index]:g})"
+
+    def boundary_samples(self, points_per_unit: int):
+        """``M`` points per circle (eq. 23) and the gap bound ``2 r sin(pi / 2M)`` of each."""
+        if len(self) == 0:
+            return np.zeros((0, self.dim)), np.zeros(0)
+        M = int(points_per_unit)
+        points = self.boundary(M)
+        return points, np.repeat(2.0 * self.radii * math.sin(math.pi / (2 * M)), M)
+
+    def quadratic_minimum(self, S):
+        """Exact ``min over the discs of (q - ze)' S (q - ze)`` (eqs. 26-27, no discretization).
+
+        For each disc with ``z_e`` outside it, the minimizer on the disc solves
+        ``S (q - ze) + lambda (q - c) = 0``; ``lambda >= 0`` is the root of the
+        secular equation ``|(S + lambda I)^-1 S (ze - c)| = r``, found by Newton's
+        method on ``1/|y(lambda)| - 1/r`` (monotone and nearly linear).
+        """
+        S = 0.5 * (np.asarray(S, float) + np.asarray(S, float).T)
+        s, U = np.linalg.eigh(S)
+        centers = self.centers @ U  # centres in the eigenbasis
+        radii = self.radii
+        s_row = s[None, :]
+
+        def minimum(ze) -> float:
+            if len(radii) == 0:
+                return math.inf
+            w = (np.asarray(ze, float) @ U)[None, :] - centers  # (N, p): ze - c
+            nw = np.linalg.norm(w, axis=1)
+            if np.any(nw <= radii):
+                return 0.0
+            lam = np.zeros(len(radii))
+            for _ in range(60):
+                y = s_row * w / (s_row + lam[:, None])
+                ny = np.linalg.norm(y, axis=1)
+                # phi(lam) = 1/|y| - 1/r ; phi' = (y . dy/dlam) / -|y|^3, dy/dlam = -y/(s+lam)
+                dphi = np.sum(y * y / (s_row + lam[:, None]), axis=1) / ny**3
+                step = (1.0 / ny - 1.0 / radii) / dphi
+                lam = np.maximum(lam - step, 0.0)
+                if np.all(np.abs(step) <= 1e-15 * (1.0 + lam)):
+                    break
+            y = s_row * w / (s_row + lam[:, None])
+            dq = y - w  # q - ze in the eigenbasis
+            return float(np.min(np.sum(s_row * dq * dq, axis=1)))
+
+        return minimum
+
+    def extent(self):
+        if len(self) == 0:
+            return None
+        r = self.radii[:, None]
+        return np.min(self.centers - r, axis=0), np.max(self.centers + r, axis=0)
+
+    def inflate(self, radius: float) -> Circles:
+        """The same circles with every radius grown by ``radius`` (exact)."""
+        return Circles(self.centers, self.radii + positive("radius", radius, allow_zero=True))
+
+    def draw(self, ax, *, label: str | None = None, **style) -> None:
+        """Discs as matplotlib patches (planar circles); ``label`` goes on the first one."""
+        from matplotlib.patches import Circle
+
+        style = {"facecolor": "black", "edgecolor": "black", **style}
+        for i, (c, r) in enumerate(zip(self.centers, self.radii, strict=True)):
+            ax.add_patch(Circle(tuple(c[:2]), float(r), label=label if i == 0 else None, **style))
 
     def __repr__(self) -> str:
         return f"Circles(n={len(self)})"

@@ -1,0 +1,251 @@
+"""The obstacle interface, and the composite sets built from any obstacle set.
+
+An obstacle set is a closed set ``O`` in the output space ``R^p``.  The
+controller and the safe levels need one thing of it: a signed, vectorized
+distance that never overstates the true distance to ``O`` (negative inside).
+Everything else is an optional capability that a safe level or a figure asks
+for by name, never by type:
+
+* :meth:`Obstacles.boundary_samples` - points on the boundary with a bound on
+  the gap between them (the sampled level of eqs. 23, 26, 30);
+* :meth:`Obstacles.quadratic_minimum` - the exact ``min over O of
+  (q - ze)' S (q - ze)`` (the anisotropic quadratic level of eq. 26);
+* :meth:`Obstacles.draw` - figures;
+* :meth:`Obstacles.extent` - a bounding box (the planner).
+
+The geometry knows nothing of systems: points in, numbers out.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+
+from .._validation import positive
+from ..errors import InvalidArgumentError
+from .path import Path
+
+__all__ = ["Obstacles", "PathClearance", "Union", "Inflated"]
+
+
+class PathClearance(NamedTuple):
+    """The closest approach of a path to an obstacle set.
+
+    Attributes
+    ----------
+    clearance : float
+        A lower bound of the smallest signed distance from the path to ``O``
+        (exact for the sets that compute it exactly; see each set).
+    arc_length : float
+        The arc length of the closest approach.
+    index : int
+        The primitive obstacle closest there (-1 when the set has no primitives).
+    """
+
+    clearance: float
+    arc_length: float
+    index: int
+
+
+class Obstacles:
+    """A closed obstacle set in ``R^dim``: the interface every obstacle set implements.
+
+    Subclasses set :attr:`dim` and implement :meth:`distance`; they may
+    override :meth:`path_clearance` with an exact version and implement the
+    optional capabilities (:meth:`boundary_samples`,
+    :meth:`quadratic_minimum`, :meth:`draw`, :meth:`extent`).
+
+    Attributes
+    ----------
+    dim : int
+        ``p``, the dimension of the output space.
+    """
+
+    dim: int
+
+    # ------------------------------------------------------------- required
+    def distance(self, z):
+        """Signed distance from the point(s) ``z`` to the set (negative inside).
+
+        ``z`` of shape ``(p,)`` gives a float; ``(N, p)`` gives ``(N,)``.  The
+        value never exceeds the true signed distance; ``inf`` for an empty set.
+        """
+        raise NotImplementedError(f"{type(self).__name__} must implement distance(z)")
+
+    def __len__(self) -> int:
+        """The number of primitive obstacles (0: nothing to avoid)."""
+        raise NotImplementedError(f"{type(self).__name__} must implement __len__")
+
+    # ------------------------------------------------------------ defaults
+    def path_clearance(self, path: Path, spacing: float | None = None) -> PathClearance:
+        """A lower bound of the smallest signed distance from ``path`` to the set.
+
+        The default samples the path every ``spacing`` (default: 1/200 of its
+        length, at most 0.01) and subtracts ``spacing / 2``: the true distance
+        is 1-Lipschitz and the path is at most ``spacing / 2`` from a sample,
+        so the result never overstates the clearance.
+        """
+        if len(self) == 0:
+            return PathClearance(math.inf, 0.0, -1)
+        h = min(0.01, path.length / 200.0) if spacing is None else positive("spacing", spacing)
+        t, pts = path.sample(h)
+        dist = np.asarray(self.distance(pts), dtype=float)
+        k = int(np.argmin(dist))
+        return PathClearance(float(dist[k]) - 0.5 * h, float(t[k]), -1)
+
+    def describe(self, index: int) -> str:
+        """A short description of primitive ``index``, for messages."""
+        return f"an obstacle of {type(self).__name__}" if index < 0 else f"obstacle {index}"
+
+    # -------------------------------------------------------- capabilities
+    def boundary_samples(self, points_per_unit: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """Points on the boundary and, per point, a bound on the gap to the nearest sample.
+
+        Returns ``(Q, delta)``: every boundary point lies within ``delta[i]``
+        of some ``Q[i]``.  None when the set cannot sample its boundary.
+        """
+        return None
+
+    def quadratic_minimum(self, S: np.ndarray) -> Callable[[np.ndarray], float] | None:
+        """A function ``ze -> min over O of (q - ze)' S (q - ze)`` (exact), or None if unavailable."""
+        return None
+
+    def extent(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(lo, hi)``: a box holding every obstacle, or None for an unbounded or empty set."""
+        return None
+
+    def draw(self, ax, *, label: str | None = None, **style) -> None:
+        """Draw the set on matplotlib axes (planar sets); ``label`` names it in a legend."""
+        raise InvalidArgumentError(f"obstacles of type {type(self).__name__} cannot be drawn")
+
+    # ---------------------------------------------------------- combinators
+    def __or__(self, other: Obstacles) -> Obstacles:
+        return Union([self, other])
+
+    def inflate(self, radius: float) -> Obstacles:
+        """The set grown by ``radius`` >= 0: what a robot of that radius must avoid with its centre."""
+        return Inflated(self, radius)
+
+
+def _check_obstacles(name: str, value) -> Obstacles:
+    if not isinstance(value, Obstacles):
+        raise InvalidArgumentError(
+            f"{name} must be a mininav obstacle set (Circles, Polygons, PointCloud, OccupancyGrid, ...), "
+            f"got {type(value).__name__}"
+        )
+    return value
+
+
+class Union(Obstacles):
+    """The union of obstacle sets of one dimension: ``distance`` is the smallest of theirs.
+
+    Build one with ``a | b``.  It is as exact as its parts.
+    """
+
+    def __init__(self, parts) -> None:
+        flat: list[Obstacles] = []
+        for i, part in enumerate(parts):
+            part = _check_obstacles(f"parts[{i}]", part)
+            flat.extend(part.parts if isinstance(part, Union) else [part])
+        if not flat:
+            raise InvalidArgumentError("parts must hold at least one obstacle set")
+        dims = {p.dim for p in flat}
+        if len(dims) != 1:
+            raise InvalidArgumentError(f"parts must share one dimension, got dimensions {sorted(dims)}")
+        self.parts = tuple(flat)
+        self.dim = flat[0].dim
+
+    def __len__(self) -> int:
+        return sum(len(p) for p in self.parts)
+
+    def distance(self, z):
+        out = None
+        for p in self.parts:
+            d = p.distance(z)
+            out = d if out is None else np.minimum(out, d)
+        return float(out) if np.ndim(out) == 0 else out
+
+    def path_clearance(self, path: Path, spacing: float | None = None) -> PathClearance:
+        best, offset = PathClearance(math.inf, 0.0, -1), 0
+        for p in self.parts:
+            c = p.path_clearance(path, spacing)
+            if c.clearance < best.clearance:
+                best = PathClearance(c.clearance, c.arc_length, -1 if c.index < 0 else c.index + offset)
+            offset += len(p)
+        return best
+
+    def describe(self, index: int) -> str:
+        for p in self.parts:
+            if 0 <= index < len(p):
+                return p.describe(index)
+            index -= len(p)
+        return super().describe(-1)
+
+    def boundary_samples(self, points_per_unit: int):
+        parts = [p.boundary_samples(points_per_unit) for p in self.parts if len(p)]
+        if any(s is None for s in parts):
+            return None
+        if not parts:
+            return np.zeros((0, self.dim)), np.zeros(0)
+        return np.vstack([s[0] for s in parts]), np.concatenate([s[1] for s in parts])
+
+    def quadratic_minimum(self, S):
+        fns = [p.quadratic_minimum(S) for p in self.parts if len(p)]
+        if any(f is None for f in fns):
+            return None
+        return lambda ze: min((f(ze) for f in fns), default=math.inf)
+
+    def extent(self):
+        boxes = [p.extent() for p in self.parts if len(p)]
+        if not boxes or any(b is None for b in boxes):
+            return None
+        return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
+
+    def draw(self, ax, *, label: str | None = None, **style) -> None:
+        for i, p in enumerate(self.parts):
+            p.draw(ax, label=label if i == 0 else None, **style)
+
+    def __repr__(self) -> str:
+        return " | ".join(repr(p) for p in self.parts)
+
+
+class Inflated(Obstacles):
+    """The set ``O`` grown by ``radius``: ``distance = d_O - radius`` (exact where ``d_O`` is, outside ``O``).
+
+    Built by :meth:`Obstacles.inflate` for sets that cannot inflate themselves
+    exactly (circles can: their radii grow).
+    """
+
+    def __init__(self, base: Obstacles, radius: float) -> None:
+        self.base = _check_obstacles("base", base)
+        self.radius = positive("radius", radius, allow_zero=True)
+        self.dim = base.dim
+
+    def __len__(self) -> int:
+        return len(self.base)
+
+    def distance(self, z):
+        return self.base.distance(z) - self.radius
+
+    def path_clearance(self, path: Path, spacing: float | None = None) -> PathClearance:
+        c = self.base.path_clearance(path, spacing)
+        return PathClearance(c.clearance - self.radius, c.arc_length, c.index)
+
+    def describe(self, index: int) -> str:
+        return f"{self.base.describe(index)} inflated by {self.radius:g}"
+
+    def extent(self):
+        box = self.base.extent()
+        return None if box is None else (box[0] - self.radius, box[1] + self.radius)
+
+    def draw(self, ax, *, label: str | None = None, **style) -> None:
+        self.base.draw(ax, label=label, **style)
+
+    def inflate(self, radius: float) -> Obstacles:
+        return Inflated(self.base, self.radius + positive("radius", radius, allow_zero=True))
+
+    def __repr__(self) -> str:
+        return f"{self.base!r}.inflate({self.radius:g})"

@@ -1,0 +1,120 @@
+"""Normalized paths with endpoint (Def. 1), arc-length parametrized.
+
+The geometry knows nothing of systems: points in, points out.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+
+import numpy as np
+
+from .._validation import as_matrix
+from ..errors import InvalidArgumentError
+
+__all__ = ["Path"]
+
+
+class Path:
+    """A normalized path with endpoint (Def. 1): ``|s'| = 1`` on ``[0, T]``, ``s(t) = s*`` for ``t >= T``.
+
+    Build one with :meth:`polyline` or :meth:`paper`.  Calling the path
+    evaluates it at arc length ``t`` (scalar or array), clamped to ``[0, T]``.
+
+    Attributes
+    ----------
+    points : ndarray (k, p)
+        The vertices, with repeated points dropped.
+    length : float
+        ``T``, the arc length in the output's units.
+    endpoint : ndarray (p,)
+        ``s* = s(T)``.
+    breaks : ndarray (k,)
+        The arc length at each vertex.
+    directions : ndarray (k - 1, p)
+        The unit direction of each segment.
+    """
+
+    def __init__(self, points: np.ndarray) -> None:
+        pts = as_matrix("points", points, (None, None))
+        if pts.shape[0] < 1 or pts.shape[1] < 1:
+            raise InvalidArgumentError(f"points must have shape (k, p) with k >= 2, got {pts.shape}")
+        keep = np.ones(len(pts), dtype=bool)
+        keep[1:] = np.linalg.norm(np.diff(pts, axis=0), axis=1) > 0.0
+        pts = pts[keep]
+        if len(pts) < 2:
+            raise InvalidArgumentError(
+                "points must hold at least 2 distinct consecutive points, got "
+                f"{len(pts)} after dropping repeats"
+            )
+        seg = np.diff(pts, axis=0)
+        lengths = np.linalg.norm(seg, axis=1)
+        self.points = pts
+        self.dim = pts.shape[1]
+        self.breaks = np.concatenate([[0.0], np.cumsum(lengths)])
+        self.length = float(self.breaks[-1])
+        self.endpoint = pts[-1].copy()
+        self.start = pts[0].copy()
+        self.directions = seg / lengths[:, None]
+        # Python-float copies for the scalar fast path of __call__.
+        self._b = self.breaks.tolist()
+        self._p = [tuple(p) for p in pts.tolist()]
+        self._d = [tuple(d) for d in self.directions.tolist()]
+        self._nseg = len(lengths)
+        for arr in (self.points, self.breaks, self.endpoint, self.start, self.directions):
+            arr.setflags(write=False)
+
+    @classmethod
+    def polyline(cls, points) -> Path:
+        """A polyline through ``points`` (shape ``(k, p)``), parametrized by arc length.
+
+        Repeated consecutive points are dropped; fewer than 2 distinct points,
+        or a non-finite value, raise :class:`InvalidArgumentError`.
+        """
+        return cls(points)
+
+    @classmethod
+    def paper(cls) -> Path:
+        """The zig-zag of eq. (21): (0,0), (1,1), ..., (5,1); ``T = 5 sqrt(2)``, ``s* = (5, 1)``."""
+        return cls(np.array([[0, 0], [1, 1], [2, 0], [3, 1], [4, 0], [5, 1]], dtype=float))
+
+    def __call__(self, t):
+        """``s(t)``: the point at arc length ``t`` (clamped: ``s(t) = s*`` for ``t >= T``)."""
+        if isinstance(t, (float, int)) and not isinstance(t, bool):
+            if t >= self.length:
+                return self.endpoint.copy()
+            if t <= 0.0:
+                return self.start.copy()
+            if t != t:
+                raise InvalidArgumentError("t must be a finite arc length, got nan")
+            i = bisect.bisect_right(self._b, t) - 1
+            ds = t - self._b[i]
+            p, d = self._p[i], self._d[i]
+            if self.dim == 2:
+                return np.array((p[0] + ds * d[0], p[1] + ds * d[1]))
+            return np.array([pk + ds * dk for pk, dk in zip(p, d, strict=True)])
+        tt = np.asarray(t, dtype=float)
+        if not np.all(np.isfinite(tt)):
+            raise InvalidArgumentError("t must be finite")
+        tc = np.clip(tt, 0.0, self.length)
+        i = np.clip(np.searchsorted(self.breaks, tc, side="right") - 1, 0, self._nseg - 1)
+        out = self.points[i] + (tc - self.breaks[i])[..., None] * self.directions[i]
+        return out
+
+    def tangent(self, t):
+        """``s'(t)``: the unit tangent on ``[0, T)``, zero for ``t >= T``."""
+        tt = np.asarray(t, dtype=float)
+        i = np.clip(np.searchsorted(self.breaks, tt, side="right") - 1, 0, self._nseg - 1)
+        out = self.directions[i].copy()
+        out[tt >= self.length] = 0.0
+        return out
+
+    def sample(self, spacing: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+        """Arc lengths and points every ``spacing`` (plus every vertex)."""
+        n = max(2, int(math.ceil(self.length / spacing)) + 1)
+        t = np.union1d(np.linspace(0.0, self.length, n), self.breaks)
+        return t, self(t)
+
+    def __repr__(self) -> str:
+        return f"Path(points={len(self.points)}, length={self.length:.4g}, endpoint={self.endpoint.tolist()})"

@@ -1,0 +1,91 @@
+"""The interface of a Lyapunov pair (Assumption 2), and the default pair of each shipped system.
+
+A certificate gives, for a reference output ``z_e``:
+
+* ``V_ze(x)`` and its analytic gradient;
+* the explicit law ``u_ze(x)`` with ``<grad V, f(x, u_ze(x))> <= -alpha3(V)`` (eq. 8);
+* the decay ``alpha3`` (a K-infinity function of V);
+* the projection ``eta_ze(q) = min V_ze`` over the states whose output is
+  ``q`` (eqs. 25, 27, 29), from which the safe level ``d`` is built.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..._validation import as_vector
+
+__all__ = ["Certificate"]
+
+
+__all__ = [
+    "Certificate",
+    "QuadraticCertificate",
+    "UnicycleCertificate",
+    "ExtendedUnicycleCertificate",
+    "unicycle_radial_level",
+]
+
+
+class Certificate:
+    """Interface of a Lyapunov pair per Assumption 2.
+
+    Subclasses implement :meth:`evaluate` and :meth:`eta`; the safe level uses
+    :meth:`radial_level` or :attr:`quadratic_form` when they are available
+    (exact ``d``) and :meth:`eta` with :meth:`eta_lipschitz` otherwise
+    (boundary sampling, eqs. 23, 26, 30).
+
+    Attributes
+    ----------
+    system : ControlAffineSystem
+        The system the pair certifies.
+    certified : bool
+        True when (8) holds for the explicit law; only certified pairs may
+        serve the QP filter.
+    quadratic_form : ndarray or None
+        ``S`` when ``eta_ze(q) = (q - ze)' S (q - ze)`` exactly.
+    """
+
+    system = None
+    certified: bool = True
+    quadratic_form: np.ndarray | None = None
+
+    def evaluate(self, x: np.ndarray, ze: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """Return ``(V_ze(x), grad_x V_ze(x), u_ze(x))`` in one pass."""
+        raise NotImplementedError
+
+    def _checked(self, x, ze) -> tuple[np.ndarray, np.ndarray]:
+        """``x`` and ``ze`` as finite vectors of the certified system's sizes."""
+        sys_ = self.system
+        return (
+            as_vector("x", x, None if sys_ is None else sys_.n),
+            as_vector("ze", ze, None if sys_ is None else sys_.p),
+        )
+
+    def value(self, x, ze) -> float:
+        """``V_ze(x)`` (Assumption 2)."""
+        return self.evaluate(*self._checked(x, ze))[0]
+
+    def gradient(self, x, ze) -> np.ndarray:
+        """``grad_x V_ze(x)``, shape ``(n,)``."""
+        return self.evaluate(*self._checked(x, ze))[1]
+
+    def law(self, x, ze) -> np.ndarray:
+        """The explicit law ``u_ze(x)``, shape ``(m,)`` (eq. 17)."""
+        return self.evaluate(*self._checked(x, ze))[2]
+
+    def alpha3(self, V: float) -> float:
+        """The certified decay ``alpha3(V)`` of eq. (8)."""
+        raise NotImplementedError
+
+    def eta(self, q: np.ndarray, ze: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """The projection ``eta_ze`` at output points ``q`` (shape ``(k, p)``) for state ``x``."""
+        raise NotImplementedError
+
+    def eta_lipschitz(self, rho: np.ndarray) -> np.ndarray:
+        """An upper bound on ``|grad_q eta_ze(q)|`` over ``|q - ze| <= rho``."""
+        raise NotImplementedError
+
+    def radial_level(self, r):
+        """``g(r) = min eta_ze(q)`` over ``|q - ze| = r`` and every state (monotone), or None."""
+        return None

@@ -1,0 +1,195 @@
+"""The unicycle pairs: eqs. 12-14 (NOTES E4) and the extended unicycle's (Sec. IV-C, NOTES E5, E6)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..._validation import positive
+from ...errors import InvalidArgumentError
+from ..systems import ExtendedUnicycle, Unicycle, register_default_certificate
+from .base import Certificate
+
+__all__ = ["UnicycleCertificate", "ExtendedUnicycleCertificate", "unicycle_radial_level"]
+
+_P1 = np.array([[1.0, 1.0], [1.0, 2.0]])
+_P1_MAX = float(np.linalg.eigvalsh(_P1)[-1])
+
+
+def _zbar(e1, e2, c, s):
+    """``zb = -R(theta)' (z - ze)`` (eq. 14), elementwise on arrays or floats."""
+    return -(c * e1 + s * e2), s * e1 - c * e2
+
+
+def _unicycle_V(b1, b2):
+    """``V = 1/2 zb' P1 zb + 1/4 zb1^4 + 1/4 zb2^4`` (eq. 12 with E4's squares)."""
+    return 0.5 * (b1 * b1 + 2.0 * b1 * b2 + 2.0 * b2 * b2) + 0.25 * (b1**4 + b2**4)
+
+
+_PSI_LO = 1.5 * math.pi  # h'(psi) < 0 here for every r > 0
+_PSI_HI = 2.0 * math.pi - math.atan(2.0)  # the quadratic's minimizer: h'(psi) > 0 here for every r > 0
+
+
+def _radial_scalar(r: float) -> float:
+    """``g(r)`` for one radius: safeguarded Newton on ``h'(psi) = 0`` over the bracket."""
+    if r <= 0.0:
+        return 0.0
+    r2 = r * r
+    r4 = r2 * r2
+    lo, hi = _PSI_LO, _PSI_HI
+    ps = 0.5 * (lo + hi)
+    cos, sin = math.cos, math.sin
+    for _ in range(60):
+        c1, s1, c2, s2 = cos(ps), sin(ps), cos(2.0 * ps), sin(2.0 * ps)
+        d1 = 0.5 * r2 * (0.5 * s1 + c1) - 0.125 * r4 * s2
+        d2 = 0.5 * r2 * (0.5 * c1 - s1) - 0.25 * r4 * c2
+        if d2 > 0.0:
+            step = d1 / d2
+            if abs(step) <= 1e-9:  # Newton converges quadratically: g is exact to rounding
+                ps -= step
+                break
+        if d1 > 0.0:
+            hi = ps
+        else:
+            lo = ps
+        nxt = ps - d1 / d2 if d2 > 0.0 else 0.5 * (lo + hi)
+        if not lo < nxt < hi:
+            nxt = 0.5 * (lo + hi)
+        ps = nxt
+    return 0.5 * r2 * (1.5 - 0.5 * cos(ps) + sin(ps)) + 0.25 * r4 * (0.75 + 0.25 * cos(2.0 * ps))
+
+
+def unicycle_radial_level(r):
+    """Heading-free level ``g(r) = min over phi of V`` at ``|zb| = r`` (NOTES E6).
+
+    With ``zb = r (cos phi, sin phi)``, ``zb' P1 zb = r^2 (3/2 - 1/2 cos 2phi + sin 2phi)``
+    and ``zb1^4 + zb2^4 = r^4 (3/4 + 1/4 cos 4phi)``.  In ``psi = 2 phi`` the
+    global minimizer lies in ``[3 pi/2, 2 pi - atan 2]`` for every ``r`` (the
+    derivative is negative at the left end and positive at the right end),
+    where a safeguarded Newton iteration finds it to machine precision.
+    ``g`` is increasing, and ``g(0.3) = 0.0184``.
+    """
+    if type(r) is float or isinstance(r, (int, np.floating)):
+        return _radial_scalar(float(r))
+    r_in = np.asarray(r, dtype=float)
+    return np.vectorize(_radial_scalar, otypes=[float])(r_in)
+
+
+class _UnicycleEta:
+    """The projection shared by the unicycle and the extended unicycle (eqs. 29, 30)."""
+
+    def eta(self, q, ze, x):
+        """``eta_ze([q, theta]) = V_ze([q, theta])`` at the state's heading (eq. 30)."""
+        q = np.atleast_2d(q)
+        c, s = math.cos(x[2]), math.sin(x[2])
+        b1, b2 = _zbar(q[:, 0] - ze[0], q[:, 1] - ze[1], c, s)
+        return _unicycle_V(b1, b2)
+
+    def eta_lipschitz(self, rho):
+        """``|grad_q V| = |P1 zb + zb^3| <= lambda_max(P1) rho + rho^3``."""
+        rho = np.asarray(rho)
+        return _P1_MAX * rho + rho**3
+
+    def radial_level(self, r):
+        """The heading-free level of NOTES E6 (``d_rot``)."""
+        return unicycle_radial_level(r)
+
+
+class UnicycleCertificate(_UnicycleEta, Certificate):
+    """The kinematic unicycle pair: V of eq. (12) (NOTES E4) and the law (13).
+
+    ``V = 1/2 zb' P1 zb + 1/4 zb1^4 + 1/4 zb2^4`` with ``zb = -R(theta)'(z - ze)``
+    and ``u = gain [zb1 zb2^2 + 5/4 zb1^3 + zb2^3, zb1 zb2]`` (the paper uses gain 20).
+    """
+
+    def __init__(self, gain: float = 20.0) -> None:
+        self.system = Unicycle()
+        self.gain = positive("gain", gain)
+
+    def evaluate(self, x, ze):
+        """V (eq. 12, E4), its gradient in ``[p1, p2, theta]`` and the law (13)."""
+        c, s = math.cos(x[2]), math.sin(x[2])
+        b1, b2 = _zbar(x[0] - ze[0], x[1] - ze[1], c, s)
+        g1 = b1 + b2 + b1**3
+        g2 = b1 + 2.0 * b2 + b2**3
+        V = _unicycle_V(b1, b2)
+        grad = np.array([-(c * g1 - s * g2), -(s * g1 + c * g2), g1 * b2 - g2 * b1])
+        k = self.gain
+        u = np.array([k * (b1 * b2 * b2 + 1.25 * b1**3 + b2**3), k * b1 * b2])
+        return V, grad, u
+
+    def alpha3(self, V):
+        """``alpha3(V) = 5/2 (alpha2^-1(V))^4`` with ``alpha2(r) = lmax(P1)/2 r^2 + 1/2 r^4`` (Example 4)."""
+        r2 = -0.5 * _P1_MAX + math.sqrt(0.25 * _P1_MAX**2 + 2.0 * V)
+        return 2.5 * r2 * r2
+
+
+class ExtendedUnicycleCertificate(_UnicycleEta, Certificate):
+    """The extended unicycle pair (Sec. IV-C) with ``W = V + 1/2 |e|^2``, ``e = (v - u1, w - u2)``.
+
+    Parameters
+    ----------
+    law : {"backstepping", "paper"}
+        ``"backstepping"`` (default, certified, NOTES E5):
+        ``a = du1/dt + g1 - k e1``, ``q = du2/dt - (g1 zb2 - g2 zb1) - k e2``
+        with ``g = grad_zb V``, so that ``dW/dt = Vdot(u1, u2) - k |e|^2 <= 0``.
+        ``"paper"``: the law printed in Sec. IV-C, ``a = -e1 + du1/dt``,
+        ``q = -e2 + du2/dt``.  It reproduces Fig. 3, but W is *not* a
+        Lyapunov function for it (NOTES E5), so it may not serve the filter.
+    k : float
+        Damping of the velocity error (the paper's law uses 1).
+    gain : float
+        Gain of the kinematic law (13) (20 in the paper).
+    """
+
+    def __init__(self, law: str = "backstepping", k: float = 1.0, gain: float = 20.0) -> None:
+        if law not in ("backstepping", "paper"):
+            raise InvalidArgumentError(f"law must be 'backstepping' or 'paper', got {law!r}")
+        self.system = ExtendedUnicycle()
+        self.law_name = law
+        self.certified = law == "backstepping"
+        self.k = positive("k", k)
+        self.gain = positive("gain", gain)
+
+    def evaluate(self, x, ze):
+        """W, its gradient in ``[p1, p2, theta, v, w]``, and the law (E5)."""
+        c, s = math.cos(x[2]), math.sin(x[2])
+        v, w = x[3], x[4]
+        b1, b2 = _zbar(x[0] - ze[0], x[1] - ze[1], c, s)
+        G = self.gain
+        u1 = G * (b1 * b2 * b2 + 1.25 * b1**3 + b2**3)
+        u2 = G * b1 * b2
+        e1, e2 = v - u1, w - u2
+        g1 = b1 + b2 + b1**3
+        g2 = b1 + 2.0 * b2 + b2**3
+        # Jacobian of (u1, u2) with respect to zb.
+        j11 = G * (b2 * b2 + 3.75 * b1 * b1)
+        j12 = G * (2.0 * b1 * b2 + 3.0 * b2 * b2)
+        j21, j22 = G * b2, G * b1
+        # d zb / dt along the actual (v, w).
+        db1, db2 = w * b2 - v, -w * b1
+        du1 = j11 * db1 + j12 * db2
+        du2 = j21 * db1 + j22 * db2
+        W = _unicycle_V(b1, b2) + 0.5 * (e1 * e1 + e2 * e2)
+        # dW/dzb = g - Ju' e ; dzb/dz = -R', dzb/dtheta = (zb2, -zb1).
+        h1 = g1 - (j11 * e1 + j21 * e2)
+        h2 = g2 - (j12 * e1 + j22 * e2)
+        grad = np.array([-(c * h1 - s * h2), -(s * h1 + c * h2), h1 * b2 - h2 * b1, e1, e2])
+        if self.certified:
+            k = self.k
+            u = np.array([du1 + g1 - k * e1, du2 - (g1 * b2 - g2 * b1) - k * e2])
+        else:
+            u = np.array([du1 - e1, du2 - e2])
+        return W, grad, u
+
+    def alpha3(self, V):
+        """No K-infinity decay of W is feasible at ``e = 0`` (NOTES); use ``alpha3="sigma"``."""
+        raise InvalidArgumentError(
+            "alpha3: the extended unicycle has no decay proportional to W that is feasible "
+            "everywhere; use alpha3='sigma' (the default)"
+        )
+
+
+register_default_certificate(Unicycle, lambda system: UnicycleCertificate())
+register_default_certificate(ExtendedUnicycle, lambda system: ExtendedUnicycleCertificate())

@@ -1,0 +1,1 @@
+"""Tooling around the pipeline: the command line, sweeps and the benchmark."""
