@@ -84,7 +84,7 @@ class PathFollowingController:
         self,
         system,
         path: Path,
-        obstacles: Circles,
+        obstacles: Obstacles,
         certificate=None,
         c: float = 10.0,
         nominal: Callable | None = None,

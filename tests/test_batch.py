@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from mininav.batch import certificate_batch, lie_derivatives_batch
 
 import mininav as mn
-from mininav.batch import certificate_batch, lie_derivatives_batch
 
 
 def _random_rows(rng, system, N, scale=1.0):

@@ -4,9 +4,9 @@ import math
 
 import numpy as np
 import pytest
+from mininav.certificates import unicycle_radial_level
 
 import mininav as mn
-from mininav.certificates import unicycle_radial_level
 
 
 def numeric_grad(cert, x, ze, h=1e-6):

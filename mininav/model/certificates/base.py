@@ -18,15 +18,6 @@ from ..._validation import as_vector
 __all__ = ["Certificate"]
 
 
-__all__ = [
-    "Certificate",
-    "QuadraticCertificate",
-    "UnicycleCertificate",
-    "ExtendedUnicycleCertificate",
-    "unicycle_radial_level",
-]
-
-
 class Certificate:
     """Interface of a Lyapunov pair per Assumption 2.
 
