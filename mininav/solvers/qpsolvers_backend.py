@@ -21,20 +21,24 @@ __all__ = ["QpSolversBackend", "qpsolvers_names", "QPSOLVERS_OPTIONS"]
 
 #: Per-solver settings tight enough for the filter's post-solve check
 #: (relative 1e-6 on the CLF row); the users' ``solver_options`` override them.
-#: ProxSuite can report success at a wrong point unless ``check_duality_gap``.
+#: ProxSuite can report success at a wrong point unless ``check_duality_gap``, with
+#: duality-gap tolerances of its own: its defaults left errors of 1e-6 relative on a unit problem.
+#: HiGHS prints a banner from C (past ``sys.stdout``) unless ``output_flag`` is off.
 QPSOLVERS_OPTIONS: dict[str, dict] = {
     "osqp": dict(
         eps_abs=1e-9, eps_rel=1e-9, polishing=True, polish_refine_iter=3, max_iter=10000, raise_error=False
     ),
     "clarabel": dict(tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12),
     "daqp": dict(primal_tol=1e-10),
-    "proxqp": dict(eps_abs=1e-10, eps_rel=0.0, check_duality_gap=True),
+    "proxqp": dict(
+        eps_abs=1e-10, eps_rel=0.0, check_duality_gap=True, eps_duality_gap_abs=1e-10, eps_duality_gap_rel=0.0
+    ),
     "piqp": dict(eps_abs=1e-10, eps_rel=1e-10),
     "scs": dict(eps_abs=1e-10, eps_rel=1e-10),
     "qpalm": dict(eps_abs=1e-10, eps_rel=1e-10),
     "cvxopt": dict(abstol=1e-12, reltol=1e-12, feastol=1e-12),
     "ecos": dict(abstol=1e-12, reltol=1e-12, feastol=1e-12),
-    "highs": dict(primal_feasibility_tolerance=1e-10, dual_feasibility_tolerance=1e-10),
+    "highs": dict(primal_feasibility_tolerance=1e-10, dual_feasibility_tolerance=1e-10, output_flag=False),
 }
 
 #: The solvers whose time limit qpsolvers passes through under this keyword.
