@@ -6,12 +6,12 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import mininav as mn
 from mininav.errors import InvalidArgumentError, SolverError
-from mininav.solvers import Backend, BackendResult, register_backend
+from mininav.solvers import Backend, BackendResult, register_backend, unregister_backend
 
 BACKENDS = [
     pytest.param(n, marks=pytest.mark.skipif(n not in mn.available_solvers(), reason=f"{n} not installed"))
@@ -23,6 +23,8 @@ BACKENDS = [
         "qpsolvers:osqp",
         "qpsolvers:clarabel",
         "qpsolvers:daqp",
+        "qpsolvers:proxqp",
+        "qpsolvers:quadprog",
     ]
 ]
 coord = st.floats(-3.0, 3.0)
@@ -37,9 +39,25 @@ def state(draw, n):
     )
 
 
+def _filter_tolerance(f, x, ze, u, nu):
+    """The filter's own post-solve tolerance on the normalized row, in units of u (mininav/filter/core.py).
+
+    ``rtol (scale / |L_gV| + |u| + |b| / |L_gV| + |nu|)`` with ``scale = |alpha3| + |L_fV|``, rebuilt
+    here from the system maps and the default decay ``alpha3 = sigma (-<grad V, f(x, u_ze)>)``.
+    """
+    V, grad, u_ze = f.certificate.evaluate(x, ze)
+    Lf, Lg = grad @ f.system.f(x), grad @ f.system.g(x)
+    alpha = f.sigma * -(Lf + Lg @ u_ze)
+    na = np.linalg.norm(Lg)
+    b = -alpha - Lf
+    return f.rtol * ((abs(alpha) + abs(Lf)) / na + np.linalg.norm(u) + abs(b) / na + np.linalg.norm(nu))
+
+
 @pytest.mark.parametrize("solver", BACKENDS)
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=30, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(data=state(5))
+# OSQP returned u = [-2.3e-29, 0] here: |a| = 4e-64 and b = -9e-128, so a tolerance without |nu| was ~1e-99.
+@example(data=(np.array([0.0, 0.0, 1.0, -4.23858e-64, 0.0]), np.zeros(2), np.array([-1.0, 0.0])))
 def test_feasible_nominal_is_returned_unchanged(solver, data):
     """When nu satisfies the row, the filter returns nu itself (it is the QP's unique minimizer)."""
     system = mn.ExtendedUnicycle()
@@ -50,10 +68,13 @@ def test_feasible_nominal_is_returned_unchanged(solver, data):
     if a @ nu <= b - 1e-9 * (abs(b) + np.linalg.norm(a) * np.linalg.norm(nu)):
         assert info.status in ("unchanged", "vacuous") and not info.active
         np.testing.assert_array_equal(u, nu)
-    else:  # otherwise the row holds at u, and u moved only along L_g V
-        assert a @ u <= b + 1e-6 * (abs(b) + np.linalg.norm(a) * np.linalg.norm(u))
+    else:  # otherwise the row holds at u to the filter's tolerance, and u moved only along L_g V
+        assert info.status == "modified" and not info.fallback, info.reason
+        na = np.linalg.norm(a)
+        tol = _filter_tolerance(f, x, ze, u, nu)
+        assert (a @ u - b) / na <= tol
         d = u - nu
-        assert abs(d[0] * a[1] - d[1] * a[0]) <= 1e-6 * np.linalg.norm(d) * np.linalg.norm(a) + 1e-12
+        assert abs(d[0] * a[1] - d[1] * a[0]) / na <= tol
 
 
 @settings(max_examples=60, deadline=None)
@@ -184,8 +205,16 @@ FAULTS = {
     "fault-violates": (_Violates, "CLF row violated by"),
     "fault-slow": (_Slow, r"time limit exceeded \(.* s > 0.001 s\)"),
 }
-for _name, (_cls, _) in FAULTS.items():
-    register_backend(_name, _cls)
+
+
+@pytest.fixture
+def faults():
+    """The fault-injection backends, registered for one test and removed afterwards."""
+    for name, (cls, _) in FAULTS.items():
+        register_backend(name, cls)
+    yield FAULTS
+    for name in FAULTS:
+        unregister_backend(name)
 
 
 @pytest.fixture(scope="module")
@@ -194,8 +223,8 @@ def di_scene():
 
 
 @pytest.mark.parametrize("name", list(FAULTS))
-def test_fault_falls_back_to_the_explicit_law(name, di_scene):
-    reason = FAULTS[name][1]
+def test_fault_falls_back_to_the_explicit_law(name, di_scene, faults):
+    reason = faults[name][1]
     opts = dict(time_limit=1e-3) if name == "fault-slow" else {}
     ctrl = di_scene.controller(solver=name, nominal=di_scene.nominal(), **opts)
     # One step where the PD nominal violates the row: the fallback is the explicit law, recorded in StepInfo.
@@ -218,7 +247,7 @@ def test_fault_falls_back_to_the_explicit_law(name, di_scene):
 
 
 @pytest.mark.parametrize("name", ["fault-raises", "fault-nan", "fault-violates"])
-def test_strict_raises(name, di_scene):
+def test_strict_raises(name, di_scene, faults):
     ctrl = di_scene.controller(solver=name, nominal=di_scene.nominal(), strict=True)
     with pytest.raises(SolverError, match=f"solver '{name}' failed: "):
         ctrl.step(0.0, np.array([0.3, 0.4, 1.0, -0.5]), 0.5)
@@ -226,7 +255,7 @@ def test_strict_raises(name, di_scene):
         mn.simulate(ctrl, di_scene.x0, t_final=1.0, dt=0.01)
 
 
-def test_no_finite_fallback_is_an_error(double_integrator):
+def test_no_finite_fallback_is_an_error(double_integrator, faults):
     """A failure with a non-finite explicit law has nothing safe to fall back on: SolverError, never NaN."""
     f = mn.MinimallyInvasiveFilter(double_integrator, solver="fault-raises")
     x, ze = np.array([0.5, -0.3, 1.0, 0.2]), np.array([0.0, 0.1])

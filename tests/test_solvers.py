@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 import mininav as mn
 from mininav import solvers
 from mininav.errors import InvalidArgumentError, SolverNotInstalledError
+from mininav.solvers.closed_form import ClosedFormBackend
 
 NATIVE = ["osqp", "clarabel", "daqp"]
 QPSOLVERS = ["osqp", "clarabel", "daqp", "proxqp", "piqp", "quadprog", "cvxopt", "highs", "scs", "qpalm"]
@@ -219,6 +220,26 @@ def test_available_solvers_lists_qpsolvers():
 def test_register_backend_rejects_non_backends():
     with pytest.raises(InvalidArgumentError, match="cls must be a subclass of mininav.solvers.Backend"):
         solvers.register_backend("bad", dict)
+
+
+def test_unregister_backend_removes_what_register_backend_added(double_integrator):
+    class Mine(ClosedFormBackend):
+        pass
+
+    before = mn.available_solvers()
+    solvers.register_backend("mine", Mine)
+    try:
+        assert sorted(mn.available_solvers()) == sorted(before + ["mine"])
+        assert isinstance(mn.MinimallyInvasiveFilter(double_integrator, solver="mine").backend, Mine)
+    finally:
+        solvers.unregister_backend("mine")
+    assert mn.available_solvers() == before
+    with pytest.raises(InvalidArgumentError, match=r"solver must be one of .* got 'mine'"):
+        mn.MinimallyInvasiveFilter(double_integrator, solver="mine")
+    with pytest.raises(
+        InvalidArgumentError, match=r"no backend is registered under 'mine'; registered: closed-form"
+    ):
+        solvers.unregister_backend("mine")
 
 
 @pytest.mark.parametrize("solver", ["osqp", "clarabel", "daqp"])

@@ -23,6 +23,7 @@ __all__ = [
     "available_solvers",
     "make_backend",
     "register_backend",
+    "unregister_backend",
     "project_halfspace",
 ]
 
@@ -71,6 +72,16 @@ def register_backend(name: str, cls: type[Backend]) -> None:
     if not (isinstance(cls, type) and issubclass(cls, Backend)):
         raise InvalidArgumentError(f"cls must be a subclass of mininav.solvers.Backend, got {cls!r}")
     _REGISTRY[str(name)] = cls
+
+
+def unregister_backend(name: str) -> None:
+    """Remove the backend registered under ``name`` (for example by :func:`register_backend`).
+
+    Raises :class:`InvalidArgumentError` if no backend has that name.
+    """
+    if _REGISTRY.pop(str(name), None) is None:
+        registered = ", ".join(_REGISTRY)
+        raise InvalidArgumentError(f"no backend is registered under {name!r}; registered: {registered}")
 
 
 def available_solvers() -> list[str]:
