@@ -110,3 +110,35 @@ def positive_definite(name: str, matrix: np.ndarray, *, semi: bool = False) -> n
         kind = "positive semidefinite" if semi else "positive definite"
         raise InvalidArgumentError(f"{name} must be {kind}, got smallest eigenvalue {eig.min():.6g}")
     return matrix
+
+
+def check_tau(tau: Any, name: str = "tau") -> float:
+    """The path parameter as a finite float ``>= 0``."""
+    try:
+        tau = float(tau)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(f"{name} must be a real number, got {tau!r}") from None
+    if not math.isfinite(tau) or tau < 0.0:
+        raise InvalidArgumentError(f"{name} must be finite and >= 0 (the path parameter), got {tau!r}")
+    return tau
+
+
+def check_time(t: Any, name: str = "t") -> float:
+    """A time [s] as a finite float."""
+    try:
+        t = float(t)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(f"{name} must be a real number (time in s), got {t!r}") from None
+    if not math.isfinite(t):
+        raise InvalidArgumentError(f"{name} must be finite (time in s), got {t!r}")
+    return t
+
+
+def inherits(obj: Any, cls: type, *names: str) -> bool:
+    """True when ``obj`` is a ``cls`` whose methods ``names`` are ``cls``'s own, not overridden.
+
+    A shipped model's batched maths may serve a subclass only when the subclass
+    keeps the scalar maths it vectorizes.
+    """
+    t = type(obj)
+    return isinstance(obj, cls) and all(getattr(t, n) is getattr(cls, n) for n in names)

@@ -13,12 +13,13 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ._validation import as_vector, in_range, positive
+from ._validation import as_vector, check_tau, check_time, in_range, positive
 from .errors import InfeasibleError, InvalidArgumentError
 from .filter import MinimallyInvasiveFilter
+from .filter.rows import reason_text
 from .geometry import Obstacles, Path
 from .governor import Governor
-from .info import StepInfo, step_info
+from .info import ControlOutcome, FilterOutcome, StepInfo
 from .safety import make_safe_level
 
 __all__ = ["PathFollowingController"]
@@ -180,34 +181,14 @@ class PathFollowingController:
         self._evaluate = self.certificate.evaluate
         self.clearance = clearance
 
-    # ---------------------------------------------------------------- checks
-    def _check_tau(self, tau, name: str = "tau") -> float:
-        try:
-            tau = float(tau)
-        except (TypeError, ValueError):
-            raise InvalidArgumentError(f"{name} must be a real number, got {tau!r}") from None
-        if not math.isfinite(tau) or tau < 0.0:
-            raise InvalidArgumentError(f"{name} must be finite and >= 0 (the path parameter), got {tau!r}")
-        return tau
-
-    @staticmethod
-    def _check_time(t) -> float:
-        try:
-            t = float(t)
-        except (TypeError, ValueError):
-            raise InvalidArgumentError(f"t must be a real number (time in s), got {t!r}") from None
-        if not math.isfinite(t):
-            raise InvalidArgumentError(f"t must be finite (time in s), got {t!r}")
-        return t
-
     def _nominal(self, t, x, u_ze):
-        """``nu(t, x)``, checked.  Returns ``(nu, failure_reason)``."""
+        """``nu(t, x)``, checked.  Returns ``(nu, failure_code, failure_detail)``."""
         try:
             raw = self.nominal(t, x)
         except Exception as exc:
             if self.strict:
                 raise
-            return u_ze, f"nominal raised {type(exc).__name__}: {exc}"
+            return u_ze, "nominal_raised", reason_text("nominal_raised", exc=f"{type(exc).__name__}: {exc}")
         try:
             nu = raw if type(raw) is np.ndarray and raw.dtype == np.float64 else np.asarray(raw, dtype=float)
         except (TypeError, ValueError):
@@ -223,31 +204,58 @@ class PathFollowingController:
         if not math.isfinite(float(nu @ nu)) and not np.all(np.isfinite(nu)):
             if self.strict:
                 raise InvalidArgumentError(f"nominal(t, x) returned a non-finite input {nu.tolist()}")
-            return u_ze, "nominal returned a non-finite input"
-        return nu, None
+            return u_ze, "nominal_nonfinite", reason_text("nominal_nonfinite")
+        return nu, None, None
 
     # ------------------------------------------------------------------ step
-    def _control(self, t, x, tau):
-        """One step without argument checks: ``(u, tau_dot, V, d, ze, nu, filter_out)``."""
+    def control(self, t: float, x: np.ndarray, tau: float, nu: np.ndarray | None = None) -> ControlOutcome:
+        """One control step without argument checks: the fast path of loops and simulators.
+
+        ``x`` must be a finite float64 array of length n, ``tau`` a float in
+        ``[0, 2T]``, and ``nu`` (an external action that replaces the nominal
+        for this call; needs a QP) None or a finite float64 array of length m.
+        :meth:`step` checks its arguments and calls this.
+
+        Returns
+        -------
+        ControlOutcome
+            ``(u, tau_dot, V, d, z_e, nominal, filter)``.
+        """
         ze = self.path(tau)
         V, grad, u_ze = self._evaluate(x, ze)
         d = self.level(x, ze)
         tau_dot = self.governor.rate(V, d, tau)
-        if self.filter is None:
-            return u_ze, tau_dot, V, d, ze, None, None
-        if self.nominal is None:
-            nu, bad = u_ze, None
-        else:
-            nu, bad = self._nominal(t, x, u_ze)
-        if bad is not None:
-            return u_ze, tau_dot, V, d, ze, nu, (u_ze, "fallback", False, True, bad, 0.0, 0.0, _NAN, None)
+        filt = self.filter
+        if filt is None:
+            return ControlOutcome(u_ze, tau_dot, V, d, ze, None, None)
+        if nu is None:
+            if self.nominal is None:
+                nu = u_ze
+            else:
+                nu, code, detail = self._nominal(t, x, u_ze)
+                if code is not None:
+                    out = FilterOutcome(u_ze, "fallback", False, True, detail, code, 0.0, 0.0, _NAN, None)
+                    return ControlOutcome(u_ze, tau_dot, V, d, ze, nu, out)
         relax = self._floor * d - V  # the floor (see the class docstring); none without obstacles (d = inf)
         relax = self._floor_rate * relax if 0.0 < relax < math.inf else 0.0
-        out = self.filter._filter(x, nu, V, grad, u_ze, relax)
-        return out[0], tau_dot, V, d, ze, nu, out
+        out = filt.filter_prepared(x, nu, V, grad, u_ze, relax)
+        return ControlOutcome(out.u, tau_dot, V, d, ze, nu, out)
 
-    def step(self, t: float, x, tau: float) -> tuple[np.ndarray, float, StepInfo]:
+    def step(self, t: float, x, tau: float, nu=None) -> tuple[np.ndarray, float, StepInfo]:
         """One control step at time ``t`` [s], state ``x`` and path parameter ``tau``.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        x : array (n,)
+            The state.
+        tau : float
+            The path parameter, ``>= 0``.
+        nu : array (m,), optional
+            An external action (an RL agent's, an MPC's, a teleoperator's) to
+            filter in place of the nominal for this call.  It needs a QP:
+            with ``solver=None`` it raises.
 
         Returns
         -------
@@ -260,21 +268,28 @@ class PathFollowingController:
             its reason, ``V``, ``d``.
         """
         x = as_vector("x", x, self._n)
-        tau = self._check_tau(tau)
-        t = self._check_time(t)
-        u, tau_dot, V, d, ze, nu, out = self._control(t, x, tau)
-        if out is None:
-            info = StepInfo(
-                "explicit", False, False, None, None, 0.0, 0.0, _NAN, None, V, d, tau, tau_dot, ze, None
-            )
+        tau = check_tau(tau)
+        t = check_time(t)
+        if nu is not None:
+            if self.filter is None:
+                raise InvalidArgumentError(
+                    "nu needs a QP: an external action is filtered by the QP, and this controller has "
+                    "solver=None (the explicit law); give solver= (e.g. 'osqp')"
+                )
+            nu = as_vector("nu", nu, self._m)
+        out = self.control(t, x, tau, nu)
+        if out.filter is None:
+            info = StepInfo.explicit(out.V, out.d, tau, out.tau_dot, out.z_e)
         else:
-            info = step_info(out, self.solver, V, d, tau, tau_dot, ze, nu)
-        return u, tau_dot, info
+            info = StepInfo.from_outcome(
+                out.filter, self.solver, out.V, out.d, tau, out.tau_dot, out.z_e, out.nominal
+            )
+        return out.u, out.tau_dot, info
 
     def tube(self, x, tau: float) -> tuple[float, float]:
         """``(V, d)`` at the state and path parameter: the state is in the safe tube iff ``V <= d``."""
         x = as_vector("x", x, self._n)
-        ze = self.path(self._check_tau(tau))
+        ze = self.path(check_tau(tau))
         return self._evaluate(x, ze)[0], self.level(x, ze)
 
     def __repr__(self) -> str:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from ._validation import positive
 
 __all__ = ["Governor"]
@@ -36,3 +38,16 @@ class Governor:
         return r if r > 0.0 else 0.0
 
     __call__ = rate
+
+    def advance(self, tau, tau_dot: float, h):
+        """``tau`` after holding the rate ``tau_dot`` for ``h`` seconds, clipped to ``[0, 2T]`` (Remark 4).
+
+        The one place where ``tau`` is advanced and clipped.  Eq. (19) caps
+        the rate at ``2T - tau``, so a held rate overshoots ``2T`` only when
+        ``h > 1`` s; the clip keeps Remark 4's ``tau in [0, 2T]``.  ``h`` may be
+        an array of offsets (the rows inside one hold).
+        """
+        if type(h) is float or type(h) is int:
+            t = tau + tau_dot * h
+            return self._2T if t > self._2T else (t if t > 0.0 else 0.0)
+        return np.clip(tau + tau_dot * np.asarray(h, dtype=float), 0.0, self._2T)

@@ -1,15 +1,109 @@
-"""Per-step diagnostics."""
+"""Named results: one filter call (:class:`FilterOutcome`), one control step (:class:`ControlOutcome`,
+:class:`StepInfo`), the QP the filter built (:class:`QuadraticProgram`), and the fallback reason codes."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["StepInfo", "QuadraticProgram"]
+__all__ = ["StepInfo", "QuadraticProgram", "FilterOutcome", "ControlOutcome", "REASONS"]
+
+#: The stable codes of a fallback (the explicit law took over), with what each means.  A
+#: :class:`StepInfo` carries the code in ``code`` and the detail (numbers included) in ``reason``.
+REASONS: dict[str, str] = {
+    "nominal_raised": "the nominal controller raised an exception",
+    "nominal_nonfinite": "the nominal controller returned a non-finite input",
+    "alpha3_raised": "the decay alpha3 raised an exception",
+    "row_nonfinite": "the CLF row (L_f V, L_g V or alpha3) is not finite",
+    "row_infeasible": "L_g V = 0 and no input meets the decay",
+    "solver_raised": "the QP backend raised an exception",
+    "time_limit": "the QP backend exceeded the time limit",
+    "bad_result": "the QP backend returned something other than a BackendResult",
+    "no_solution": "the QP backend returned no solution",
+    "misshapen": "the QP backend's solution has the wrong size",
+    "solution_nonfinite": "the QP backend's solution is not finite",
+    "solver_status": "the QP backend reported a failed status",
+    "row_violated": "the QP backend's solution violates the CLF row",
+    "bounds_violated": "the QP backend's solution violates the input bounds",
+    "negative_slack": "the QP backend's slack is negative",
+}
 
 
-@dataclass(frozen=True, slots=True)
+class FilterOutcome(NamedTuple):
+    """The outcome of one filter call (:meth:`MinimallyInvasiveFilter.filter_prepared`).
+
+    Attributes
+    ----------
+    u : ndarray (m,)
+        The input to apply.
+    status : str
+        ``"unchanged"``, ``"modified"``, ``"vacuous"`` or ``"fallback"`` (see :class:`StepInfo`).
+    active : bool
+        The CLF row is active at ``u``.
+    fallback : bool
+        The explicit law replaced the QP's answer.
+    reason : str or None
+        The fallback's detail, with numbers.
+    code : str or None
+        The fallback's stable code, a key of :data:`REASONS`.
+    solve_time : float
+        Wall time of the backend call [s].
+    slack : float
+        The slack used on the CLF row.
+    residual : float
+        ``a'u - b`` of the normalized row (<= 0 when it holds).
+    iterations : int or None
+        Solver iterations, when reported.
+    """
+
+    u: np.ndarray
+    status: str
+    active: bool
+    fallback: bool
+    reason: str | None
+    code: str | None
+    solve_time: float
+    slack: float
+    residual: float
+    iterations: int | None
+
+
+class ControlOutcome(NamedTuple):
+    """The numbers of one control step (:meth:`PathFollowingController.control`).
+
+    Attributes
+    ----------
+    u : ndarray (m,)
+        The input to apply.
+    tau_dot : float
+        The governor's rate (eq. 19).
+    V, d : float
+        The certificate ``V_ze(x)`` and the safe level ``d(x, z_e)``.
+    z_e : ndarray (p,)
+        The reference point ``s(tau)``.
+    nominal : ndarray or None
+        The nominal input the filter started from (None for the explicit law).
+    filter : FilterOutcome or None
+        The filter's outcome (None without a QP).
+    """
+
+    u: np.ndarray
+    tau_dot: float
+    V: float
+    d: float
+    z_e: np.ndarray
+    nominal: np.ndarray | None
+    filter: FilterOutcome | None
+
+    @property
+    def fallback(self) -> bool:
+        """True when the explicit law replaced the QP's answer."""
+        return self.filter is not None and self.filter.fallback
+
+
+@dataclass(slots=True)
 class StepInfo:
     """Diagnostics of one control step.
 
@@ -25,8 +119,10 @@ class StepInfo:
     fallback : bool
         True when the explicit law ``u_ze(x)`` replaced the QP's answer.
     reason : str or None
-        Why the fallback ran (solver exception, non-finite answer, status,
-        violated row, time limit), else None.
+        Why the fallback ran, in detail (solver exception, non-finite answer,
+        status, violated row, time limit), else None.
+    code : str or None
+        The fallback's stable code, a key of :data:`mininav.info.REASONS`, else None.
     solver : str or None
         The backend's name (None with ``solver=None``).
     solve_time : float
@@ -55,6 +151,7 @@ class StepInfo:
     active: bool
     fallback: bool
     reason: str | None
+    code: str | None
     solver: str | None
     solve_time: float
     slack: float
@@ -71,6 +168,60 @@ class StepInfo:
     def in_tube(self) -> bool:
         """``V <= d``: the state is in the safe sublevel set (Def. 2)."""
         return self.V <= self.d
+
+    @classmethod
+    def from_outcome(
+        cls,
+        out: FilterOutcome,
+        solver: str | None,
+        V: float,
+        d: float,
+        tau: float,
+        tau_dot: float,
+        z_e,
+        nominal,
+    ) -> StepInfo:
+        """The diagnostics of a step whose filter call returned ``out``."""
+        return cls(
+            status=out.status,
+            active=out.active,
+            fallback=out.fallback,
+            reason=out.reason,
+            code=out.code,
+            solver=solver,
+            solve_time=out.solve_time,
+            slack=out.slack,
+            residual=out.residual,
+            iterations=out.iterations,
+            V=V,
+            d=d,
+            tau=tau,
+            tau_dot=tau_dot,
+            z_e=z_e,
+            nominal=nominal,
+        )
+
+    @classmethod
+    def explicit(cls, V: float, d: float, tau: float, tau_dot: float, z_e) -> StepInfo:
+        """The diagnostics of a step of the explicit law (no QP)."""
+        return cls(
+            status="explicit",
+            active=False,
+            fallback=False,
+            reason=None,
+            code=None,
+            solver=None,
+            solve_time=0.0,
+            slack=0.0,
+            residual=float("nan"),
+            iterations=None,
+            V=V,
+            d=d,
+            tau=tau,
+            tau_dot=tau_dot,
+            z_e=z_e,
+            nominal=None,
+        )
 
 
 @dataclass(frozen=True)
@@ -90,13 +241,3 @@ class QuadraticProgram:
     h: np.ndarray
     lb: np.ndarray | None
     ub: np.ndarray | None
-
-
-def step_info(out, solver, V, d, tau, tau_dot, ze, nu) -> StepInfo:
-    """A :class:`StepInfo` from the filter's hot-path tuple ``out`` and the governor's values.
-
-    ``out = (u, status, active, fallback, reason, solve_time, slack, residual, iterations)``.
-    """
-    return StepInfo(
-        out[1], out[2], out[3], out[4], solver, out[5], out[6], out[7], out[8], V, d, tau, tau_dot, ze, nu
-    )

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from mininav.batch import certificate_batch, lie_derivatives_batch
 
 import mininav as mn
 
@@ -28,7 +27,8 @@ def _assert_agree(U, info, ref, infos, rtol=1e-12):
     assert info.active.tolist() == [i.active for i in infos]
     assert info.fallback.tolist() == [i.fallback for i in infos]
     res = np.array([i.residual for i in infos])
-    assert np.allclose(info.residual, res, rtol=1e-9, atol=1e-9 * np.max(np.abs(res)))
+    assert np.allclose(info.residual, res, rtol=1e-9, atol=1e-9 * np.nanmax(np.abs(res)), equal_nan=True)
+    assert info.code.tolist() == [i.code for i in infos]
     assert np.allclose(info.V, [i.V for i in infos], rtol=1e-12, atol=0)
 
 
@@ -60,8 +60,10 @@ def test_vectorized_certificates_and_lie_derivatives_match_evaluate(system):
     rng = np.random.default_rng(3)
     X, Ze, _ = _random_rows(rng, system, 50)
     cert = system.default_certificate()
-    V, G, Uze = certificate_batch(cert, X, Ze)
-    Lf, Lg = lie_derivatives_batch(system, X, G)
+    V, G, Uze = cert.evaluate_batch(X, Ze)
+    Lf, Lg = system.lie_derivatives_batch(X, G)
+    U = rng.normal(size=(len(X), system.m))
+    F, Gx, Xdot = system.f_batch(X), system.g_batch(X), system.dynamics_batch(X, U)
     for i in range(len(X)):
         v, g, u = cert.evaluate(X[i], Ze[i])
         lf, lg = system.lie_derivatives(X[i], g)
@@ -69,6 +71,35 @@ def test_vectorized_certificates_and_lie_derivatives_match_evaluate(system):
         np.testing.assert_allclose(G[i], g, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(Uze[i], u, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(Lg[i], lg, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(F[i], system.f(X[i]), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(Gx[i], system.g(X[i]), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(Xdot[i], system.dynamics(X[i], U[i]), rtol=1e-12, atol=1e-12)
+
+
+def test_a_subclass_that_changes_the_scalar_maths_gets_it_batched_too():
+    """A user's subclass overriding evaluate / lie_derivatives is never served the parent's vectorized maths."""
+
+    class Scaled(mn.QuadraticCertificate):
+        def evaluate(self, x, ze):
+            V, g, u = super().evaluate(x, ze)
+            return 2.0 * V, 2.0 * g, u
+
+    class Drifting(mn.DoubleIntegrator):
+        def lie_derivatives(self, x, grad):
+            lf, lg = super().lie_derivatives(x, grad)
+            return lf + 1.0, lg
+
+    system = Drifting()
+    base = mn.DoubleIntegrator().default_certificate()
+    cert = Scaled(system, base.P, base.K)
+    rng = np.random.default_rng(4)
+    X, Ze, _ = _random_rows(rng, system, 20)
+    V, G, _ = cert.evaluate_batch(X, Ze)
+    Lf, _ = system.lie_derivatives_batch(X, G)
+    for i in range(len(X)):
+        v, g, _ = cert.evaluate(X[i], Ze[i])
+        assert V[i] == pytest.approx(v, rel=1e-12)
+        assert Lf[i] == pytest.approx(system.lie_derivatives(X[i], g)[0], rel=1e-12)
 
 
 def test_satisfied_rows_are_returned_unchanged_and_modified_rows_hold_the_row():
@@ -144,12 +175,30 @@ def test_constant_and_certificate_decays_are_vectorized(alpha3):
     _assert_agree(U, info, *_per_state(filt, X, Ze, U0))
 
 
-def test_a_callable_decay_runs_the_per_state_loop():
+def test_a_callable_decay_is_looped_and_the_projection_stays_vectorized():
     system = mn.DoubleIntegrator()
     filt = mn.MinimallyInvasiveFilter(system, solver="closed-form", alpha3=lambda V: 1.2 * V)
     X, Ze, U0 = _random_rows(np.random.default_rng(8), system, 50)
     U, info = filt.filter_batch(X, Ze, U0)
+    assert info.vectorized
+    _assert_agree(U, info, *_per_state(filt, X, Ze, U0))
+
+
+def test_a_decay_that_raises_runs_the_per_state_loop_and_records_the_code():
+    system = mn.DoubleIntegrator()
+
+    def alpha3(V):
+        if V > 1.0:
+            raise ArithmeticError("too far")
+        return 1.2 * V
+
+    filt = mn.MinimallyInvasiveFilter(system, solver="closed-form", alpha3=alpha3)
+    X, Ze, U0 = _random_rows(np.random.default_rng(8), system, 50, scale=3.0)
+    U, info = filt.filter_batch(X, Ze, U0)
     assert not info.vectorized
+    raised = info.code == "alpha3_raised"
+    assert raised.any() and (~raised).any()
+    assert all(r == "alpha3 raised ArithmeticError: too far" for r in info.reason[raised])
     _assert_agree(U, info, *_per_state(filt, X, Ze, U0), rtol=0.0)
 
 

@@ -261,7 +261,7 @@ def test_no_finite_fallback_is_an_error(double_integrator, faults):
     x, ze = np.array([0.5, -0.3, 1.0, 0.2]), np.array([0.0, 0.1])
     V, grad, _ = f.certificate.evaluate(x, ze)
     with pytest.raises(SolverError, match="explicit law .* is not finite either"):
-        f._filter(x, np.array([4.0, -1.0]), V, grad, np.array([np.nan, 0.0]))
+        f.filter_prepared(x, np.array([4.0, -1.0]), V, grad, np.array([np.nan, 0.0]))
 
 
 # ------------------------------------------------------------------ nominal = None

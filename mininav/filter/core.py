@@ -32,9 +32,11 @@ import numpy as np
 
 from .._validation import as_vector, in_range, positive
 from ..errors import InvalidArgumentError, SolverError
-from ..info import QuadraticProgram, StepInfo, step_info
+from ..info import FilterOutcome, QuadraticProgram, StepInfo
 from ..solvers import BackendResult, make_backend
 from ..solvers.closed_form import ClosedFormBackend
+from .batch import filter_batch
+from .rows import decay_sigma, reason_text, row_rhs, tolerance, vacuous
 
 __all__ = ["MinimallyInvasiveFilter"]
 
@@ -114,9 +116,11 @@ class MinimallyInvasiveFilter:
         self.m = m = system.m
         self.sigma = in_range("sigma", sigma, 0.0, 1.0)
         self._alpha_fn = None
+        self._alpha_batch = None  # the decay over an array of V, when it has one
         if isinstance(alpha3, str):
             if alpha3 == "certificate":
                 self._alpha_fn = certificate.alpha3
+                self._alpha_batch = certificate.alpha3_batch
             elif alpha3 != "sigma":
                 raise InvalidArgumentError(
                     f"alpha3 must be 'sigma', 'certificate', a positive float or a callable, got {alpha3!r}"
@@ -125,7 +129,7 @@ class MinimallyInvasiveFilter:
             self._alpha_fn = alpha3
         else:
             c3 = positive("alpha3", alpha3)
-            self._alpha_fn = lambda V: c3 * V
+            self._alpha_fn = self._alpha_batch = lambda V: c3 * V
         self.alpha3 = alpha3
         self.rtol = positive("rtol", rtol)
         self.time_limit = None if time_limit is None else positive("time_limit", time_limit)
@@ -179,6 +183,8 @@ class MinimallyInvasiveFilter:
         self._box_scale = math.inf if lb is None else float(np.max(np.abs(np.concatenate([lb, ub]))))
         self._solve = self.backend.solve
         self._lie = system.lie_derivatives
+        self._evaluate = certificate.evaluate
+        self._n, self._p = system.n, system.p
         # The exact projection runs inline when the backend is the plain closed form
         # (a subclass that overrides solve(), e.g. to inject faults, is called as any backend).
         self._closed = type(self.backend).solve is ClosedFormBackend.solve and self._k == m
@@ -190,12 +196,21 @@ class MinimallyInvasiveFilter:
         ze = as_vector("ze", ze, self.system.p)
         V, grad, u_ze = self.certificate.evaluate(x, ze)
         Lf, Lg = self.system.lie_derivatives(x, grad)
-        return Lg, -self._decay(V, Lf, Lg, u_ze) - Lf
+        return Lg, -self.decay(V, Lf, Lg, u_ze) - Lf
 
-    def _decay(self, V, Lf, Lg, u_ze) -> float:
+    def decay(self, V, Lf, Lg, u_ze) -> float:
+        """``alpha3`` at a state, from ``V``, the Lie derivatives and the explicit law ``u_ze``."""
         if self._alpha_fn is None:
-            return self.sigma * -(Lf + float(Lg @ u_ze))
+            return decay_sigma(self.sigma, Lf, float(Lg @ u_ze))
         return float(self._alpha_fn(V))
+
+    def decay_batch(self, V, Lf, lg_uze):
+        """:meth:`decay` over rows: ``V``, ``L_f V`` and ``<L_g V, u_ze>`` are arrays ``(N,)``."""
+        if self._alpha_fn is None:
+            return decay_sigma(self.sigma, Lf, lg_uze)
+        if self._alpha_batch is not None:
+            return self._alpha_batch(V)
+        return np.array([float(self._alpha_fn(v)) for v in np.asarray(V, dtype=float)])
 
     def build(self, x, ze, nu) -> QuadraticProgram:
         """The QP at ``(x, ze)`` for nominal ``nu``, in physical units, with the row normalized."""
@@ -222,22 +237,26 @@ class MinimallyInvasiveFilter:
     def solve(self, x, ze, nu) -> tuple[np.ndarray, StepInfo]:
         """Filter the nominal input ``nu`` at state ``x`` for reference ``ze``.
 
+        This is the QP alone: it knows nothing of obstacles.  Obstacle safety
+        needs the governor and the safe level too, which
+        :class:`~mininav.PathFollowingController` adds.
+
         Returns
         -------
         u : ndarray (m,)
         info : StepInfo
             ``d``, ``tau`` and ``tau_dot`` are ``nan`` (no governor here).
         """
-        x = as_vector("x", x, self.system.n)
-        ze = as_vector("ze", ze, self.system.p)
+        x = as_vector("x", x, self._n)
+        ze = as_vector("ze", ze, self._p)
         nu = as_vector("nu", nu, self.m)
-        V, grad, u_ze = self.certificate.evaluate(x, ze)
-        out = self._filter(x, nu, V, grad, u_ze)
-        u = out[0]
-        return u, step_info(out, self.solver, V, _NAN, _NAN, _NAN, ze, nu)
+        V, grad, u_ze = self._evaluate(x, ze)
+        out = self.filter_prepared(x, nu, V, grad, u_ze)
+        return out.u, StepInfo.from_outcome(out, self.solver, V, _NAN, _NAN, _NAN, ze, nu)
 
-    def _fail(self, reason: str, u_ze):
+    def _fallback(self, code: str, u_ze, solve_time=0.0, res=_NAN, iterations=None, **values) -> FilterOutcome:
         """The explicit law ``u_ze(x)`` in place of a failed answer (or :class:`SolverError` if strict)."""
+        reason = reason_text(code, **values)
         if self.strict:
             raise SolverError(f"solver {self.solver!r} failed: {reason}")
         if not all(map(_isfinite, u_ze.tolist())):
@@ -245,10 +264,7 @@ class MinimallyInvasiveFilter:
                 f"solver {self.solver!r} failed ({reason}) and the explicit law u_ze(x) = {u_ze.tolist()} "
                 "is not finite either: there is no safe input to fall back on"
             )
-        return u_ze
-
-    def _fallback(self, reason, u_ze, dt=0.0, residual=_NAN, iterations=None):
-        return self._fail(reason, u_ze), "fallback", False, True, reason, dt, 0.0, residual, iterations
+        return FilterOutcome(u_ze, "fallback", False, True, reason, code, solve_time, 0.0, res, iterations)
 
     def _in_box(self, u) -> bool:
         """``lb <= u <= ub`` (lists of floats), exactly."""
@@ -257,29 +273,40 @@ class MinimallyInvasiveFilter:
                 return False
         return True
 
-    def _degenerate(self, nl, b, scale, u_ze):
+    def _degenerate(self, nl, b, scale, u_ze) -> FilterOutcome:
         """``L_g V = 0``: the row ``0 u <= b`` holds for every input, or for none (Remark 5)."""
         u = (
             nl
             if self.lb is None
             else [min(max(v, lo), hi) for v, lo, hi in zip(nl, self._lbl, self._ubl, strict=False)]
         )
-        if b >= -self.rtol * scale:
-            return np.array(u), "vacuous", False, False, None, 0.0, 0.0, -b, 0
+        if vacuous(b, self.rtol, scale):
+            return FilterOutcome(np.array(u), "vacuous", False, False, None, None, 0.0, 0.0, -b, 0)
         if self.rho is not None:  # only the slack can meet the row: delta = -b
-            return np.array(u), "modified", True, False, None, 0.0, -b, 0.0, 0
-        return self._fallback(
-            f"L_g V = 0 and the decay alpha3 cannot be met by any input (b = {b:.3g})", u_ze, residual=-b
-        )
+            return FilterOutcome(np.array(u), "modified", True, False, None, None, 0.0, -b, 0.0, 0)
+        return self._fallback("row_infeasible", u_ze, res=-b, b=b)
 
-    def _filter(self, x, nu, V, grad, u_ze, relax=0.0):
-        """Core of one filter call; returns a tuple for the controller's hot path.
+    def filter_prepared(self, x, nu, V, grad, u_ze, relax: float = 0.0) -> FilterOutcome:
+        """One filter call on prepared, unchecked arguments: the fast path of control loops.
 
-        ``(u, status, active, fallback, reason, solve_time, slack, residual, iterations)``
+        Parameters
+        ----------
+        x : ndarray (n,)
+            The state (float64, finite: not checked).
+        nu : ndarray (m,)
+            The nominal input (float64, finite: not checked).
+        V, grad, u_ze
+            The certificate's ``evaluate(x, ze)``.
+        relax : float
+            ``>= 0``; loosens the row to ``<grad V, f(x, u)> <= -alpha3 + relax``
+            (the controller's floor near ``V = 0``; 0 is the row of Remark 5).
 
-        ``relax >= 0`` loosens the row to ``<grad V, f(x, u)> <= -alpha3 + relax``
-        (the controller's floor near ``V = 0``; 0 is the row of Remark 5).
+        Returns
+        -------
+        FilterOutcome
 
+        Notes
+        -----
         The scalar work is done on Python floats (``m`` is small): numpy
         calls on 2-vectors cost more than the arithmetic.  A nominal that
         already satisfies the row (and the bounds) is the QP's unique
@@ -290,18 +317,16 @@ class MinimallyInvasiveFilter:
         lg = Lg.tolist()
         nl = nu.tolist()
         if self._alpha_fn is None:
-            alpha = self.sigma * -(Lf + sum(map(_mul, lg, u_ze.tolist())))
+            alpha = decay_sigma(self.sigma, Lf, sum(map(_mul, lg, u_ze.tolist())))
         else:
             try:
                 alpha = float(self._alpha_fn(V))
             except Exception as exc:
-                return self._fallback(f"alpha3 raised {type(exc).__name__}: {exc}", u_ze)
-        b = relax - alpha - Lf
+                return self._fallback("alpha3_raised", u_ze, exc=f"{type(exc).__name__}: {exc}")
+        b, scale = row_rhs(alpha, Lf, relax)
         na = _hypot(*lg)
         if not (_isfinite(b) and _isfinite(na)):
-            reason = f"non-finite CLF row (L_fV = {Lf:.3g}, |L_gV| = {na:.3g}, alpha3 = {alpha:.3g})"
-            return self._fallback(reason, u_ze)
-        scale = abs(alpha) + abs(Lf) + relax
+            return self._fallback("row_nonfinite", u_ze, Lf=Lf, na=na, alpha=alpha)
         if na == 0.0:
             return self._degenerate(nl, b, scale, u_ze)
         inv_na = 1.0 / na
@@ -311,7 +336,7 @@ class MinimallyInvasiveFilter:
         viol = (sum(map(_mul, lg, nl)) - b) * inv_na
         lbl = self._lbl
         if viol <= 0.0 and (lbl is None or self._in_box(nl)):
-            return nu.copy(), "unchanged", False, False, None, 0.0, 0.0, viol, 0
+            return FilterOutcome(nu.copy(), "unchanged", False, False, None, None, 0.0, 0.0, viol, 0)
         nnorm = _hypot(*nl)
         t0 = _perf()
         if self._closed:  # the exact projection, inline (no bounds, no slack by construction)
@@ -336,15 +361,15 @@ class MinimallyInvasiveFilter:
             try:
                 res = self._solve(q, self._G, h, lb, ub)
             except Exception as exc:  # any backend fault falls back (or raises in strict mode)
-                return self._fallback(f"solver raised {type(exc).__name__}: {exc}", u_ze, _perf() - t0)
+                return self._fallback("solver_raised", u_ze, _perf() - t0, exc=f"{type(exc).__name__}: {exc}")
             dt = _perf() - t0
             if self.time_limit is not None and dt > self.time_limit:
-                return self._fallback(f"time limit exceeded ({dt:.3g} s > {self.time_limit:.3g} s)", u_ze, dt)
+                return self._fallback("time_limit", u_ze, dt, dt=dt, limit=self.time_limit)
             if type(res) is not BackendResult:
-                return self._fallback(f"solver returned {type(res).__name__}, not a BackendResult", u_ze, dt)
+                return self._fallback("bad_result", u_ze, dt, kind=type(res).__name__)
             y, status, ok, it = res
             if y is None:
-                return self._fallback(f"no solution (status {status})", u_ze, dt, _NAN, it)
+                return self._fallback("no_solution", u_ze, dt, _NAN, it, status=status)
             try:
                 yl = (
                     y
@@ -364,34 +389,29 @@ class MinimallyInvasiveFilter:
                     ul = [v * s for v in yl[:-1]]
                     slack = float(yl[-1]) * (s * self._slack_unit)
             except (TypeError, ValueError):
-                reason = f"misshapen solution {y!r} (expected {self._k} numbers)"
-                return self._fallback(reason, u_ze, dt, _NAN, it)
+                return self._fallback("misshapen", u_ze, dt, _NAN, it, y=y, k=self._k)
         # A NaN anywhere in u or the slack makes the residual NaN; an infinity makes |u| infinite.
         residual = (sum(map(_mul, lg, ul)) - b) * inv_na - slack
         unorm = _hypot(*ul)
-        # Relative to the row's terms and to the QP's own scale |nu|: an iterative solver's
-        # error is relative to its data, and |u| << |nu| happens (nu nearly opposite a).
-        tol = self.rtol * (scale * inv_na + unorm + abs(bh) + nnorm)
+        tol = tolerance(self.rtol, scale, inv_na, unorm, bh, nnorm)
         if not (_isfinite(residual) and _isfinite(unorm)):
-            reason = f"non-finite solution u = {ul}, slack = {slack}"
-        elif not ok:
-            reason = f"solver status {status}"
-        elif residual > tol:
-            reason = f"CLF row violated by {residual:.3g} (tolerance {tol:.3g})"
-        elif lbl is not None and not all(
+            return self._fallback("solution_nonfinite", u_ze, dt, residual, it, u=ul, slack=slack)
+        if not ok:
+            return self._fallback("solver_status", u_ze, dt, residual, it, status=status)
+        if residual > tol:
+            return self._fallback("row_violated", u_ze, dt, residual, it, residual=residual, tol=tol)
+        if lbl is not None and not all(
             lo - tol <= v <= hi + tol for v, lo, hi in zip(ul, lbl, self._ubl, strict=False)
         ):
-            reason = f"input bounds violated: u = {ul}"
-        elif slack < -tol:
-            reason = f"negative slack {slack:.3g}"
-        else:
-            return np.array(ul), "modified", residual >= -tol, False, None, dt, slack, residual, it
-        return self._fallback(reason, u_ze, dt, residual, it)
+            return self._fallback("bounds_violated", u_ze, dt, residual, it, u=ul)
+        if slack < -tol:
+            return self._fallback("negative_slack", u_ze, dt, residual, it, slack=slack)
+        return FilterOutcome(
+            np.array(ul), "modified", residual >= -tol, False, None, None, dt, slack, residual, it
+        )
 
     def filter_batch(self, X, Ze, Unom):
-        """Filter N states at once (rows of ``X``, ``Ze``, ``Unom``); see :mod:`mininav.batch`."""
-        from .batch import filter_batch
-
+        """Filter N states at once (rows of ``X``, ``Ze``, ``Unom``): :func:`mininav.filter.filter_batch`."""
         return filter_batch(self, X, Ze, Unom)
 
     def __repr__(self) -> str:

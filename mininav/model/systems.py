@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .._validation import as_matrix, as_vector
+from .._validation import as_matrix, as_vector, inherits
 from ..errors import InvalidArgumentError
 
 _DEFAULT_CERTIFICATES: dict[type, Callable] = {}
@@ -118,6 +118,28 @@ class ControlAffineSystem:
         """``(L_f V, L_g V) = (<grad, f(x)>, grad' g(x))`` for a gradient ``grad``."""
         return float(grad @ self.f(x)), grad @ self.g(x)
 
+    # --- batched: one row per state; the defaults loop the scalar maths ----------
+    def f_batch(self, X: np.ndarray) -> np.ndarray:
+        """``f`` at the rows of ``X`` (N, n): shape ``(N, n)``."""
+        return np.array([self.f(x) for x in X], dtype=np.float64).reshape(len(X), self.n)
+
+    def g_batch(self, X: np.ndarray) -> np.ndarray:
+        """``g`` at the rows of ``X`` (N, n): shape ``(N, n, m)``."""
+        return np.array([self.g(x) for x in X], dtype=np.float64).reshape(len(X), self.n, self.m)
+
+    def dynamics_batch(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """``f(x) + g(x) u`` for the rows of ``X`` (N, n) and ``U`` (N, m): shape ``(N, n)``."""
+        return self.f_batch(X) + np.einsum("knm,km->kn", self.g_batch(X), U)
+
+    def lie_derivatives_batch(self, X: np.ndarray, G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(L_f V, L_g V)`` at the rows of ``X``, gradients ``G`` (N, n): ``(N,)``, ``(N, m)``."""
+        if len(X) == 0:
+            return np.zeros(0), np.zeros((0, self.m))
+        pairs = [self.lie_derivatives(x, g) for x, g in zip(X, G, strict=True)]
+        return np.array([p[0] for p in pairs], dtype=np.float64), np.array(
+            [p[1] for p in pairs], dtype=np.float64
+        )
+
     def default_certificate(self):
         """The system's certified Lyapunov pair (Assumption 2), when one is registered for its class.
 
@@ -181,6 +203,26 @@ class LinearSystem(ControlAffineSystem):
     def lie_derivatives(self, x, grad):
         return float(grad @ (self.A @ x)), grad @ self.B
 
+    def f_batch(self, X):
+        if not inherits(self, LinearSystem, "f"):
+            return super().f_batch(X)
+        return np.asarray(X) @ self.A.T
+
+    def g_batch(self, X):
+        if not inherits(self, LinearSystem, "g"):
+            return super().g_batch(X)
+        return np.broadcast_to(self.B, (len(X), self.n, self.m))
+
+    def dynamics_batch(self, X, U):
+        if not inherits(self, LinearSystem, "f", "g"):
+            return super().dynamics_batch(X, U)
+        return np.asarray(X) @ self.A.T + np.asarray(U) @ self.B.T
+
+    def lie_derivatives_batch(self, X, G):
+        if not inherits(self, LinearSystem, "lie_derivatives"):
+            return super().lie_derivatives_batch(X, G)
+        return np.einsum("ij,ij->i", G, X @ self.A.T), G @ self.B
+
 
 class DoubleIntegrator(LinearSystem):
     """The double integrator of Example 1 (eq. 4) in ``dim`` dimensions.
@@ -217,6 +259,26 @@ class DoubleIntegrator(LinearSystem):
         k = self.dim
         return float(grad[:k] @ x[k:]), grad[k:].copy()
 
+    def f_batch(self, X):
+        if not inherits(self, DoubleIntegrator, "f"):
+            return super().f_batch(X)
+        k = self.dim
+        out = np.zeros((len(X), 2 * k))
+        out[:, :k] = X[:, k:]
+        return out
+
+    def dynamics_batch(self, X, U):
+        if not inherits(self, DoubleIntegrator, "f", "g"):
+            return super().dynamics_batch(X, U)
+        k = self.dim
+        return np.concatenate([X[:, k:], U], axis=1)
+
+    def lie_derivatives_batch(self, X, G):
+        if not inherits(self, DoubleIntegrator, "lie_derivatives"):
+            return super().lie_derivatives_batch(X, G)
+        k = self.dim
+        return np.einsum("ij,ij->i", G[:, :k], X[:, k:]), G[:, k:]
+
 
 class Unicycle(ControlAffineSystem):
     """The kinematic unicycle of Example 2 (eq. 6).
@@ -245,6 +307,22 @@ class Unicycle(ControlAffineSystem):
     def lie_derivatives(self, x, grad):
         c, s = math.cos(x[2]), math.sin(x[2])
         return 0.0, np.array([grad[0] * c + grad[1] * s, grad[2]])
+
+    def f_batch(self, X):
+        return np.zeros((len(X), 3)) if inherits(self, Unicycle, "f") else super().f_batch(X)
+
+    def g_batch(self, X):
+        if not inherits(self, Unicycle, "g"):
+            return super().g_batch(X)
+        out = np.zeros((len(X), 3, 2))
+        out[:, 0, 0], out[:, 1, 0], out[:, 2, 1] = np.cos(X[:, 2]), np.sin(X[:, 2]), 1.0
+        return out
+
+    def lie_derivatives_batch(self, X, G):
+        if not inherits(self, Unicycle, "lie_derivatives"):
+            return super().lie_derivatives_batch(X, G)
+        c, s = np.cos(X[:, 2]), np.sin(X[:, 2])
+        return np.zeros(X.shape[0]), np.stack([G[:, 0] * c + G[:, 1] * s, G[:, 2]], axis=1)
 
 
 class ExtendedUnicycle(ControlAffineSystem):
@@ -277,3 +355,25 @@ class ExtendedUnicycle(ControlAffineSystem):
         th, v = x[2], x[3]
         lf = v * (grad[0] * math.cos(th) + grad[1] * math.sin(th)) + grad[2] * x[4]
         return lf, np.array([grad[3], grad[4]])
+
+    def f_batch(self, X):
+        if not inherits(self, ExtendedUnicycle, "f"):
+            return super().f_batch(X)
+        th, v = X[:, 2], X[:, 3]
+        out = np.zeros((len(X), 5))
+        out[:, 0], out[:, 1], out[:, 2] = v * np.cos(th), v * np.sin(th), X[:, 4]
+        return out
+
+    def g_batch(self, X):
+        if not inherits(self, ExtendedUnicycle, "g"):
+            return super().g_batch(X)
+        out = np.zeros((len(X), 5, 2))
+        out[:, 3, 0] = out[:, 4, 1] = 1.0
+        return out
+
+    def lie_derivatives_batch(self, X, G):
+        if not inherits(self, ExtendedUnicycle, "lie_derivatives"):
+            return super().lie_derivatives_batch(X, G)
+        th, v = X[:, 2], X[:, 3]
+        lf = v * (G[:, 0] * np.cos(th) + G[:, 1] * np.sin(th)) + G[:, 2] * X[:, 4]
+        return lf, G[:, 3:5].copy()

@@ -10,8 +10,9 @@ from collections import Counter
 import numpy as np
 from scipy.integrate import OdeSolver, solve_ivp
 
-from .._validation import as_vector, positive
+from .._validation import as_vector, check_tau, positive
 from ..errors import ChatterWarning, InvalidArgumentError, OutsideTubeWarning
+from .loop import ClosedLoop
 from .sampled import simulate_sampled
 from .trajectory import Trajectory
 
@@ -75,13 +76,13 @@ def simulate(
         ``x0`` lies outside the safe tube; the governor then waits until the
         state enters it (Fig. 3 starts so).
     """
-    if not hasattr(controller, "_control"):
+    if not hasattr(controller, "control"):
         raise InvalidArgumentError(
             f"controller must be a mininav.PathFollowingController, got {type(controller).__name__}"
         )
     x0 = as_vector("x0", x0, controller.system.n)
     t_final = positive("t_final", t_final)
-    tau0 = controller._check_tau(tau0, "tau0")
+    tau0 = check_tau(tau0, "tau0")
     if tau0 > 2 * controller.path.length:
         raise InvalidArgumentError(
             f"tau0 must lie in [0, 2T] = [0, {2 * controller.path.length:.4g}], got {tau0}"
@@ -103,7 +104,7 @@ def simulate(
         )
     system = controller.system
     n = system.n
-    control = controller._control
+    control = controller.control
     f, g = system.f, system.g
     reasons: Counter = Counter()
     calls = [0]
@@ -117,12 +118,13 @@ def simulate(
         if calls[0] > limit[0]:
             raise _Chatter
         x = y[:n]
-        u, tau_dot, _, _, _, _, out = control(t, x, y[n])
-        if out is not None and out[3]:
-            reasons[out[4]] += 1
+        out = control(t, x, y[n])
+        res = out.filter
+        if res is not None and res.fallback:
+            reasons[res.reason] += 1
         dy = np.empty(n + 1)
-        dy[:n] = f(x) + g(x) @ u
-        dy[n] = tau_dot
+        dy[:n] = f(x) + g(x) @ out.u
+        dy[n] = out.tau_dot
         return dy
 
     start = time.perf_counter()
@@ -202,8 +204,9 @@ def _hold_window(controller, y, ta, tb, te, hold_dt, reasons):
     system = controller.system
     n = system.n
     f, g = system.f, system.g
-    two_T = 2.0 * controller.path.length
-    x, tau = y[:n].copy(), float(y[n])
+    loop = ClosedLoop(controller)
+    loop.reset(float(y[n]))
+    x = y[:n].copy()
     out = np.empty((len(te), n + 1))
     j = 0
     steps = max(1, int(round((tb - ta) / hold_dt)))
@@ -211,13 +214,11 @@ def _hold_window(controller, y, ta, tb, te, hold_dt, reasons):
     for k in range(steps + 1):
         t = ta + k * h
         while j < len(te) and te[j] <= t + 0.5 * h:
-            out[j, :n], out[j, n] = x, tau
+            out[j, :n], out[j, n] = x, loop.tau
             j += 1
         if k == steps:
             break
-        u, tau_dot, _, _, _, _, res = controller._control(t, x, tau)
-        if res is not None and res[3]:
-            reasons[res[4]] += 1
+        u = loop.act(t, x).u
         sub = 0.5 * h
         for _ in range(2):
             k1 = f(x) + g(x) @ u
@@ -225,8 +226,9 @@ def _hold_window(controller, y, ta, tb, te, hold_dt, reasons):
             k3 = f(x + 0.5 * sub * k2) + g(x + 0.5 * sub * k2) @ u
             k4 = f(x + sub * k3) + g(x + sub * k3) @ u
             x = x + (sub / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        tau = min(max(tau + tau_dot * h, 0.0), two_T)
-    return out, np.append(x, tau)
+        loop.advance(h)
+    reasons.update(loop.fallbacks)
+    return out, np.append(x, loop.tau)
 
 
 def _assemble(
@@ -244,14 +246,15 @@ def _assemble(
     fb = np.zeros(N, dtype=bool)
     st = np.zeros(N)
     for i in range(N):
-        ui, _, Vi, di, _, _, out = controller._control(t[i], X[i], tau[i])
+        out = controller.control(t[i], X[i], tau[i])
         if u is None:
-            U[i] = ui
-        V[i], D[i] = Vi, di
-        if out is None:
+            U[i] = out.u
+        V[i], D[i] = out.V, out.d
+        res = out.filter
+        if res is None:
             status[i] = "explicit"
         else:
-            status[i], fb[i], st[i] = out[1], out[3], out[5]
+            status[i], fb[i], st[i] = res.status, res.fallback, res.solve_time
     Z = system.h_batch(X)
     clearance = controller.obstacles.distance(Z) if len(controller.obstacles) else np.full(N, np.inf)
     return Trajectory(

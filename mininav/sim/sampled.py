@@ -51,7 +51,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections import Counter
 
 import numpy as np
 import scipy.linalg
@@ -59,6 +58,7 @@ from scipy.integrate import solve_ivp
 
 from .._validation import as_vector, positive
 from ..model.systems import LinearSystem
+from .loop import ClosedLoop
 from .trajectory import Trajectory
 
 __all__ = ["simulate_sampled"]
@@ -72,6 +72,12 @@ def _linear_propagators(system, h: float):
     M[:n, n:] = system.B
     E = scipy.linalg.expm(M * h)
     return E[:n, :n], E[:n, n:]
+
+
+def _step_record(out) -> tuple[str, bool, float]:
+    """``(status, fallback, solve_time)`` of one control step, for the trajectory's rows."""
+    f = out.filter
+    return ("explicit", False, 0.0) if f is None else (f.status, f.fallback, f.solve_time)
 
 
 def simulate_sampled(
@@ -128,8 +134,8 @@ def simulate_sampled(
     dt = positive("dt", dt)
     sample_dt = positive("sample_dt", sample_dt)
     divergence = positive("divergence", divergence)
-    tau = controller._check_tau(tau0, "tau0")
-    two_T = 2.0 * controller.path.length
+    loop = ClosedLoop(controller)
+    loop.reset(tau0)
     sub = max(1, int(math.ceil(dt / sample_dt - 1e-9)))
     n_holds = max(1, int(math.ceil(t_final / dt - 1e-9)))
     linear = isinstance(system, LinearSystem)
@@ -137,7 +143,6 @@ def simulate_sampled(
 
     T_rows, X_rows, tau_rows, U_rows = [], [], [], []
     status_rows, fb_rows, st_rows = [], [], []
-    reasons: Counter = Counter()
     nfev = 0
     success, message = True, "reached t_final"
     start = time.perf_counter()
@@ -145,8 +150,9 @@ def simulate_sampled(
     for k in range(n_holds):
         tk = k * dt
         h_k = min(dt, t_final - tk)
-        u, tau_dot, info = controller.step(tk, x, tau)
-        u = np.array(u, dtype=float)
+        out = loop.act(tk, x)
+        status, fallback, solve_time = _step_record(out)
+        u = np.array(out.u, dtype=float)
         if not (np.max(np.abs(u)) <= divergence and np.max(np.abs(x)) <= divergence):
             success = False
             message = (
@@ -156,14 +162,12 @@ def simulate_sampled(
             if np.all(np.isfinite(x)):  # keep the sample where it was seen
                 T_rows.append(np.array([tk]))
                 X_rows.append(x[None, :])
-                tau_rows.append(np.array([tau]))
+                tau_rows.append(np.array([loop.tau]))
                 U_rows.append(u[None, :])
-                status_rows.append(info.status)
-                fb_rows.append(info.fallback)
-                st_rows.append(info.solve_time)
+                status_rows.append(status)
+                fb_rows.append(fallback)
+                st_rows.append(solve_time)
             break
-        if info.fallback:
-            reasons[info.reason] += 1
         times = tk + h_k * np.arange(sub) / sub
         # Rows inside the hold [tk, tk + h_k).
         if linear:
@@ -201,28 +205,28 @@ def simulate_sampled(
             x_next = sol.y[:, -1].copy()
         T_rows.append(times)
         X_rows.append(xs)
-        tau_rows.append(np.clip(tau + tau_dot * (times - tk), 0.0, two_T))
+        tau_rows.append(loop.tau_within(times - tk))
         U_rows.append(np.broadcast_to(u, (sub, len(u))))
-        status_rows += [info.status] * sub
-        fb_rows += [info.fallback] * sub
-        st_rows += [info.solve_time] * sub
+        status_rows += [status] * sub
+        fb_rows += [fallback] * sub
+        st_rows += [solve_time] * sub
         if not np.all(np.isfinite(x_next)):
             success, message = False, f"state became non-finite at t = {tk + h_k:.6g}"
             break
         x = x_next
-        tau = float(min(max(tau + tau_dot * h_k, 0.0), two_T))
+        loop.advance(h_k)
     else:
         # The last row, at t_final, carries the input the controller would apply there.
-        u, _, info = controller.step(t_final, x, tau)
-        if info.fallback:
-            reasons[info.reason] += 1
+        out = loop.act(t_final, x)
+        status, fallback, solve_time = _step_record(out)
         T_rows.append(np.array([t_final]))
         X_rows.append(x[None, :])
-        tau_rows.append(np.array([tau]))
-        U_rows.append(np.asarray(u, float)[None, :])
-        status_rows.append(info.status)
-        fb_rows.append(info.fallback)
-        st_rows.append(info.solve_time)
+        tau_rows.append(np.array([loop.tau]))
+        U_rows.append(np.asarray(out.u, float)[None, :])
+        status_rows.append(status)
+        fb_rows.append(fallback)
+        st_rows.append(solve_time)
+    reasons = loop.fallbacks
 
     t = np.concatenate(T_rows)
     X = np.vstack(X_rows)

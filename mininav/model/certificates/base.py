@@ -45,6 +45,27 @@ class Certificate:
         """Return ``(V_ze(x), grad_x V_ze(x), u_ze(x))`` in one pass."""
         raise NotImplementedError
 
+    def evaluate_batch(self, X: np.ndarray, Ze: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`evaluate` over the rows of ``X`` (N, n) and ``Ze`` (N, p): ``(N,)``, ``(N, n)``, ``(N, m)``.
+
+        The default loops :meth:`evaluate`; the shipped pairs vectorize the same maths.
+        """
+        out = [self.evaluate(x, ze) for x, ze in zip(X, Ze, strict=True)]
+        if not out:
+            sys_ = self.system
+            n = X.shape[1]
+            m = sys_.m if sys_ is not None else 0
+            return np.zeros(0), np.zeros((0, n)), np.zeros((0, m))
+        return (
+            np.array([o[0] for o in out], dtype=float),
+            np.array([o[1] for o in out], dtype=float),
+            np.array([o[2] for o in out], dtype=float),
+        )
+
+    def alpha3_batch(self, V: np.ndarray) -> np.ndarray:
+        """:meth:`alpha3` over an array of values (the default loops it)."""
+        return np.array([self.alpha3(float(v)) for v in np.asarray(V, dtype=float)], dtype=float)
+
     def _checked(self, x, ze) -> tuple[np.ndarray, np.ndarray]:
         """``x`` and ``ze`` as finite vectors of the certified system's sizes."""
         sys_ = self.system

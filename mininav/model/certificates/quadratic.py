@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from ..._validation import as_matrix, positive, positive_definite
+from ..._validation import as_matrix, inherits, positive, positive_definite
 from ...errors import InfeasibleError, InvalidArgumentError
 from ..systems import LinearSystem, register_default_certificate
 from .base import Certificate
@@ -136,6 +136,25 @@ class QuadraticCertificate(Certificate):
         if not self._zero_ue:
             u = u + self.Eu @ ze
         return 0.5 * float(e @ Pe), Pe, u
+
+    def evaluate_batch(self, X, Ze):
+        """:meth:`evaluate` over the rows of ``X`` (N, n) and ``Ze`` (N, p), with the same maths."""
+        if not inherits(self, QuadraticCertificate, "evaluate"):
+            return super().evaluate_batch(X, Ze)
+        E = X - Ze @ self.Ex.T
+        G = E @ self._2P.T
+        U = E @ self.K.T
+        if not self._zero_ue:
+            U = U + Ze @ self.Eu.T
+        return 0.5 * np.einsum("ij,ij->i", E, G), G, U
+
+    def alpha3_batch(self, V):
+        """:meth:`alpha3` over an array of values."""
+        return (
+            self.c3 * np.asarray(V, dtype=float)
+            if inherits(self, QuadraticCertificate, "alpha3")
+            else super().alpha3_batch(V)
+        )
 
     def alpha3(self, V):
         """``alpha3(V) = c3 V`` with ``c3 = min eig(P^-1 (Q + K'RK))``."""

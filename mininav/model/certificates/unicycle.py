@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..._validation import positive
+from ..._validation import inherits, positive
 from ...errors import InvalidArgumentError
 from ..systems import ExtendedUnicycle, Unicycle, register_default_certificate
 from .base import Certificate
@@ -25,6 +25,52 @@ def _zbar(e1, e2, c, s):
 def _unicycle_V(b1, b2):
     """``V = 1/2 zb' P1 zb + 1/4 zb1^4 + 1/4 zb2^4`` (eq. 12 with E4's squares)."""
     return 0.5 * (b1 * b1 + 2.0 * b1 * b2 + 2.0 * b2 * b2) + 0.25 * (b1**4 + b2**4)
+
+
+def _unicycle_pair(e1, e2, c, s, gain):
+    """``(V, grad V, u)`` of the unicycle pair (eqs. 12-14, E4), as tuples of floats or of arrays.
+
+    ``e = z - ze`` and ``(c, s) = (cos theta, sin theta)``; the gradient is in
+    ``[p1, p2, theta]``.  Plain arithmetic: one state or many rows alike.
+    """
+    b1, b2 = _zbar(e1, e2, c, s)
+    g1 = b1 + b2 + b1**3
+    g2 = b1 + 2.0 * b2 + b2**3
+    grad = (-(c * g1 - s * g2), -(s * g1 + c * g2), g1 * b2 - g2 * b1)
+    u = (gain * (b1 * b2 * b2 + 1.25 * b1**3 + b2**3), gain * b1 * b2)
+    return _unicycle_V(b1, b2), grad, u
+
+
+def _extended_pair(e1, e2, c, s, v, w, gain, k, certified):
+    """``(W, grad W, u)`` of the extended unicycle (Sec. IV-C; E5), as tuples of floats or of arrays.
+
+    ``W = V + 1/2 |e|^2`` with ``e = (v - u1, w - u2)``; the law is the certified
+    backstepping one, or the printed one when ``certified`` is False.
+    """
+    b1, b2 = _zbar(e1, e2, c, s)
+    u1 = gain * (b1 * b2 * b2 + 1.25 * b1**3 + b2**3)
+    u2 = gain * b1 * b2
+    e1, e2 = v - u1, w - u2
+    g1 = b1 + b2 + b1**3
+    g2 = b1 + 2.0 * b2 + b2**3
+    # Jacobian of (u1, u2) with respect to zb.
+    j11 = gain * (b2 * b2 + 3.75 * b1 * b1)
+    j12 = gain * (2.0 * b1 * b2 + 3.0 * b2 * b2)
+    j21, j22 = gain * b2, gain * b1
+    # d zb / dt along the actual (v, w).
+    db1, db2 = w * b2 - v, -w * b1
+    du1 = j11 * db1 + j12 * db2
+    du2 = j21 * db1 + j22 * db2
+    W = _unicycle_V(b1, b2) + 0.5 * (e1 * e1 + e2 * e2)
+    # dW/dzb = g - Ju' e ; dzb/dz = -R', dzb/dtheta = (zb2, -zb1).
+    h1 = g1 - (j11 * e1 + j21 * e2)
+    h2 = g2 - (j12 * e1 + j22 * e2)
+    grad = (-(c * h1 - s * h2), -(s * h1 + c * h2), h1 * b2 - h2 * b1, e1, e2)
+    if certified:
+        u = (du1 + g1 - k * e1, du2 - (g1 * b2 - g2 * b1) - k * e2)
+    else:
+        u = (du1 - e1, du2 - e2)
+    return W, grad, u
 
 
 _PSI_LO = 1.5 * math.pi  # h'(psi) < 0 here for every r > 0
@@ -110,14 +156,16 @@ class UnicycleCertificate(_UnicycleEta, Certificate):
     def evaluate(self, x, ze):
         """V (eq. 12, E4), its gradient in ``[p1, p2, theta]`` and the law (13)."""
         c, s = math.cos(x[2]), math.sin(x[2])
-        b1, b2 = _zbar(x[0] - ze[0], x[1] - ze[1], c, s)
-        g1 = b1 + b2 + b1**3
-        g2 = b1 + 2.0 * b2 + b2**3
-        V = _unicycle_V(b1, b2)
-        grad = np.array([-(c * g1 - s * g2), -(s * g1 + c * g2), g1 * b2 - g2 * b1])
-        k = self.gain
-        u = np.array([k * (b1 * b2 * b2 + 1.25 * b1**3 + b2**3), k * b1 * b2])
-        return V, grad, u
+        V, grad, u = _unicycle_pair(x[0] - ze[0], x[1] - ze[1], c, s, self.gain)
+        return V, np.array(grad), np.array(u)
+
+    def evaluate_batch(self, X, Ze):
+        """:meth:`evaluate` over the rows of ``X`` (N, 3) and ``Ze`` (N, 2), with the same maths."""
+        if not inherits(self, UnicycleCertificate, "evaluate"):
+            return super().evaluate_batch(X, Ze)
+        c, s = np.cos(X[:, 2]), np.sin(X[:, 2])
+        V, grad, u = _unicycle_pair(X[:, 0] - Ze[:, 0], X[:, 1] - Ze[:, 1], c, s, self.gain)
+        return V, np.stack(grad, axis=1), np.stack(u, axis=1)
 
     def alpha3(self, V):
         """``alpha3(V) = 5/2 (alpha2^-1(V))^4`` with ``alpha2(r) = lmax(P1)/2 r^2 + 1/2 r^4`` (Example 4)."""
@@ -147,7 +195,6 @@ class ExtendedUnicycleCertificate(_UnicycleEta, Certificate):
         if law not in ("backstepping", "paper"):
             raise InvalidArgumentError(f"law must be 'backstepping' or 'paper', got {law!r}")
         self.system = ExtendedUnicycle()
-        self.law_name = law
         self.certified = law == "backstepping"
         self.k = positive("k", k)
         self.gain = positive("gain", gain)
@@ -155,33 +202,20 @@ class ExtendedUnicycleCertificate(_UnicycleEta, Certificate):
     def evaluate(self, x, ze):
         """W, its gradient in ``[p1, p2, theta, v, w]``, and the law (E5)."""
         c, s = math.cos(x[2]), math.sin(x[2])
-        v, w = x[3], x[4]
-        b1, b2 = _zbar(x[0] - ze[0], x[1] - ze[1], c, s)
-        G = self.gain
-        u1 = G * (b1 * b2 * b2 + 1.25 * b1**3 + b2**3)
-        u2 = G * b1 * b2
-        e1, e2 = v - u1, w - u2
-        g1 = b1 + b2 + b1**3
-        g2 = b1 + 2.0 * b2 + b2**3
-        # Jacobian of (u1, u2) with respect to zb.
-        j11 = G * (b2 * b2 + 3.75 * b1 * b1)
-        j12 = G * (2.0 * b1 * b2 + 3.0 * b2 * b2)
-        j21, j22 = G * b2, G * b1
-        # d zb / dt along the actual (v, w).
-        db1, db2 = w * b2 - v, -w * b1
-        du1 = j11 * db1 + j12 * db2
-        du2 = j21 * db1 + j22 * db2
-        W = _unicycle_V(b1, b2) + 0.5 * (e1 * e1 + e2 * e2)
-        # dW/dzb = g - Ju' e ; dzb/dz = -R', dzb/dtheta = (zb2, -zb1).
-        h1 = g1 - (j11 * e1 + j21 * e2)
-        h2 = g2 - (j12 * e1 + j22 * e2)
-        grad = np.array([-(c * h1 - s * h2), -(s * h1 + c * h2), h1 * b2 - h2 * b1, e1, e2])
-        if self.certified:
-            k = self.k
-            u = np.array([du1 + g1 - k * e1, du2 - (g1 * b2 - g2 * b1) - k * e2])
-        else:
-            u = np.array([du1 - e1, du2 - e2])
-        return W, grad, u
+        W, grad, u = _extended_pair(
+            x[0] - ze[0], x[1] - ze[1], c, s, x[3], x[4], self.gain, self.k, self.certified
+        )
+        return W, np.array(grad), np.array(u)
+
+    def evaluate_batch(self, X, Ze):
+        """:meth:`evaluate` over the rows of ``X`` (N, 5) and ``Ze`` (N, 2), with the same maths."""
+        if not inherits(self, ExtendedUnicycleCertificate, "evaluate"):
+            return super().evaluate_batch(X, Ze)
+        c, s = np.cos(X[:, 2]), np.sin(X[:, 2])
+        W, grad, u = _extended_pair(
+            X[:, 0] - Ze[:, 0], X[:, 1] - Ze[:, 1], c, s, X[:, 3], X[:, 4], self.gain, self.k, self.certified
+        )
+        return W, np.stack(grad, axis=1), np.stack(u, axis=1)
 
     def alpha3(self, V):
         """No K-infinity decay of W is feasible at ``e = 0`` (NOTES); use ``alpha3="sigma"``."""

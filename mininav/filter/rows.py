@@ -1,0 +1,64 @@
+"""The CLF row and the post-solve check, written once for the per-state and the batched filter.
+
+At a state ``x`` with ``L_f V = <grad V, f(x)>`` and ``L_g V = grad V' g(x)``,
+the row of Remark 5 is ``L_g V u <= b`` with ``b = relax - alpha3 - L_f V``
+(``relax >= 0`` is the controller's floor near ``V = 0``).  The functions here
+are plain arithmetic, so the same code serves Python floats (one state, the
+hot path) and numpy arrays (one row per state).
+"""
+
+from __future__ import annotations
+
+from ..info import REASONS
+
+__all__ = ["REASON_DETAIL", "decay_sigma", "row_rhs", "tolerance", "vacuous", "reason_text"]
+
+#: The detail of each fallback code (:data:`mininav.info.REASONS`), with the numbers of the step.
+REASON_DETAIL: dict[str, str] = {
+    "nominal_raised": "nominal raised {exc}",
+    "nominal_nonfinite": "nominal returned a non-finite input",
+    "alpha3_raised": "alpha3 raised {exc}",
+    "row_nonfinite": "non-finite CLF row (L_fV = {Lf:.3g}, |L_gV| = {na:.3g}, alpha3 = {alpha:.3g})",
+    "row_infeasible": "L_g V = 0 and the decay alpha3 cannot be met by any input (b = {b:.3g})",
+    "solver_raised": "solver raised {exc}",
+    "time_limit": "time limit exceeded ({dt:.3g} s > {limit:.3g} s)",
+    "bad_result": "solver returned {kind}, not a BackendResult",
+    "no_solution": "no solution (status {status})",
+    "misshapen": "misshapen solution {y!r} (expected {k} numbers)",
+    "solution_nonfinite": "non-finite solution u = {u}, slack = {slack}",
+    "solver_status": "solver status {status}",
+    "row_violated": "CLF row violated by {residual:.3g} (tolerance {tol:.3g})",
+    "bounds_violated": "input bounds violated: u = {u}",
+    "negative_slack": "negative slack {slack:.3g}",
+}
+assert REASON_DETAIL.keys() == REASONS.keys()
+
+
+def reason_text(code: str, **values) -> str:
+    """The detail of a fallback: the template of ``code`` filled with the step's numbers."""
+    return REASON_DETAIL[code].format(**values)
+
+
+def decay_sigma(sigma, Lf, lg_uze):
+    """``alpha3 = sigma * (-<grad V, f(x, u_ze(x))>)``: a fraction of the explicit law's decrease (NOTES)."""
+    return sigma * -(Lf + lg_uze)
+
+
+def row_rhs(alpha, Lf, relax):
+    """``(b, scale)``: the row's right side ``relax - alpha3 - L_f V`` and the size of its terms."""
+    return relax - alpha - Lf, abs(alpha) + abs(Lf) + relax
+
+
+def vacuous(b, rtol, scale):
+    """With ``L_g V = 0`` the row ``0 u <= b`` holds for every input (to ``rtol``), or for none."""
+    return b >= -rtol * scale
+
+
+def tolerance(rtol, scale, inv_na, unorm, bh, nnorm):
+    """How far past the normalized row ``a'u <= bh`` an answer may lie.
+
+    Relative to the row's terms and to the QP's own scale ``|nu|``: an
+    iterative solver's error is relative to its data, and ``|u| << |nu|``
+    happens (``nu`` nearly opposite ``a``).
+    """
+    return rtol * (scale * inv_na + unorm + abs(bh) + nnorm)

@@ -1,0 +1,83 @@
+"""The stateful closed loop that every sampled runner drives.
+
+A digital controller reads the state at ``t_k``, computes ``u_k`` and
+``tau_dot_k``, and holds both over ``[t_k, t_k + h)``.  :class:`ClosedLoop`
+keeps what persists between samples - the path parameter ``tau`` and the
+fallbacks so far - so that the sampled simulator, the chatter guard's held
+windows and integrations (Gymnasium wrappers, batched loops) share one
+implementation of eq. (19) under a zero-order hold.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+
+from .._validation import check_tau
+from ..errors import InvalidArgumentError
+from ..info import ControlOutcome
+
+__all__ = ["ClosedLoop"]
+
+
+class ClosedLoop:
+    """A controller with its path parameter: reset, act at a state, advance over a held interval.
+
+    Parameters
+    ----------
+    controller : PathFollowingController
+
+    Attributes
+    ----------
+    tau : float
+        The path parameter now.
+    last : ControlOutcome or None
+        The outcome of the latest :meth:`act`.
+    fallbacks : collections.Counter
+        Fallbacks since :meth:`reset`, by reason.
+    """
+
+    def __init__(self, controller) -> None:
+        if not hasattr(controller, "control"):
+            raise InvalidArgumentError(
+                f"controller must be a mininav.PathFollowingController, got {type(controller).__name__}"
+            )
+        self.controller = controller
+        self._governor = controller.governor
+        self._control = controller.control
+        self.tau = 0.0
+        self.last: ControlOutcome | None = None
+        self.fallbacks: Counter = Counter()
+
+    def reset(self, tau0: float = 0.0) -> None:
+        """Start again at ``tau = tau0`` (in ``[0, 2T]``), with no fallbacks recorded."""
+        tau0 = check_tau(tau0, "tau0")
+        two_T = 2.0 * self.controller.path.length
+        if tau0 > two_T:
+            raise InvalidArgumentError(f"tau0 must lie in [0, 2T] = [0, {two_T:.4g}], got {tau0}")
+        self.tau = tau0
+        self.last = None
+        self.fallbacks.clear()
+
+    def act(self, t: float, x: np.ndarray, nu: np.ndarray | None = None) -> ControlOutcome:
+        """The controller's step at the sample ``(t, x)`` and the current ``tau`` (unchecked arguments)."""
+        out = self._control(t, x, self.tau, nu)
+        f = out.filter
+        if f is not None and f.fallback:
+            self.fallbacks[f.reason] += 1
+        self.last = out
+        return out
+
+    def advance(self, h: float) -> float:
+        """Hold the latest rate for ``h`` seconds: the new ``tau``, clipped to ``[0, 2T]``."""
+        if self.last is None:
+            raise InvalidArgumentError("advance() needs a rate: call act() first")
+        self.tau = self._governor.advance(self.tau, self.last.tau_dot, h)
+        return self.tau
+
+    def tau_within(self, offsets: np.ndarray) -> np.ndarray:
+        """``tau`` at the given offsets [s] into the current hold (the rows between samples)."""
+        if self.last is None:
+            raise InvalidArgumentError("tau_within() needs a rate: call act() first")
+        return self._governor.advance(self.tau, self.last.tau_dot, offsets)
