@@ -126,7 +126,10 @@ def test_targets_cover_the_issue():
     ):
         assert key in labels
     for t in report["targets"]:
-        assert t["value"] is not None and t["met"] in (True, False)
+        # Every target measured, and "met" is the comparison its bound states, recomputed here.
+        op, bound = t["bound"].split()
+        assert t["value"] is not None and op in ("<=", ">="), t
+        assert t["met"] is (t["value"] <= float(bound) if op == "<=" else t["value"] >= float(bound)), t
     sims = report["extra"]["sim_100s"]
     # With the explicit law as the nominal, the filter returns it unchanged: the same closed loop.
     assert sims["osqp_explicit_nominal"]["final_error"] == pytest.approx(
@@ -151,7 +154,12 @@ def test_the_cost_of_d_is_measured_for_exact_and_sampled_levels():
             (13, 45),
             (13, 720),
         ]
-        assert all(r["exact_class"] == exact and r["exact_us"] > 0 and r["sampled_us"] > 0 for r in rows)
+        assert all(r["exact_class"] == exact for r in rows)
+        # The exact level is the cheap one, and the sampled level pays for its points: with 13
+        # circles, 16 times the points cost it 10-14 times as much here (asserted: 3 times).
+        assert all(0 < r["exact_us"] < r["sampled_us"] for r in rows), rows
+        sampled = {r["points_per_circle"]: r["sampled_us"] for r in rows if r["circles"] == 13}
+        assert sampled[720] > 3 * sampled[45], rows
 
 
 def test_the_command_line_writes_json_and_a_plot(tmp_path, capsys):

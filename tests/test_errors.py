@@ -338,11 +338,16 @@ def test_bad_input_gives_a_clear_error(ctrl, call, match):
     assert isinstance(exc.value, ValueError), type(exc.value).__mro__
 
 
-def test_bad_input_table_is_large_and_unique():
-    # The report counts these cases; keep their ids unique so that each is a distinct check.
+def test_bad_input_table_holds_distinct_checks():
+    """Each case is its own check: a unique id, and no two cases make the same call for the same message."""
     ids = [c[0] for c in BAD_INPUTS]
-    assert len(ids) == len(set(ids))
-    assert len(ids) >= 90
+    assert len(ids) == len(set(ids)), sorted(i for i in ids if ids.count(i) > 1)
+    checks = [
+        (c[1].__code__.co_code, repr(c[1].__code__.co_consts), c[1].__code__.co_names, c[2])
+        for c in BAD_INPUTS
+    ]
+    same = [ids[i] for i, k in enumerate(checks) if checks.index(k) != i]
+    assert not same, f"cases repeating an earlier one: {same}"
 
 
 def test_unknown_solver_lists_the_installed_ones():

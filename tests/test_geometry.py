@@ -14,8 +14,15 @@ def test_polyline_is_arc_length_normalized():
     assert path.length == pytest.approx(math.sqrt(5) + 2 + 3)
     t = np.linspace(0, path.length, 20001)
     s = path(t)
+    # An independent reference: linear interpolation of each coordinate in the cumulative length.
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    ref = np.column_stack([np.interp(t, cum, pts[:, 0]), np.interp(t, cum, pts[:, 1])])
+    np.testing.assert_allclose(s, ref, rtol=0, atol=1e-12)
+    # |s'| = 1 on every sampling interval that lies within one segment (a corner shortens the chord).
+    within = np.searchsorted(cum, t[:-1], side="right") == np.searchsorted(cum, t[1:], side="left")
+    assert within.sum() == len(t) - 1 - (len(pts) - 2)  # the 2 inner corners fall inside 2 intervals
     speed = np.linalg.norm(np.diff(s, axis=0), axis=1) / np.diff(t)
-    assert np.allclose(speed, 1.0, atol=1e-9) or np.mean(np.abs(speed - 1) < 1e-9) > 0.999
+    np.testing.assert_allclose(speed[within], 1.0, rtol=0, atol=1e-9)
     np.testing.assert_allclose(path(path.breaks), pts, atol=1e-12)
     np.testing.assert_allclose(path(path.length + 5.0), [3, -1])
     np.testing.assert_allclose(path(-1.0), [0, 0])

@@ -263,8 +263,15 @@ def test_osqp_prints_nothing(double_integrator, capsys):
 def test_raw_call_solves_the_last_problem(solver, double_integrator):
     if solver not in mn.available_solvers():
         pytest.skip(f"{solver} not installed")
-    f = mn.MinimallyInvasiveFilter(double_integrator, solver=solver)
-    x, ze, nu = np.array([0.5, -0.3, 1.0, 0.2]), np.array([0.0, 0.1]), np.array([4.0, -1.0])
-    u, info = f.solve(x, ze, nu)
-    assert info.status == "modified"
-    assert f.backend.raw_call()() is not None
+    """The bench's bare call re-solves the backend's last QP: its answer is that QP's projection."""
+    f = mn.MinimallyInvasiveFilter(double_integrator, solver="closed-form")
+    backend = solvers.make_backend(solver, np.eye(2), 1)
+    x, ze = np.array([0.5, -0.3, 1.0, 0.2]), np.array([0.0, 0.1])
+    for nu in (np.array([-3.0, 2.0]), np.array([4.0, -1.0])):  # the second one is the last problem
+        qp = f.build(x, ze, nu)
+        assert (qp.G @ nu)[0] > qp.h[0]  # nu violates the row: the answer is not nu
+        assert backend.solve(qp.q, qp.G, qp.h).ok
+    ref = nu - ((qp.G @ nu)[0] - qp.h[0]) * qp.G[0]  # the half-space projection (|G| = 1)
+    out = backend.raw_call()()
+    y = out[0] if isinstance(out, tuple) else getattr(out, "x", out)  # daqp: a tuple; osqp, clarabel: .x
+    np.testing.assert_allclose(np.asarray(y, dtype=float), ref, rtol=1e-6, atol=1e-9)
