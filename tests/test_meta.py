@@ -1,6 +1,6 @@
 """Meta-tests that keep the public interface honest (after python-control's).
 
-* every name of DESIGN.md's public interface exists and is exported in ``mininav.__all__``;
+* every name of DESIGN.md's public interface (listed here) exists and is exported in ``mininav.__all__``;
 * every public callable and class, and every public method, has a docstring;
 * unknown keyword arguments to the public constructors raise ``TypeError``.
 """
@@ -8,20 +8,22 @@
 from __future__ import annotations
 
 import inspect
-import pathlib
-import re
 
 import numpy as np
 import pytest
 
 import mininav as mn
 
-#: The contract of DESIGN.md ("Public interface"): top-level names, and attributes they must have.
+#: The contract of DESIGN.md ("Public interface"), kept here so that the test runs inside the repository:
+#: top-level names, and attributes they must have.  Names of the contract still being added (the maps,
+#: planning, tuning and batch issues) join this list when they land.
 DESIGN_NAMES = [
     "DoubleIntegrator",
     "Unicycle",
     "ExtendedUnicycle",
     "ControlAffineSystem",
+    "LinearSystem",
+    "Certificate",
     "Path",
     "Circles",
     "PathFollowingController",
@@ -34,14 +36,16 @@ DESIGN_NAMES = [
     "StepInfo",
 ]
 DESIGN_ATTRIBUTES = {
+    "DoubleIntegrator": ["f", "g", "h"],
+    "Certificate": ["system", "certified", "evaluate", "radial_level"],
     "Path": ["polyline", "paper", "length", "endpoint"],
-    "Circles": ["distance"],
+    "Circles": ["distance", "centers", "radii", "dim", "inflate", "__or__"],
     "PathFollowingController": ["step"],
+    "MinimallyInvasiveFilter": ["solve"],
     "Trajectory": ["t", "x", "z", "tau", "u", "clearance", "final_error"],
     "StepInfo": ["status", "active", "slack", "solve_time", "fallback", "V", "d"],
     "scenarios": ["paper", "random_scene", "Scenario"],
 }
-_DESIGN_MD = pathlib.Path(__file__).resolve().parents[2] / "shared" / "DESIGN.md"
 
 
 def test_design_names_are_exported():
@@ -59,6 +63,9 @@ def test_design_attributes_exist():
     )
     _, _, info = mn.scenarios.paper("double_integrator").controller().step(0.0, np.zeros(4), 0.0)
     objects = {
+        "DoubleIntegrator": mn.DoubleIntegrator(),
+        "Certificate": mn.Certificate,
+        "MinimallyInvasiveFilter": mn.MinimallyInvasiveFilter,
         "Path": path,
         "Circles": mn.scenarios.paper_obstacles(),
         "Trajectory": traj,
@@ -70,19 +77,8 @@ def test_design_attributes_exist():
         for attr in attrs:
             assert hasattr(objects[name], attr), f"{name}.{attr} (DESIGN.md) is missing"
     scene = mn.scenarios.paper("double_integrator")
-    for field in ("system", "path", "obstacles", "x0", "t_final"):
+    for field in ("system", "path", "obstacles", "x0", "t_final", "certificate"):
         assert hasattr(scene, field)
-
-
-@pytest.mark.skipif(not _DESIGN_MD.exists(), reason="DESIGN.md lives outside the repository")
-def test_every_mn_name_in_design_md_exists():
-    """Every ``mn.<Name>`` written in DESIGN.md's public interface block is exported."""
-    text = _DESIGN_MD.read_text()
-    block = text.split("## Public interface", 1)[1].split("## Conventions", 1)[0]
-    names = set(re.findall(r"\bmn\.([A-Za-z_]\w*)", block))
-    assert names, "no mn.<name> found in DESIGN.md"
-    missing = sorted(n for n in names if n not in mn.__all__)
-    assert not missing, f"DESIGN.md names not in mininav.__all__: {missing}"
 
 
 def _public_members():
