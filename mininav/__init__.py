@@ -14,6 +14,7 @@ from .errors import (
     ChatterWarning,
     InfeasibleError,
     InvalidArgumentError,
+    MapFileError,
     MininavError,
     MininavWarning,
     OutsideTubeWarning,
@@ -22,7 +23,17 @@ from .errors import (
 )
 from .filter import MinimallyInvasiveFilter
 from .filter import batch as batch  # mn.batch.filter_batch, right after `import mininav as mn`
-from .geometry import Circles, Inflated, Obstacles, Path, Union
+from .geometry import (
+    Circles,
+    Inflated,
+    Obstacles,
+    OccupancyGrid,
+    Path,
+    PointCloud,
+    Polygons,
+    Union,
+    plan_path,
+)
 from .governor import Governor
 from .info import QuadraticProgram, StepInfo
 from .model import (
@@ -58,13 +69,17 @@ __all__ = [
     "Inflated",
     "InfeasibleError",
     "InvalidArgumentError",
+    "MapFileError",
     "LinearSystem",
     "MinimallyInvasiveFilter",
     "MininavError",
     "MininavWarning",
     "Obstacles",
+    "OccupancyGrid",
     "OutsideTubeWarning",
     "Path",
+    "PointCloud",
+    "Polygons",
     "PathFollowingController",
     "QuadraticCertificate",
     "QuadraticLevel",
@@ -83,6 +98,7 @@ __all__ = [
     "batch",
     "default_certificate",
     "make_safe_level",
+    "plan_path",
     "scenarios",
     "simulate",
     "sweep",

@@ -10,6 +10,7 @@ __all__ = [
     "MininavError",
     "InvalidArgumentError",
     "InfeasibleError",
+    "MapFileError",
     "SolverError",
     "SolverNotInstalledError",
     "MininavWarning",
@@ -32,6 +33,13 @@ class InvalidArgumentError(MininavError, ValueError):
 class InfeasibleError(MininavError, ValueError):
     """A problem set up by the user cannot be solved as posed (for example a
     path that runs through an obstacle, or an unstabilizable pair (A, B))."""
+
+
+class MapFileError(MininavError, FileNotFoundError, ValueError):
+    """A map file (a ROS map YAML or the image it names) is missing; the message names the file.
+
+    It is a ``FileNotFoundError`` (``.filename`` is the missing path) and a ``ValueError``.
+    """
 
 
 class SolverError(MininavError, RuntimeError):

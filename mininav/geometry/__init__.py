@@ -3,7 +3,22 @@
 from __future__ import annotations
 
 from .circles import Circles
+from .grid import OccupancyGrid
 from .obstacles import Inflated, Obstacles, PathClearance, Union
 from .path import Path
+from .planning import plan_path
+from .points import PointCloud
+from .polygons import Polygons
 
-__all__ = ["Circles", "Inflated", "Obstacles", "Path", "PathClearance", "Union"]
+__all__ = [
+    "Circles",
+    "Inflated",
+    "Obstacles",
+    "OccupancyGrid",
+    "Path",
+    "PathClearance",
+    "PointCloud",
+    "Polygons",
+    "Union",
+    "plan_path",
+]
