@@ -236,10 +236,14 @@ class PathFollowingController:
                 if code is not None:
                     out = FilterOutcome(u_ze, "fallback", False, True, detail, code, 0.0, 0.0, _NAN, None)
                     return ControlOutcome(u_ze, tau_dot, V, d, ze, nu, out)
-        relax = self._floor * d - V  # the floor (see the class docstring); none without obstacles (d = inf)
-        relax = self._floor_rate * relax if 0.0 < relax < math.inf else 0.0
-        out = filt.filter_prepared(x, nu, V, grad, u_ze, relax)
+        out = filt.filter_prepared(x, nu, V, grad, u_ze, self.floor_relaxation(V, d))
         return ControlOutcome(out.u, tau_dot, V, d, ze, nu, out)
+
+    def floor_relaxation(self, V: float, d: float) -> float:
+        """How much the filter's CLF row is loosened at ``(V, d)``: ``floor_rate (phi d - V)`` inside
+        ``V < phi d``, else 0 (see ``floor`` in the class docstring; none without obstacles, d = inf)."""
+        relax = self._floor * d - V
+        return self._floor_rate * relax if 0.0 < relax < math.inf else 0.0
 
     def step(self, t: float, x, tau: float, nu=None) -> tuple[np.ndarray, float, StepInfo]:
         """One control step at time ``t`` [s], state ``x`` and path parameter ``tau``.

@@ -12,6 +12,7 @@ import mininav as mn
 from mininav import bench
 from mininav.tools.bench.measure import batch_rate, level_cost, record_stream
 from mininav.tools.bench.raw import native_replay
+from mininav.tools.bench.recording import recording_filter
 from mininav.tools.cli import main
 
 INSTALLED = mn.available_solvers()
@@ -87,18 +88,14 @@ def test_the_table_lists_every_backend(report):
 def test_the_raw_baseline_solves_the_identical_qps(solver):
     stream = record_stream("paper", "double_integrator", 10.0, 40)
     filt = mn.scenarios.paper("double_integrator").controller(solver=solver).filter
-    records = []
-    real = filt._solve
-
-    def record(q, G, h, lb=None, ub=None):
-        res = real(q, G, h, lb, ub)
-        records.append(((q.copy(), G.copy(), h.copy(), lb, ub), np.array(res.x)))
-        return res
-
-    filt._solve = record
-    for s in stream:
-        filt._filter(*s[3])
-    filt._solve = real
+    recorder = recording_filter(filt)
+    assert f"recording:{solver}" in mn.available_solvers()
+    try:
+        for s in stream:
+            recorder.filter_prepared(*s[3])
+    finally:
+        records = recorder.backend.stop()
+    assert f"recording:{solver}" not in mn.available_solvers()
     assert len(records) == sum(s[5] == "modified" for s in stream) > 0
     fn, args, kind = native_replay(filt, records, [])
     assert kind.startswith("native")

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from .raw import native_replay, time_calls
+from .recording import recording_filter
 
 __all__ = ["record_stream", "bench_case", "sim_ratio", "batch_rate", "level_cost", "stats"]
 
@@ -43,30 +44,14 @@ def record_stream(scene, system: str, t_final: float, n_qps: int) -> tuple:
         warnings.simplefilter("ignore")
         traj = simulate(ctrl, sc.x0, t_final)
     idx = np.unique(np.linspace(0, len(traj.t) - 1, n_qps).round().astype(int))
-    filt = ctrl.filter
-    captured = []
-
-    def capture(*args):
-        captured.append(args)
-        return real(*args)
-
-    real = filt._filter
-    filt._filter = capture  # an instance attribute shadows the method for this loop only
     stream = []
-    try:
-        for i in idx:
-            captured.clear()
-            t, x, tau = float(traj.t[i]), traj.x[i].copy(), float(traj.tau[i])
-            ctrl._control(t, x, tau)
-            if captured:
-                args = tuple(np.array(a, copy=True) if isinstance(a, np.ndarray) else a for a in captured[0])
-            else:  # the controller skipped its filter here (or does not call it by attribute)
-                V, grad, u_ze = ctrl.certificate.evaluate(x, ctrl.path(tau))
-                args = (x, np.asarray(ctrl.nominal(t, x), dtype=float), V, grad, u_ze)
-            out = real(*args)
-            stream.append((t, x, tau, args, np.array(out[0]), out[1]))
-    finally:
-        del filt._filter
+    for i in idx:
+        t, x, tau = float(traj.t[i]), traj.x[i].copy(), float(traj.tau[i])
+        out = ctrl.control(t, x, tau)
+        V, grad, u_ze = ctrl.certificate.evaluate(x, out.z_e)
+        args = (x, np.array(out.nominal, dtype=float), V, grad, u_ze, ctrl.floor_relaxation(out.V, out.d))
+        res = ctrl.filter.filter_prepared(*args)
+        stream.append((t, x, tau, args, np.array(res.u), res.status))
     return tuple(stream)
 
 
@@ -75,7 +60,7 @@ def _row(filt, args):
     x, nu, V, grad, u_ze = args[:5]
     relax = args[5] if len(args) > 5 else 0.0
     Lf, Lg = filt.system.lie_derivatives(x, grad)
-    b = relax - filt._decay(V, Lf, Lg, u_ze) - Lf
+    b = relax - filt.decay(V, Lf, Lg, u_ze) - Lf
     na = float(np.linalg.norm(Lg))
     return (Lg / na, b / na) if na > 0 else (Lg, b)
 
@@ -126,49 +111,20 @@ def bench_case(case, *, qps: int, reps: int, stream_t: dict, sim_t: dict, sim_sc
 def _filter_measures(ctrl, stream, reps, out_samples) -> dict:
     filt = ctrl.filter
     solved = [k for k, s in enumerate(stream) if s[5] != "unchanged" and s[5] != "vacuous"]
-    records: list = []
-    # The filter keeps the backend's bound solve() as _solve; intercept whichever it calls.
-    holder = filt if hasattr(filt, "_solve") else filt.backend
-    attr = "_solve" if holder is filt else "solve"
-    real = getattr(holder, attr)
-    was_instance = attr in vars(holder)
-    failures = 0
-
-    def record(q, G, h, lb=None, ub=None):
-        nonlocal failures
-        data = (
-            q.copy(),
-            G.copy(),
-            h.copy(),
-            None if lb is None else lb.copy(),
-            None if ub is None else ub.copy(),
-        )
+    if filt.solver == "closed-form":  # the projection runs inline: no backend call to record
+        outs = [filt.filter_prepared(*s[3]) for s in stream]
+        records, failures = [], 0
+    else:
+        recorder = recording_filter(filt)
         try:
-            res = real(q, G, h, lb, ub)
-        except Exception:
-            failures += 1
-            records.append((data, None))
-            raise
-        if res is None or res.x is None or not res.ok:
-            failures += 1
-        # A backend may hand back a view of its workspace, which the next solve overwrites.
-        records.append((data, None if res is None or res.x is None else np.array(res.x, dtype=float)))
-        return res
-
-    setattr(holder, attr, record)
-    outs = []
-    try:
-        for s in stream:
-            outs.append(filt._filter(*s[3]))
-    finally:
-        if was_instance:
-            setattr(holder, attr, real)
-        else:
-            delattr(holder, attr)
+            outs = [recorder.filter_prepared(*s[3]) for s in stream]
+        finally:
+            records = recorder.backend.stop()
+        failures = recorder.backend.failures
     viol, dev = 0.0, 0.0
     for s, o in zip(stream, outs, strict=True):
         a, bh = _row(filt, s[3])
-        u, ref = np.asarray(o[0], float), s[4]
+        u, ref = np.asarray(o.u, float), s[4]
         viol = max(viol, (float(a @ u) - bh) / max(1.0, float(np.max(np.abs(u)))))
         dev = max(dev, float(np.max(np.abs(u - ref))) / max(1.0, float(np.max(np.abs(ref)))))
     solver_viol = 0.0
@@ -176,8 +132,8 @@ def _filter_measures(ctrl, stream, reps, out_samples) -> dict:
         if y is not None:
             solver_viol = max(solver_viol, float(np.max(G @ y[: G.shape[1]] - h)))
     solve_args = [stream[k][3] for k in solved]
-    lat = time_calls(filt._filter, solve_args, reps)
-    every = time_calls(filt._filter, [s[3] for s in stream], reps)
+    lat = time_calls(filt.filter_prepared, solve_args, reps)
+    every = time_calls(filt.filter_prepared, [s[3] for s in stream], reps)
     raw_fn, raw_args, raw_kind = native_replay(filt, records, [_row(filt, a) + (a[1],) for a in solve_args])
     raw = time_calls(raw_fn, raw_args, reps) if raw_fn is not None else np.zeros(0)
     out_samples.update(solve=lat.tolist(), raw=raw.tolist())
@@ -193,8 +149,8 @@ def _filter_measures(ctrl, stream, reps, out_samples) -> dict:
         max_violation_solver=max(solver_viol, 0.0) if records else None,
         max_deviation=dev,
         failures=int(failures),
-        fallbacks=int(sum(bool(o[3]) for o in outs)),
-        modified=int(sum(o[1] == "modified" for o in outs)),
+        fallbacks=int(sum(o.fallback for o in outs)),
+        modified=int(sum(o.status == "modified" for o in outs)),
     )
 
 

@@ -165,7 +165,7 @@ def native_replay(filt, records, rows):
 
     backend = filt.backend
     name = getattr(backend, "name", type(backend).__name__)
-    if getattr(filt, "_closed", False) or name == "closed-form":
+    if name == "closed-form":
         if not rows:
             return None, [], "closed-form projection"
         return (
