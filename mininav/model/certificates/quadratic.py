@@ -75,6 +75,8 @@ class QuadraticCertificate(Certificate):
         # alpha3(V) = c3 V with c3 = min eig(P^-1 W) (NOTES, "Choosing alpha3").
         self.c3 = float(np.min(np.linalg.eigvals(np.linalg.solve(self.P, self.W)).real))
         self._2P = 2.0 * self.P
+        self._2PK = np.vstack([self._2P, self.K])  # one product gives grad V and K e
+        self._n = n
 
     @classmethod
     def lqr(cls, system, Q=None, R=None) -> QuadraticCertificate:
@@ -131,8 +133,8 @@ class QuadraticCertificate(Certificate):
             e[: ze.shape[0]] -= ze
         else:
             e = x - self.Ex @ ze
-        Pe = self._2P @ e
-        u = self.K @ e
+        PeKe = self._2PK @ e
+        Pe, u = PeKe[: self._n], PeKe[self._n :]
         if not self._zero_ue:
             u = u + self.Eu @ ze
         return 0.5 * float(e @ Pe), Pe, u
