@@ -267,7 +267,6 @@ class OccupancyGrid(Obstacles):
     def draw(self, ax, *, label: str | None = None, **style) -> None:
         """The occupied cells as an image (free cells transparent); ``label`` names them in a legend."""
         from matplotlib.colors import ListedColormap
-        from matplotlib.patches import Patch
 
         color = style.get("facecolor", style.get("color", "black"))
         ax.imshow(
@@ -281,7 +280,7 @@ class OccupancyGrid(Obstacles):
             zorder=style.get("zorder", 3),
         )
         if label is not None:
-            ax.add_patch(Patch(facecolor=color, label=label, visible=False))
+            ax.plot([], [], "s", color=color, label=label)  # a legend entry for the image
 
     def __repr__(self) -> str:
         return (

@@ -107,10 +107,9 @@ class Polygons(Obstacles):
             return (np.count_nonzero(cross, axis=-1) % 2).astype(bool)
         if np.ndim(cross) == 1:
             return bool(np.any(np.bincount(self._owner[cross], minlength=self._npoly) % 2))
-        counts = np.zeros((cross.shape[0], self._npoly), dtype=np.int64)
         rows, cols = np.nonzero(cross)
-        np.add.at(counts, (rows, self._owner[cols]), 1)
-        return np.any(counts % 2 == 1, axis=1)
+        counts = np.bincount(rows * self._npoly + self._owner[cols], minlength=cross.shape[0] * self._npoly)
+        return np.any(counts.reshape(cross.shape[0], self._npoly) % 2 == 1, axis=1)
 
     def distance(self, z):
         """Signed distance from the point(s) ``z`` to the polygons (negative inside); exact outside.
