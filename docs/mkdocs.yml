@@ -55,6 +55,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - Concepts: concepts.md
+  - Package layout: layout.md
   - Tutorials:
       - Wrap your own nominal controller: tutorials/wrap-nominal.md
       - Bring your own system and certificate: tutorials/custom-system.md
