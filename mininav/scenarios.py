@@ -134,7 +134,7 @@ def paper(name: str = "double_integrator") -> Scenario:
 # Naive nominal controllers (they ignore the obstacles)
 # ---------------------------------------------------------------------------
 def pd_to_goal(goal, kp: float = 4.0, kd: float = 4.0, dim: int | None = None) -> Callable:
-    """``u = -kp (p - goal) - kd v`` for a double integrator (the acceptance's naive PD)."""
+    """``u = -kp (p - goal) - kd v`` for a double integrator: a naive PD to the goal, blind to obstacles."""
     goal = np.asarray(goal, dtype=float).copy()
     k = goal.shape[0] if dim is None else dim
 

@@ -27,8 +27,8 @@ the loop goes unstable (the explicit laws have high gains: the LQR's
 
 Measured on the paper scenes over their full horizons by
 ``python examples/sampled_dt.py`` (grid scan, then bisection to 2 %).  "Safe":
-clearance > 0 at every row (rows every 0.01 s, inside the holds too) and the
-acceptance's final error reached (0.01 DI, 0.05 EU).  "Tube": ``V <= d``
+clearance > 0 at every row (rows every 0.01 s, inside the holds too) and
+the final error below 0.01 (DI) or 0.05 (EU).  "Tube": ``V <= d``
 still held after it first held (largest grid value).
 
 =================================  ===============  ==============================

@@ -20,7 +20,7 @@ Every backend then filters the *identical* stream, and the bench reports:
 * the whole controller step (``ctrl.step``) and, on the paper's scenes, the
   wall time of a whole simulation.
 
-Then the issue's targets: steps, filter overhead, a 100 s simulation against
+Then the speed targets: steps, filter overhead, a 100 s simulation against
 the explicit law, :func:`~mininav.batch.filter_batch` throughput, and the cost
 of ``d`` against the number of circles and of boundary points.  No test
 asserts these times; they live here.
@@ -81,7 +81,7 @@ _QUICK: dict[str, Any] = dict(
 
 
 # ---------------------------------------------------------------------------
-# The targets of the issue
+# The speed targets, each a bound on a measured number
 # ---------------------------------------------------------------------------
 def _targets(results: list[dict], extra: dict) -> list[dict]:
     def case(system, backend, scene="paper"):
@@ -260,7 +260,7 @@ def run_bench(
     progress : bool
         Progress bar on stderr.
     targets : bool
-        Also measure the issue's targets (100 s simulation, ``filter_batch``, cost of ``d``).
+        Also measure the speed targets (100 s simulation, ``filter_batch``, cost of ``d``).
     """
     from ...solvers import available_solvers
 
