@@ -106,7 +106,7 @@ def _edges(shape, free, D, clearance, room, h):
         pen = np.clip((room - dmin) / (room - clearance), 0.0, None) ** 2 if room > clearance else 0.0
         rows.append(a)
         cols.append(b)
-        wts.append(length * (1.0 + _WEIGHT * pen))
+        wts.append(np.broadcast_to(length * (1.0 + _WEIGHT * pen), a.shape))
     return np.concatenate(rows), np.concatenate(cols), np.concatenate(wts)
 
 
@@ -143,7 +143,7 @@ def plan_path(
         wider path gives a larger safe level, so the governor moves faster.
     spacing : float, optional
         The lattice spacing ``h``; default ``max(clearance / 2, (volume / max_nodes)^(1/p))``,
-        halved up to twice when no path is found.
+        halved up to twice when a path with less clearance exists but none was found with it.
     margin : float, optional
         For sets with no extent of their own, the search box is the bounding
         box of the start, the goal and the obstacles, grown by ``margin``
@@ -202,7 +202,7 @@ def plan_path(
         path, last = _search(obstacles, start, goal, clearance, room, h, lo, hi)
         if path is not None:
             return path
-        if attempt + 1 < tries:
+        if attempt + 1 < tries and "clearance is what" in last:  # a finer lattice may find the gap
             n_next = float(np.prod(np.ceil((hi - lo) / (h / 2)) + 1))
             if n_next > 4 * max_nodes:
                 break
