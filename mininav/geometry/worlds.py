@@ -121,13 +121,13 @@ def office_cells(width: float = 14.0, height: float = 9.0, resolution: float = 0
         box(width - side, mid - 0.5, width - side + wall, mid + 0.5, 0)
     start = np.array([band + side + 1.0, band + wall + 1.2])
     goal = np.array([band + width - side - 1.0, band + height - wall - 1.2])
-    for name, z in (("start", start), ("goal", goal)):  # keep the task's ends clear
+    for z in (start, goal):  # keep the task's ends clear
         box(z[0] - band - 0.6, z[1] - band - 0.6, z[0] - band + 0.6, z[1] - band + 0.6, 0)
     return cells, start, goal
 
 
 def write_office(directory, name: str = "office", **kwargs) -> _FsPath:
-    """Write :func:`office_cells` as ``NAME.yaml`` + ``NAME.pgm`` in ``directory``; returns the YAML's path."""
+    """Write :func:`office_cells` as ``NAME.yaml`` + ``NAME.pgm`` in ``directory``; returns the YAML."""
     from .maps import write_ros
 
     cells, _, _ = office_cells(**kwargs)
