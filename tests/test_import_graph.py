@@ -1,0 +1,150 @@
+"""The package's import graph has no cycle, function-local imports counted, and the old paths still import."""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+import mininav as mn
+
+ROOT = pathlib.Path(mn.__file__).parent
+
+
+def _modules() -> dict[str, pathlib.Path]:
+    mods = {}
+    for f in ROOT.rglob("*.py"):
+        rel = f.relative_to(ROOT.parent).with_suffix("").parts
+        mods[".".join(rel[:-1]) if rel[-1] == "__init__" else ".".join(rel)] = f
+    return mods
+
+
+def _edges(mods: dict[str, pathlib.Path]) -> dict[str, set[str]]:
+    """``module -> modules it imports`` (anywhere in its body), within mininav.
+
+    A package importing its own submodules in ``__init__`` is its job, not a cycle, and
+    ``from .. import x`` of the root package is not an edge to the root.
+    """
+    edges: dict[str, set[str]] = {m: set() for m in mods}
+    for m, f in mods.items():
+        is_pkg = f.name == "__init__.py"
+        for node in ast.walk(ast.parse(f.read_text(), str(f))):
+            targets: list[str] = []
+            if isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = m.split(".") if is_pkg else m.split(".")[:-1]
+                    base = base[: len(base) - (node.level - 1)]
+                    target = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    target = node.module or ""
+                targets = [target] if target in mods else []
+                targets += [f"{target}.{a.name}" for a in node.names if f"{target}.{a.name}" in mods]
+            elif isinstance(node, ast.Import):
+                targets = [a.name for a in node.names if a.name in mods]
+            for t in targets:
+                if t in (m, "mininav") or (is_pkg and t.startswith(m + ".")):
+                    continue
+                edges[m].add(t)
+    return edges
+
+
+def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """Strongly connected components with more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    out: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in edges[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in edges:
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_cycle_among_the_modules():
+    mods = _modules()
+    assert "mininav.filter.core" in mods and "mininav.model.systems" in mods
+    assert _cycles(_edges(mods)) == []
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    """The check above can fail: two modules importing each other are reported."""
+    edges = {"a": {"b"}, "b": {"a"}, "c": {"a"}}
+    assert _cycles(edges) == [["a", "b"]]
+
+
+def test_systems_never_import_certificates():
+    edges = _edges(_modules())
+    assert not any(t.startswith("mininav.model.certificates") for t in edges["mininav.model.systems"])
+    assert "mininav.model.systems" in edges["mininav.model.certificates.quadratic"]
+
+
+@pytest.mark.parametrize(
+    "old, new",
+    [
+        ("mininav.systems", "mininav.model.systems"),
+        ("mininav.certificates", "mininav.model.certificates"),
+        ("mininav.simulate", "mininav.sim.continuous"),
+        ("mininav.sampled", "mininav.sim.sampled"),
+        ("mininav.batch", "mininav.filter.batch"),
+        ("mininav.sweep", "mininav.tools.sweep"),
+        ("mininav.bench", "mininav.tools.bench"),
+        ("mininav.cli", "mininav.tools.cli"),
+    ],
+)
+def test_the_old_import_paths_resolve_to_the_new_homes(old, new):
+    assert importlib.import_module(old) is importlib.import_module(new)
+    assert importlib.import_module(new).__name__ == new
+
+
+def test_public_namespaces_right_after_import():
+    """In a fresh interpreter: ``mn.batch`` and ``mn.sweep`` work without further imports."""
+    probe = (
+        "import mininav as mn\n"
+        "import mininav.simulate, mininav.sweep, mininav.bench\n"
+        "assert callable(mn.batch.filter_batch)\n"
+        "assert mn.sweep.__module__ == 'mininav.tools.sweep' and callable(mn.sweep)\n"
+        "assert mn.simulate.__module__ == 'mininav.sim.continuous' and callable(mn.simulate)\n"
+        "assert mn.certificates.UnicycleCertificate is mn.UnicycleCertificate\n"
+        "import sys; assert 'mininav.tools.bench' in sys.modules\n"
+        "print('ok')\n"
+    )
+    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "ok"
+
+
+def test_import_mininav_does_not_load_the_tooling():
+    probe = (
+        "import sys, mininav\n"
+        "print('mininav.tools.bench' in sys.modules, 'mininav.tools.cli' in sys.modules)\n"
+    )
+    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == ["False", "False"]
