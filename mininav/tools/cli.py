@@ -1,4 +1,4 @@
-"""The ``mininav`` command: ``mininav demo`` and ``mininav bench``."""
+"""The ``mininav`` command: ``mininav demo``, ``mininav bench`` and ``mininav navigate``."""
 
 from __future__ import annotations
 
@@ -84,6 +84,12 @@ def _bench(args: argparse.Namespace) -> int:
     return run_from_args(args)
 
 
+def _navigate(args: argparse.Namespace) -> int:
+    from .navigate import run
+
+    return run(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mininav", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -129,6 +135,17 @@ def build_parser() -> argparse.ArgumentParser:
     if add_arguments is not None:
         add_arguments(bench)
     bench.set_defaults(func=_bench)
+    from .navigate import __doc__ as nav_doc
+    from .navigate import add_arguments as nav_arguments
+
+    nav = sub.add_parser(
+        "navigate",
+        help="load a map, plan a safe path, drive it and print a summary",
+        description=nav_doc,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    nav_arguments(nav)
+    nav.set_defaults(func=_navigate)
     return parser
 
 

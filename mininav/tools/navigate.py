@@ -1,0 +1,194 @@
+"""``mininav navigate``: load a map, plan a path that keeps a clearance, drive it, and print a summary.
+
+    mininav navigate                                   # a generated office floor plan (YAML + PGM)
+    mininav navigate map.yaml --start 1 1 --goal 8 4   # a ROS map_server map
+    mininav navigate map.yaml --start 1 1 --goal 8 4 --system extended_unicycle --plot run.png
+
+The run is judged as the acceptance checks judge it: the goal reached to the
+tolerance (0.01 m for the double integrator, 0.05 m for the extended
+unicycle) within ``30 + 5 L`` or ``300 + 20 L`` seconds for a path of
+length ``L``, and a positive clearance all along.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import tempfile
+import time
+import warnings
+
+import numpy as np
+
+__all__ = ["add_arguments", "run", "navigate"]
+
+_SYSTEMS = ("double_integrator", "extended_unicycle")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``mininav navigate``."""
+    parser.add_argument(
+        "map", nargs="?", default=None, help="a ROS map YAML (default: a generated office floor plan)"
+    )
+    parser.add_argument("--start", nargs=2, type=float, metavar=("X", "Y"), help="start position [m]")
+    parser.add_argument("--goal", nargs=2, type=float, metavar=("X", "Y"), help="goal position [m]")
+    parser.add_argument("--system", default="double_integrator", choices=_SYSTEMS, help="the robot model")
+    parser.add_argument(
+        "--solver",
+        default="none",
+        help="'none' (default): the explicit law; or a QP backend (osqp, clarabel, closed-form, ...) "
+        "that filters a naive go-to-goal nominal",
+    )
+    parser.add_argument(
+        "--clearance", type=float, default=None, help="the clearance the path keeps [m] (default: 0.25)"
+    )
+    parser.add_argument("--room", type=float, default=None, help="the clearance the path prefers [m]")
+    parser.add_argument(
+        "--robot-radius", type=float, default=0.0, help="inflate the obstacles by the robot's radius [m]"
+    )
+    parser.add_argument(
+        "--unknown",
+        default="occupied",
+        choices=["occupied", "free"],
+        help="what unknown cells are (default: occupied; never drive into the unknown)",
+    )
+    parser.add_argument(
+        "--t-final", type=float, default=None, help="horizon [s] (default: 30 + 5 L or 300 + 20 L)"
+    )
+    parser.add_argument(
+        "--plot", metavar="PNG", default=None, help="write a figure of the run (needs matplotlib)"
+    )
+
+
+def navigate(
+    obstacles,
+    start,
+    goal,
+    *,
+    system="double_integrator",
+    solver=None,
+    clearance=None,
+    room=None,
+    t_final=None,
+):
+    """Plan and drive: returns ``(path, controller, trajectory, plan_seconds, drive_seconds)``."""
+    from .. import DoubleIntegrator, ExtendedUnicycle, PathFollowingController, simulate
+    from ..errors import OutsideTubeWarning
+    from ..geometry.planning import DEFAULT_CLEARANCE, plan_path
+
+    t0 = time.perf_counter()
+    path = plan_path(obstacles, start, goal, DEFAULT_CLEARANCE if clearance is None else clearance, room=room)
+    plan_s = time.perf_counter() - t0
+    L = path.length
+    end = path.endpoint
+    if system == "double_integrator":
+        sys_ = DoubleIntegrator()
+        x0 = np.r_[path.start, 0.0, 0.0]
+        nominal = None if solver is None else (lambda t, x: -4.0 * (x[:2] - end) - 4.0 * x[2:])
+        horizon = 30.0 + 5.0 * L
+    else:
+        sys_ = ExtendedUnicycle()
+        d0 = path.points[1] - path.points[0]
+        x0 = np.r_[path.start, math.atan2(d0[1], d0[0]), 0.0, 0.0]
+
+        def nominal(t, x):  # go to the goal in the body frame, ignoring the obstacles
+            c, s = math.cos(x[2]), math.sin(x[2])
+            e = end - x[:2]
+            v_ref, w_ref = 0.8 * (c * e[0] + s * e[1]), 1.5 * (-s * e[0] + c * e[1])
+            return np.array([2.0 * (v_ref - x[3]), 2.0 * (w_ref - x[4])])
+
+        nominal = None if solver is None else nominal
+        horizon = 300.0 + 20.0 * L
+    ctrl = PathFollowingController(sys_, path, obstacles, nominal=nominal, solver=solver)
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", OutsideTubeWarning)
+        traj = simulate(ctrl, x0, horizon if t_final is None else t_final)
+    return path, ctrl, traj, plan_s, time.perf_counter() - t0
+
+
+def run(args: argparse.Namespace) -> int:
+    """``mininav navigate``: 0 when the goal is reached safely, 1 when not, 2 when no plan or map."""
+    from ..errors import InfeasibleError, MininavError
+    from ..geometry.grid import OccupancyGrid
+    from ..geometry.planning import DEFAULT_CLEARANCE
+    from ..geometry.worlds import office, write_office
+
+    tmp = None
+    if args.map is None:
+        tmp = tempfile.TemporaryDirectory(prefix="mininav-office-")
+        map_path = write_office(tmp.name)
+        w = office()
+        start = w.start if args.start is None else np.array(args.start)
+        goal = w.goal if args.goal is None else np.array(args.goal)
+        print(f"mininav navigate: a generated office floor plan, written to {map_path} (+ .pgm)")
+    else:
+        map_path = args.map
+        if args.start is None or args.goal is None:
+            print("mininav navigate: give --start X Y and --goal X Y for a map of your own")
+            return 2
+        start, goal = np.array(args.start), np.array(args.goal)
+        print(f"mininav navigate: {map_path}")
+    try:
+        grid = OccupancyGrid.from_ros(map_path, unknown=args.unknown)
+        obstacles = grid.inflate(args.robot_radius) if args.robot_radius > 0 else grid
+        solver = None if args.solver in ("none", "explicit", None) else args.solver
+        R, C = grid.shape
+        x1, y1 = grid.extent()[1]
+        print(
+            f"  map:        {C} x {R} cells at {grid.resolution:g} m ({R * C} cells), x in "
+            f"[{grid.origin[0]:g}, {x1:g}], y in [{grid.origin[1]:g}, {y1:g}]; "
+            f"{int(grid.occupied.sum())} occupied, {getattr(grid, 'unknown_cells', 0)} unknown "
+            f"(counted as {args.unknown})"
+        )
+        path, ctrl, traj, plan_s, drive_s = navigate(
+            obstacles,
+            start,
+            goal,
+            system=args.system,
+            solver=solver,
+            clearance=args.clearance,
+            room=args.room,
+            t_final=args.t_final,
+        )
+    except InfeasibleError as exc:
+        print(f"  cannot plan: {exc}")
+        return 2
+    except MininavError as exc:
+        print(f"  error: {exc}")
+        return 2
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    tol = 0.01 if args.system == "double_integrator" else 0.05
+    L = path.length
+    budget = (30.0 + 5.0 * L) if args.system == "double_integrator" else (300.0 + 20.0 * L)
+    reached = traj.time_to_goal(tol)
+    clear = obstacles.path_clearance(path).clearance
+    mode = "explicit law" if solver is None else f"naive nominal filtered by {solver}"
+    print(
+        f"  plan:       {len(path.points)} vertices, length L = {L:.2f} m, clearance {clear:.3f} m "
+        f"(asked {DEFAULT_CLEARANCE if args.clearance is None else args.clearance:g}), {plan_s * 1e3:.0f} ms"
+    )
+    print(
+        f"  drive:      {args.system.replace('_', ' ')}, {mode}, "
+        f"{traj.t[-1]:.0f} s simulated in {drive_s:.1f} s"
+    )
+    ok_time = math.isfinite(reached) and reached <= budget
+    print(
+        f"  goal:       {'reached' if ok_time else 'NOT reached'} to {tol:g} m at t = {reached:.1f} s "
+        f"(budget {budget:.0f} s), final error {traj.final_error:.2g} m"
+        if math.isfinite(reached)
+        else f"  goal:       NOT reached to {tol:g} m (final error {traj.final_error:.3g} m)"
+    )
+    cmin = float(np.min(traj.clearance))
+    print(f"  clearance:  min {cmin:.3f} m along the run ({'safe' if cmin > 0 else 'COLLISION'})")
+    if args.plot:
+        try:
+            from ..plotting import plot_trajectory
+        except ImportError as exc:  # pragma: no cover
+            print(f"  (no figure: {exc}; pip install 'mininav[plot]')")
+        else:
+            plot_trajectory(traj, ctrl, path=args.plot, n_level_sets=4)
+            print(f"  figure:     {args.plot}")
+    return 0 if (ok_time and cmin > 0) else 1
