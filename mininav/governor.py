@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validation import positive
+from ._validation import check_tau, positive
+from .errors import InvalidArgumentError
 
 __all__ = ["Governor"]
 
@@ -38,6 +39,13 @@ class Governor:
         return r if r > 0.0 else 0.0
 
     __call__ = rate
+
+    def check(self, tau, name: str = "tau0") -> float:
+        """``tau`` as a float in ``[0, 2T]`` (Remark 4), or :class:`InvalidArgumentError` naming ``name``."""
+        tau = check_tau(tau, name)
+        if tau > self._2T:
+            raise InvalidArgumentError(f"{name} must lie in [0, 2T] = [0, {self._2T:.4g}], got {tau}")
+        return tau
 
     def advance(self, tau, tau_dot: float, h):
         """``tau`` after holding the rate ``tau_dot`` for ``h`` seconds, clipped to ``[0, 2T]`` (Remark 4).

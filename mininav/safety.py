@@ -38,6 +38,13 @@ class SafeLevel:
     def __call__(self, x: np.ndarray, ze: np.ndarray) -> float:
         raise NotImplementedError
 
+    def batch(self, X: np.ndarray, Ze: np.ndarray) -> np.ndarray:
+        """The level at the rows of ``X`` (N, n) and ``Ze`` (N, p): shape ``(N,)``.
+
+        The default loops :meth:`__call__`; :class:`RadialLevel` vectorizes it.
+        """
+        return np.array([self(x, ze) for x, ze in zip(X, Ze, strict=True)], dtype=float).reshape(len(X))
+
 
 class RadialLevel(SafeLevel):
     """Exact ``d(z_e) = g(max(0, dist(z_e, O)))`` (eq. 26 for isotropic eta; ``d_rot`` of NOTES E6).
@@ -60,10 +67,13 @@ class RadialLevel(SafeLevel):
             return math.inf
         return float(self.radial(max(dist, 0.0)))
 
-    def batch(self, Ze: np.ndarray) -> np.ndarray:
-        """The level at many reference points (rows of ``Ze``)."""
-        dist = np.maximum(self.obstacles.distance(np.asarray(Ze, float)), 0.0)
-        return np.asarray(self.radial(dist), dtype=float)
+    def batch(self, X: np.ndarray, Ze: np.ndarray) -> np.ndarray:
+        """The level at the rows of ``X`` and ``Ze``, in one vectorized distance query."""
+        dist = np.asarray(self.obstacles.distance(np.asarray(Ze, float)), dtype=float)
+        out = np.full(dist.shape, np.inf)
+        finite = dist < np.inf
+        out[finite] = np.asarray(self.radial(np.maximum(dist[finite], 0.0)), dtype=float)
+        return out
 
 
 class QuadraticLevel(SafeLevel):

@@ -85,3 +85,25 @@ def test_tube_sublevel_set_misses_the_obstacles(obstacles):
 def test_unknown_level_kind_is_an_error(obstacles):
     with pytest.raises(mn.MininavError, match="safe_level must be"):
         mn.make_safe_level(mn.UnicycleCertificate(), obstacles, "fast")
+
+
+@pytest.mark.parametrize("kind", ["exact", "sampled"])
+@pytest.mark.parametrize("system", ["double_integrator", "extended_unicycle"])
+def test_batched_levels_equal_the_scalar_level_row_by_row(kind, system):
+    scene = mn.scenarios.paper(system)
+    ctrl = scene.controller(solver=None, safe_level=kind, points_per_circle=45)
+    rng = np.random.default_rng(11)
+    N = 30
+    Ze = ctrl.path(rng.uniform(0.0, ctrl.path.length, N))
+    X = np.tile(np.asarray(scene.x0, float), (N, 1))
+    X[:, :2] += rng.normal(scale=0.3, size=(N, 2))
+    D = ctrl.level.batch(X, Ze)
+    ref = np.array([ctrl.level(X[i], Ze[i]) for i in range(N)])
+    np.testing.assert_allclose(D, ref, rtol=1e-12, atol=0.0)
+    assert np.all(D > 0)
+
+
+def test_a_batched_radial_level_without_obstacles_is_infinite():
+    cert = mn.DoubleIntegrator().default_certificate()
+    level = RadialLevel(cert.radial_level, mn.Circles(np.zeros((0, 2)), []))
+    assert np.all(level.batch(np.zeros((3, 4)), np.zeros((3, 2))) == np.inf)

@@ -6,11 +6,12 @@ import math
 import time
 import warnings
 from collections import Counter
+from typing import Literal, get_args
 
 import numpy as np
 from scipy.integrate import OdeSolver, solve_ivp
 
-from .._validation import as_vector, check_tau, positive
+from .._validation import as_vector, positive
 from ..errors import ChatterWarning, InvalidArgumentError, OutsideTubeWarning
 from .loop import ClosedLoop
 from .sampled import simulate_sampled
@@ -18,7 +19,8 @@ from .trajectory import Trajectory
 
 __all__ = ["simulate"]
 
-_METHODS = ("LSODA", "RK45", "RK23", "DOP853", "Radau", "BDF")
+_IvpMethod = Literal["LSODA", "RK45", "RK23", "DOP853", "Radau", "BDF"]
+_METHODS: tuple[_IvpMethod, ...] = get_args(_IvpMethod)
 
 
 def simulate(
@@ -29,7 +31,7 @@ def simulate(
     tau0: float = 0.0,
     dt: float | None = None,
     sample_dt: float = 0.01,
-    method: str = "LSODA",
+    method: _IvpMethod | type[OdeSolver] = "LSODA",
     rtol: float = 1e-7,
     atol: float = 1e-9,
     max_step: float = 0.05,
@@ -82,11 +84,7 @@ def simulate(
         )
     x0 = as_vector("x0", x0, controller.system.n)
     t_final = positive("t_final", t_final)
-    tau0 = check_tau(tau0, "tau0")
-    if tau0 > 2 * controller.path.length:
-        raise InvalidArgumentError(
-            f"tau0 must lie in [0, 2T] = [0, {2 * controller.path.length:.4g}], got {tau0}"
-        )
+    tau0 = controller.governor.check(tau0, "tau0")
     V0, d0 = controller.tube(x0, tau0)
     if V0 > d0:
         warnings.warn(

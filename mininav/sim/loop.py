@@ -14,7 +14,6 @@ from collections import Counter
 
 import numpy as np
 
-from .._validation import check_tau
 from ..errors import InvalidArgumentError
 from ..info import ControlOutcome
 
@@ -52,11 +51,7 @@ class ClosedLoop:
 
     def reset(self, tau0: float = 0.0) -> None:
         """Start again at ``tau = tau0`` (in ``[0, 2T]``), with no fallbacks recorded."""
-        tau0 = check_tau(tau0, "tau0")
-        two_T = 2.0 * self.controller.path.length
-        if tau0 > two_T:
-            raise InvalidArgumentError(f"tau0 must lie in [0, 2T] = [0, {two_T:.4g}], got {tau0}")
-        self.tau = tau0
+        self.tau = self._governor.check(tau0, "tau0")
         self.last = None
         self.fallbacks.clear()
 
