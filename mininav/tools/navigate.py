@@ -71,7 +71,7 @@ def navigate(
     room=None,
     t_final=None,
 ):
-    """Plan and drive: returns ``(path, controller, trajectory, plan_seconds, drive_seconds)``."""
+    """Plan and drive: ``(path, controller, trajectory, plan_seconds, drive_seconds, warnings)``."""
     from .. import DoubleIntegrator, ExtendedUnicycle, PathFollowingController, simulate
     from ..errors import OutsideTubeWarning
     from ..geometry.planning import DEFAULT_CLEARANCE, plan_path
@@ -101,10 +101,11 @@ def navigate(
         horizon = 300.0 + 20.0 * L
     ctrl = PathFollowingController(sys_, path, obstacles, nominal=nominal, solver=solver)
     t0 = time.perf_counter()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", OutsideTubeWarning)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         traj = simulate(ctrl, x0, horizon if t_final is None else t_final)
-    return path, ctrl, traj, plan_s, time.perf_counter() - t0
+    notes = [str(w.message) for w in caught if not issubclass(w.category, OutsideTubeWarning)]
+    return path, ctrl, traj, plan_s, time.perf_counter() - t0, notes
 
 
 def run(args: argparse.Namespace) -> int:
@@ -141,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
             f"{int(grid.occupied.sum())} occupied, {getattr(grid, 'unknown_cells', 0)} unknown "
             f"(counted as {args.unknown})"
         )
-        path, ctrl, traj, plan_s, drive_s = navigate(
+        path, ctrl, traj, plan_s, drive_s, notes = navigate(
             obstacles,
             start,
             goal,
@@ -160,6 +161,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if tmp is not None:
             tmp.cleanup()
+    for note in notes:
+        print(f"  note:       {note}")
     tol = 0.01 if args.system == "double_integrator" else 0.05
     L = path.length
     budget = (30.0 + 5.0 * L) if args.system == "double_integrator" else (300.0 + 20.0 * L)

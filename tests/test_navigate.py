@@ -1,0 +1,91 @@
+"""``mininav navigate`` (issue 11): load, plan, drive, summarize; and figures for every obstacle set."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import mininav as mn
+from mininav.geometry import worlds
+from mininav.tools.cli import main
+
+pytest.importorskip("yaml")
+
+
+def test_navigate_with_no_arguments_runs_the_generated_office(capsys):
+    assert main(["navigate"]) == 0
+    out = capsys.readouterr().out
+    assert "a generated office floor plan" in out and "office.yaml" in out
+    assert "goal:       reached to 0.01 m" in out and "(safe)" in out
+
+
+def test_navigate_a_map_file_with_the_unicycle_and_a_figure(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    yaml_path = worlds.write_office(tmp_path, width=10.0, height=8.0, resolution=0.1)
+    w = worlds.office(width=10.0, height=8.0, resolution=0.1)
+    png = tmp_path / "run.png"
+    args = [
+        "navigate",
+        str(yaml_path),
+        "--start",
+        *map(str, w.start),
+        "--goal",
+        *map(str, w.goal),
+        "--system",
+        "extended_unicycle",
+        "--clearance",
+        "0.3",
+        "--plot",
+        str(png),
+    ]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "extended unicycle, explicit law" in out and "reached to 0.05 m" in out and "(asked 0.3)" in out
+    assert png.stat().st_size > 10_000
+
+
+def test_navigate_filtered_and_with_a_robot_radius(tmp_path, capsys):
+    yaml_path = worlds.write_office(tmp_path, width=10.0, height=8.0, resolution=0.1)
+    w = worlds.office(width=10.0, height=8.0, resolution=0.1)
+    args = ["navigate", str(yaml_path), "--start", *map(str, w.start), "--goal", *map(str, w.goal)]
+    assert main([*args, "--solver", "osqp", "--robot-radius", "0.1"]) == 0
+    assert "naive nominal filtered by osqp" in capsys.readouterr().out
+
+
+def test_navigate_reports_what_went_wrong(tmp_path, capsys):
+    assert main(["navigate", str(tmp_path / "missing.yaml"), "--start", "0", "0", "--goal", "1", "1"]) == 2
+    assert "missing.yaml" in capsys.readouterr().out
+    yaml_path = worlds.write_office(tmp_path)
+    assert main(["navigate", str(yaml_path), "--start", "0.1", "0.1", "--goal", "5", "5"]) == 2
+    assert "cannot plan: the start [0.1, 0.1] lies inside an obstacle" in capsys.readouterr().out
+    assert main(["navigate", str(yaml_path)]) == 2
+    assert "--start" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("world", ["office", "warehouse", "scan"])
+def test_every_obstacle_set_is_drawn(world, tmp_path):
+    pytest.importorskip("matplotlib")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mininav.plotting import plot_trajectory
+
+    w = {
+        "office": lambda: worlds.office(width=10.0, height=8.0, resolution=0.1),
+        "warehouse": lambda: worlds.warehouse(aisles=2, shelves=3),
+        "scan": lambda: worlds.scan_world(beams=360),
+    }[world]()
+    obstacles = w.obstacles | mn.Circles([[0.2, 0.2]], [0.01]) if world == "warehouse" else w.obstacles
+    path = mn.plan_path(obstacles, w.start, w.goal)
+    ctrl = mn.PathFollowingController(mn.DoubleIntegrator(), path, obstacles, solver=None)
+    traj = mn.simulate(ctrl, np.r_[w.start, 0.0, 0.0], 5.0)
+    png = tmp_path / f"{world}.png"
+    fig = plot_trajectory(traj, ctrl, path=png, n_level_sets=2, resolution=80)
+    assert png.stat().st_size > 10_000
+    assert fig.axes[0].get_legend() is not None
+    plt.close(fig)
