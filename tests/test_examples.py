@@ -56,6 +56,9 @@ EXAMPLE_FILES = [
     "custom_system",
     "compare_solvers",
     "sampled_dt",
+    "office_map",
+    "warehouse",
+    "laser_scan",
 ]
 
 

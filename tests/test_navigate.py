@@ -78,7 +78,7 @@ def test_every_obstacle_set_is_drawn(world, tmp_path):
     w = {
         "office": lambda: worlds.office(width=10.0, height=8.0, resolution=0.1),
         "warehouse": lambda: worlds.warehouse(aisles=2, shelves=3),
-        "scan": lambda: worlds.scan_world(beams=360),
+        "scan": lambda: worlds.scan_world(beams=360, aisles=2, shelves=3),
     }[world]()
     obstacles = w.obstacles | mn.Circles([[0.2, 0.2]], [0.01]) if world == "warehouse" else w.obstacles
     path = mn.plan_path(obstacles, w.start, w.goal)

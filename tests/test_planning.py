@@ -193,7 +193,11 @@ def test_closed_loop_on_the_office_map_from_files(system, filtered, tmp_path):
 
 @pytest.mark.parametrize("world", ["warehouse", "scan"])
 def test_closed_loop_double_integrator_on_polygons_and_points(world):
-    w = worlds.warehouse(aisles=2, shelves=3) if world == "warehouse" else worlds.scan_world(beams=720)
+    w = (
+        worlds.warehouse(aisles=2, shelves=3)
+        if world == "warehouse"
+        else worlds.scan_world(beams=360, aisles=2, shelves=3)
+    )
     path = mn.plan_path(w.obstacles, w.start, w.goal)
     traj, tol = _run("double_integrator", w.obstacles, path)
     _check(traj, tol, w.obstacles)

@@ -220,12 +220,27 @@ def laser_scan(
     return np.array([x, y]) + rr[:, None] * dirs[hit]
 
 
-def scan_world(radius: float = 0.05, beams: int = 1440, seed: int = 0) -> World:
-    """The warehouse as a laser sees it: three scans (start, middle, goal) as a :class:`PointCloud`."""
-    w = warehouse(seed=seed)
-    mid = np.array([0.5 * (w.start[0] + w.goal[0]), 1.5 + 0.9 + 1.1])  # in the first aisle
+def scan_world(
+    radius: float = 0.05, beams: int = 1440, aisles: int = 4, shelves: int = 5, seed: int = 0
+) -> World:
+    """The warehouse as a laser sees it: scans along every aisle, as a :class:`PointCloud`.
+
+    The robot scans from four places along each aisle and along the
+    corridors at the bottom and the top, so that every shelf is seen from
+    all sides (with ``beams`` per scan the returns on a surface 8 m away are
+    about ``8 * 2 pi / beams`` apart; the planner's clearance must exceed
+    half that gap plus ``radius``).
+    """
+    w = warehouse(aisles=aisles, shelves=shelves, seed=seed)
+    lo, hi = w.obstacles.extent()
+    width, height = hi[0] - 0.2, hi[1] - 0.2
+    ys = [0.75] + [1.5 + a * 3.1 + 0.9 + 1.1 for a in range(aisles)]
+    ys[-1] = min(ys[-1], height - 0.5)
+    xs = np.linspace(0.8, width - 0.8, 4)
+    poses = [(x, y) for y in ys for x in xs]
+    poses = [p for p in poses if w.obstacles.distance(np.array(p)) > 0.3]
     scans = [
         laser_scan(w.obstacles, (*p, 0.0), beams=beams, noise=0.005, seed=seed + k)
-        for k, p in enumerate((w.start, mid, w.goal))
+        for k, p in enumerate(poses)
     ]
     return World(PointCloud(np.vstack(scans), radius), w.start, w.goal, "laser scan of the warehouse")
