@@ -61,6 +61,7 @@ nav:
       - Bring your own system and certificate: tutorials/custom-system.md
       - Choose and compare solvers: tutorials/solvers.md
       - Sampled-data use in a real control loop: tutorials/sampled-data.md
+      - From a map to a safe arrival: tutorials/maps.md
   - Examples and figures: examples.md
   - API reference:
       - Controller and simulation: api/controller.md
