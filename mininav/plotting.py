@@ -55,6 +55,8 @@ def _bounds(path, obstacles, z=None, margin: float = 0.35):
     box = obstacles.extent() if len(obstacles) else None
     if box is not None:
         pts += [np.asarray(box[0])[None, :], np.asarray(box[1])[None, :]]
+    if z is not None:  # the trajectory too, so that a run leaving the scene's box is not cropped
+        pts.append(np.asarray(z)[:, :2])
     allp = np.vstack(pts)
     allp = allp[np.all(np.isfinite(allp), axis=1)]
     lo, hi = allp.min(axis=0) - margin, allp.max(axis=0) + margin

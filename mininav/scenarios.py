@@ -16,7 +16,7 @@ import numpy as np
 from .errors import InvalidArgumentError
 from .geometry import Circles, Path
 from .model.certificates import ExtendedUnicycleCertificate
-from .model.systems import DoubleIntegrator, ExtendedUnicycle
+from .model.systems import ControlAffineSystem, DoubleIntegrator, ExtendedUnicycle
 
 __all__ = [
     "Scenario",
@@ -219,7 +219,8 @@ def random_scene(
         far = np.abs(ts[:, None] - ts[None]) > 3.0 * clearance + 1.0
         if np.any(dd[far] < 2.0 * clearance + 0.6):
             continue
-        centers, radii = [], []
+        centers: list[np.ndarray] = []
+        radii: list[float] = []
         tries = 0
         while len(centers) < ncirc and tries < 20000:
             tries += 1
@@ -241,6 +242,7 @@ def random_scene(
         if len(centers) < ncirc:
             continue
         obstacles = Circles(np.array(centers), np.array(radii))
+        sys_: ControlAffineSystem
         if system == "double_integrator":
             sys_, x0, tf = DoubleIntegrator(), np.zeros(4), 60.0
         elif system == "extended_unicycle":

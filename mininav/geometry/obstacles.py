@@ -47,7 +47,8 @@ class PathClearance(NamedTuple):
 
     clearance: float
     arc_length: float
-    index: int
+    # The field shadows tuple.index (a documented name, kept): mypy flags the override.
+    index: int  # type: ignore[assignment]
 
 
 class Obstacles:
@@ -145,6 +146,8 @@ class Union(Obstacles):
     Build one with ``a | b``.  It is as exact as its parts.
     """
 
+    parts: tuple[Obstacles, ...]
+
     def __init__(self, parts) -> None:
         flat: list[Obstacles] = []
         for i, part in enumerate(parts):
@@ -185,9 +188,13 @@ class Union(Obstacles):
         return super().describe(-1)
 
     def boundary_samples(self, points_per_unit: int):
-        parts = [p.boundary_samples(points_per_unit) for p in self.parts if len(p)]
-        if any(s is None for s in parts):
-            return None
+        parts = []
+        for p in self.parts:
+            if len(p):
+                s = p.boundary_samples(points_per_unit)
+                if s is None:
+                    return None
+                parts.append(s)
         if not parts:
             return np.zeros((0, self.dim)), np.zeros(0)
         return np.vstack([s[0] for s in parts]), np.concatenate([s[1] for s in parts])

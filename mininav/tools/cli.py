@@ -123,17 +123,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--plot", metavar="PNG", default=None, help="write a figure like Fig. 2/3 (needs matplotlib)"
     )
     demo.set_defaults(func=_demo)
-    try:
-        from .bench import add_arguments
-    except ImportError:  # pragma: no cover
-        add_arguments = None
+    from .bench import add_arguments  # loaded when the parser is built, not on importing this module
+
     bench = sub.add_parser(
         "bench",
         help="compare the QP backends on closed-loop QP streams",
         description="Compare the installed QP backends on the QP streams of real closed-loop runs.",
     )
-    if add_arguments is not None:
-        add_arguments(bench)
+    add_arguments(bench)
     bench.set_defaults(func=_bench)
     from .navigate import __doc__ as nav_doc
     from .navigate import add_arguments as nav_arguments

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from .raw import native_replay, time_calls
-from .recording import recording_filter
+from .recording import RecordingBackend, recording_filter
 
 __all__ = ["record_stream", "bench_case", "sim_ratio", "batch_rate", "level_cost", "stats"]
 
@@ -116,11 +116,13 @@ def _filter_measures(ctrl, stream, reps, out_samples) -> dict:
         records, failures = [], 0
     else:
         recorder = recording_filter(filt)
+        backend = recorder.backend
+        assert isinstance(backend, RecordingBackend)  # what recording_filter builds on
         try:
             outs = [recorder.filter_prepared(*s[3]) for s in stream]
         finally:
-            records = recorder.backend.stop()
-        failures = recorder.backend.failures
+            records = backend.stop()
+        failures = backend.failures
     viol, dev = 0.0, 0.0
     for s, o in zip(stream, outs, strict=True):
         a, bh = _row(filt, s[3])
