@@ -47,7 +47,10 @@ def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
         and value.ndim == 1
         and (size is None or value.shape[0] == size)
     ):
-        if math.isfinite(float(value @ value)):
+        # Python's sum of the floats is cheaper than a numpy product on the short vectors of a
+        # control loop; a NaN or an infinity makes it non-finite (a mere overflow of a finite
+        # vector only sends it to the full check below).
+        if math.isfinite(sum(value.tolist())):
             return value
     arr = as_float_array(name, value)
     if arr.ndim == 0 and size == 1:

@@ -201,7 +201,7 @@ class PathFollowingController:
                     f"nominal(t, x) must return an input of shape ({self._m},), got shape {np.shape(raw)}"
                 )
             nu = nu.reshape(-1)
-        if not math.isfinite(float(nu @ nu)) and not np.all(np.isfinite(nu)):
+        if not all(map(math.isfinite, nu.tolist())):
             if self.strict:
                 raise InvalidArgumentError(f"nominal(t, x) returned a non-finite input {nu.tolist()}")
             return u_ze, "nominal_nonfinite", reason_text("nominal_nonfinite")

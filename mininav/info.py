@@ -10,6 +10,8 @@ import numpy as np
 
 __all__ = ["StepInfo", "QuadraticProgram", "FilterOutcome", "ControlOutcome", "REASONS"]
 
+_NAN = float("nan")
+
 #: The stable codes of a fallback (the explicit law took over), with what each means.  A
 #: :class:`StepInfo` carries the code in ``code`` and the detail (numbers included) in ``reason``.
 REASONS: dict[str, str] = {
@@ -182,46 +184,20 @@ class StepInfo:
         nominal,
     ) -> StepInfo:
         """The diagnostics of a step whose filter call returned ``out``."""
+        # Positional: a slots dataclass built with 16 keywords costs 1.5 us, positionally 0.45 us.
+        _, status, active, fallback, reason, code, solve_time, slack, residual, iterations = out
         return cls(
-            status=out.status,
-            active=out.active,
-            fallback=out.fallback,
-            reason=out.reason,
-            code=out.code,
-            solver=solver,
-            solve_time=out.solve_time,
-            slack=out.slack,
-            residual=out.residual,
-            iterations=out.iterations,
-            V=V,
-            d=d,
-            tau=tau,
-            tau_dot=tau_dot,
-            z_e=z_e,
-            nominal=nominal,
-        )
+            status, active, fallback, reason, code, solver, solve_time, slack, residual, iterations,
+            V, d, tau, tau_dot, z_e, nominal,
+        )  # fmt: skip
 
     @classmethod
     def explicit(cls, V: float, d: float, tau: float, tau_dot: float, z_e) -> StepInfo:
         """The diagnostics of a step of the explicit law (no QP)."""
         return cls(
-            status="explicit",
-            active=False,
-            fallback=False,
-            reason=None,
-            code=None,
-            solver=None,
-            solve_time=0.0,
-            slack=0.0,
-            residual=float("nan"),
-            iterations=None,
-            V=V,
-            d=d,
-            tau=tau,
-            tau_dot=tau_dot,
-            z_e=z_e,
-            nominal=None,
-        )
+            "explicit", False, False, None, None, None, 0.0, 0.0, _NAN, None,
+            V, d, tau, tau_dot, z_e, None,
+        )  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -254,7 +254,9 @@ class MinimallyInvasiveFilter:
         out = self.filter_prepared(x, nu, V, grad, u_ze)
         return out.u, StepInfo.from_outcome(out, self.solver, V, _NAN, _NAN, _NAN, ze, nu)
 
-    def _fallback(self, code: str, u_ze, solve_time=0.0, res=_NAN, iterations=None, **values) -> FilterOutcome:
+    def _fallback(
+        self, code: str, u_ze, solve_time=0.0, res=_NAN, iterations=None, **values
+    ) -> FilterOutcome:
         """The explicit law ``u_ze(x)`` in place of a failed answer (or :class:`SolverError` if strict)."""
         reason = reason_text(code, **values)
         if self.strict:
