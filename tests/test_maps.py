@@ -445,3 +445,19 @@ def test_loader_missing_field_and_bad_image(tmp_path):
         mn.OccupancyGrid.from_ros(path)
     with pytest.raises(InvalidArgumentError, match="unknown must be"):
         mn.OccupancyGrid.from_ros(path, unknown="maybe")
+
+
+def test_polygon_scalar_fast_path_is_exact_with_many_overlapping_polygons():
+    rng = np.random.default_rng(5)
+    polys = [
+        c + np.array([[0, 0], [1.2, 0.1], [1.0, 1.3], [-0.2, 0.9]]) for c in rng.uniform(0, 6, size=(40, 2))
+    ]
+    P = mn.Polygons(polys)
+    assert P._buckets is not None  # 160 edges: scalar queries go through the buckets
+    Z = rng.uniform(-1, 8, size=(1500, 2))
+    batch = P.distance(Z)
+    scalar = np.array([P.distance(z) for z in Z])
+    assert np.array_equal(batch, scalar)
+    ref = polygon_exact(polys, Z)
+    out = ref > 0
+    assert np.all(scalar[out] <= ref[out] + 1e-12) and np.all(np.abs(scalar - ref) <= 1.5e-4)

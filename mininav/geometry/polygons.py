@@ -22,6 +22,8 @@ __all__ = ["Polygons"]
 
 #: Points times edges per chunk of a batched query (memory bound, ~16 MB of float64).
 _CHUNK = 2_000_000
+#: From this many edges on, scalar queries go through a bucket grid (pure Python over a few edges).
+_BUCKETS_FROM = 48
 
 
 def _point_segment_sq(px, py, ax, ay, dx, dy, inv):
@@ -88,6 +90,108 @@ class Polygons(Obstacles):
         self._slope = np.divide(self._dx, self._dy, out=np.zeros_like(self._dx), where=self._dy != 0)
         self._owner = owner
         self._npoly = len(polys)
+        self._buckets = self._build_buckets() if self.n_edges >= _BUCKETS_FROM else None
+
+    def _build_buckets(self):
+        """A uniform grid of buckets over the polygons' box (grown by two buckets), for the scalar query.
+
+        Each bucket keeps every edge that can be nearest to a point in it (those within
+        ``min distance + bucket diagonal`` of its centre) and the polygons whose box meets it (for the
+        even-odd rule): both exact, so the fast path returns exactly what the full computation does.
+        A bucket with too much to keep falls back to the full computation.
+        """
+        allv = np.vstack(self.polygons)
+        lo, hi = allv.min(axis=0), allv.max(axis=0)
+        size = math.sqrt(max(float(np.prod(np.maximum(hi - lo, 1e-9))), 1e-12) / (4.0 * self.n_edges))
+        lo, hi = lo - 2 * size, hi + 2 * size
+        nx, ny = (int(v) for v in np.ceil((hi - lo) / size))
+        if nx * ny > 200_000:
+            return None
+        cx = lo[0] + (np.arange(nx) + 0.5) * size
+        cy = lo[1] + (np.arange(ny) + 0.5) * size
+        C = np.column_stack([np.repeat(cx, ny), np.tile(cy, nx)])  # bucket (ix, iy) at ix * ny + iy
+        D = np.empty((len(C), self.n_edges))
+        step = max(1, _CHUNK // self.n_edges)
+        for k in range(0, len(C), step):
+            D[k : k + step] = np.sqrt(
+                _point_segment_sq(
+                    C[k : k + step, :1],
+                    C[k : k + step, 1:],
+                    self._ax,
+                    self._ay,
+                    self._dx,
+                    self._dy,
+                    self._inv,
+                )
+            )
+        near = D <= D.min(axis=1, keepdims=True) + math.sqrt(2.0) * size + 1e-12
+        boxes = np.array(
+            [[v[:, 0].min(), v[:, 1].min(), v[:, 0].max(), v[:, 1].max()] for v in self.polygons]
+        )
+        half = 0.5 * size
+        edges = list(
+            zip(
+                self._ax.tolist(),
+                self._ay.tolist(),
+                self._dx.tolist(),
+                self._dy.tolist(),
+                self._inv.tolist(),
+                self._by.tolist(),
+                self._slope.tolist(),
+                strict=True,
+            )
+        )
+        first = np.concatenate([[0], np.cumsum([len(v) for v in self.polygons])])
+        buckets: list = []
+        meets = (
+            (boxes[None, :, 0] <= C[:, None, 0] + half)
+            & (boxes[None, :, 2] >= C[:, None, 0] - half)
+            & (boxes[None, :, 1] <= C[:, None, 1] + half)
+            & (boxes[None, :, 3] >= C[:, None, 1] - half)
+        )
+        counts = np.diff(first)
+        n_in = meets @ counts
+        n_cand = near.sum(axis=1)
+        per_poly = [edges[first[m] : first[m + 1]] for m in range(len(self.polygons))]
+        for g in range(len(C)):
+            if n_cand[g] > 48 or n_in[g] > 96:
+                buckets.append(None)
+                continue
+            cand = np.flatnonzero(near[g]).tolist()
+            buckets.append(
+                ([edges[e] for e in cand], [per_poly[m] for m in np.flatnonzero(meets[g]).tolist()])
+            )
+        self._grid = (float(lo[0]), float(lo[1]), size, nx, ny)
+        return buckets
+
+    def _fast(self, zx: float, zy: float):
+        """The scalar distance through the buckets, or None outside them (or in a crowded bucket)."""
+        x0, y0, size, nx, ny = self._grid
+        ix, iy = int((zx - x0) // size), int((zy - y0) // size)
+        if not (0 <= ix < nx and 0 <= iy < ny):
+            return None
+        bucket = self._buckets[ix * ny + iy]
+        if bucket is None:
+            return None
+        cand, polys = bucket
+        best = math.inf
+        for ax, ay, dx, dy, inv, _, _ in cand:
+            wx, wy = zx - ax, zy - ay
+            t = (wx * dx + wy * dy) * inv
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            ex, ey = wx - t * dx, wy - t * dy
+            v = ex * ex + ey * ey
+            if v < best:
+                best = v
+        d = math.sqrt(best)
+        for edges in polys:
+            odd = False
+            for ax, ay, _, _, _, by, slope in edges:
+                if ((ay > zy) != (by > zy)) and zx < ax + (zy - ay) * slope:
+                    odd = not odd
+            if odd:
+                return -d
+        return d
 
     # ------------------------------------------------------------------ basics
     def __len__(self) -> int:
@@ -116,6 +220,12 @@ class Polygons(Obstacles):
 
         ``z`` of shape ``(2,)`` gives a float; ``(N, 2)`` gives ``(N,)``; ``inf`` with no polygons.
         """
+        if self._buckets is not None and type(z) is np.ndarray and z.shape == (2,) and z.dtype == np.float64:
+            zx, zy = z.tolist()
+            if math.isfinite(zx + zy):
+                fast = self._fast(zx, zy)
+                if fast is not None:
+                    return fast
         z = np.asarray(z, dtype=float)
         if z.shape[-1:] != (2,) or z.ndim > 2:
             raise InvalidArgumentError(f"z must have shape (2,) or (N, 2), got shape {z.shape}")
@@ -125,6 +235,10 @@ class Polygons(Obstacles):
             return math.inf if z.ndim == 1 else np.full(z.shape[0], np.inf)
         if z.ndim == 1:
             zx, zy = float(z[0]), float(z[1])
+            if self._buckets is not None:
+                fast = self._fast(zx, zy)
+                if fast is not None:
+                    return fast
             d = math.sqrt(
                 float(np.min(_point_segment_sq(zx, zy, self._ax, self._ay, self._dx, self._dy, self._inv)))
             )
