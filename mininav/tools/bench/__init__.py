@@ -367,6 +367,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-targets", action="store_true", help="skip the targets' extra measurements")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    parser.add_argument(
+        "--maps", action="store_true", help="measure maps instead: d per step, planning, time vs clearance"
+    )
 
 
 def run_from_args(args: argparse.Namespace) -> int:
@@ -375,6 +378,10 @@ def run_from_args(args: argparse.Namespace) -> int:
     Returns 0 on success, 1 when a case failed, 2 on a bad option (the
     message goes to stderr).
     """
+    if getattr(args, "maps", False):
+        from .maps import main as maps_main
+
+        return maps_main(args)
     try:
         if args.workers is not None and args.workers < 1:
             raise InvalidArgumentError(f"--workers must be >= 1, got {args.workers}")

@@ -35,7 +35,7 @@ from ... import (
 from ...geometry import worlds
 from ...model import default_certificate
 
-__all__ = ["level_costs", "planning_time", "clearance_tradeoff", "run_maps", "format_maps"]
+__all__ = ["level_costs", "planning_time", "clearance_tradeoff", "run_maps", "format_maps", "main"]
 
 
 def _sets(rng):
@@ -182,8 +182,9 @@ def format_maps(report: dict) -> str:
         "",
         f"planning on a generated office of {p['cells'] / 1e6:.2f} million cells (0.05 m)",
         f"  grid construction (distance transforms): {p['build_s']:.2f} s",
-        f"  plan_path: median {p['plan_median_s']:.2f} s, best {p['plan_min_s']:.2f} s (goal < {p['goal_s']:g} s)"
-        f" -> {p['vertices']} vertices, L = {p['length_m']:.1f} m, clearance {p['clearance_m']:.3f} m",
+        f"  plan_path: median {p['plan_median_s']:.2f} s, best {p['plan_min_s']:.2f} s "
+        f"(goal < {p['goal_s']:g} s) -> {p['vertices']} vertices, L = {p['length_m']:.1f} m, "
+        f"clearance {p['clearance_m']:.3f} m",
         "",
         "time to goal (DI explicit, 0.01 m) against the path's clearance (room = preferred clearance)",
         "",
@@ -203,3 +204,16 @@ def format_maps(report: dict) -> str:
             f"{r['min_clearance_m']:>8.3f} {r['plan_ms']:>5.0f}ms"
         )
     return "\n".join(out)
+
+
+def main(args) -> int:
+    """``mininav bench --maps [--quick] [--json PATH]``: print the tables (and write the JSON)."""
+    import json
+
+    report = run_maps(quick=bool(getattr(args, "quick", False)))
+    print(format_maps(report))
+    if getattr(args, "json", None):
+        with open(args.json, "w") as fh:
+            json.dump(report, fh, indent=1, default=float)
+        print(f"report written to {args.json}")
+    return 0
