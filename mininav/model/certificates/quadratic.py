@@ -132,12 +132,13 @@ class QuadraticCertificate(Certificate):
             e = x.copy()
             e[: ze.shape[0]] -= ze
         else:
-            e = x - self.Ex @ ze
-        PeKe = self._2PK @ e
+            e = x - self.Ex.dot(ze)
+        # ndarray.dot, not @: the same BLAS product, bit for bit, at ~0.25 us less per call.
+        PeKe = self._2PK.dot(e)
         Pe, u = PeKe[: self._n], PeKe[self._n :]
         if not self._zero_ue:
-            u = u + self.Eu @ ze
-        return 0.5 * float(e @ Pe), Pe, u
+            u = u + self.Eu.dot(ze)
+        return 0.5 * float(e.dot(Pe)), Pe, u
 
     def evaluate_batch(self, X, Ze):
         """:meth:`evaluate` over the rows of ``X`` (N, n) and ``Ze`` (N, p), with the same maths."""
