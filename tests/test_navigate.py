@@ -89,3 +89,69 @@ def test_every_obstacle_set_is_drawn(world, tmp_path):
     assert png.stat().st_size > 10_000
     assert fig.axes[0].get_legend() is not None
     plt.close(fig)
+
+
+@pytest.mark.parametrize("world", ["warehouse", pytest.param("scan", marks=pytest.mark.slow)])
+def test_navigate_generated_polygon_and_point_worlds(world, capsys):
+    assert main(["navigate", "--world", world]) == 0
+    out = capsys.readouterr().out
+    assert ("Polygons(" if world == "warehouse" else "PointCloud(") in out and "(safe)" in out
+
+
+@pytest.mark.parametrize(
+    "obstacles, match",
+    [
+        (mn.OccupancyGrid(np.pad(np.ones((4, 4), bool), 8), 0.1), r"occupied cell \(row \d+, col \d+\)"),
+        (mn.Polygons([[[0.8, 0.8], [1.2, 0.8], [1.2, 1.2], [0.8, 1.2]]]), r"polygon 0 \(4 vertices"),
+        (mn.PointCloud([[1.0, 1.0]], 0.1), r"point 0 at \(1, 1\)"),
+    ],
+)
+def test_the_controller_names_the_obstacle_a_path_runs_through(obstacles, match):
+    path = mn.Path.polyline([[0.3, 0.3], [1.7, 1.7]])
+    with pytest.raises(mn.InfeasibleError, match=match):
+        mn.PathFollowingController(mn.DoubleIntegrator(), path, obstacles, solver=None)
+
+
+def test_bench_maps_measures_every_set():
+    from mininav.tools.bench.maps import format_maps, level_costs
+
+    rows = level_costs(n=50)
+    assert [r["set"] for r in rows] == [
+        "circles (13)",
+        "circles (1000)",
+        "grid (1e6 cells)",
+        "point cloud (1e5)",
+        "polygons (1e3 edges)",
+    ]
+    assert all(r["level"] == "RadialLevel" and r["d_median_us"] > 0 for r in rows)
+    planning = dict(
+        cells=1,
+        build_s=0.1,
+        plan_median_s=0.2,
+        plan_min_s=0.2,
+        vertices=3,
+        length_m=1.0,
+        clearance_m=0.3,
+        goal_s=1.0,
+    )
+    trade = [
+        dict(
+            scene="x",
+            clearance=0.1,
+            room=0.2,
+            length_m=1.0,
+            path_clearance_m=0.1,
+            time_to_goal_s=3.0,
+            min_clearance_m=0.05,
+            plan_ms=1.0,
+        ),
+        dict(scene="x", clearance=0.9, room=0.9, error="no path"),
+    ]
+    text = format_maps(dict(level_costs=rows, planning=planning, tradeoff=trade))
+    assert "polygons (1e3 edges)" in text and "infeasible (no path)" in text
+
+
+@pytest.mark.slow
+def test_bench_maps_quick_runs_from_the_command_line(capsys):
+    assert main(["bench", "--maps", "--quick"]) == 0
+    assert "planning on a generated office" in capsys.readouterr().out

@@ -44,8 +44,11 @@ __all__ = ["plan_path", "certify_segment", "DEFAULT_CLEARANCE", "DEFAULT_ROOM"]
 
 #: Default ``clearance`` [m] (see ``mininav bench --maps``: time to goal against clearance).
 DEFAULT_CLEARANCE = 0.25
-#: Default ``room`` as a multiple of ``clearance`` (the same measurement).
-DEFAULT_ROOM = 2.0
+#: Default ``room`` as a multiple of ``clearance``.  Measured (``mininav bench --maps``, the double
+#: integrator's explicit law to 0.01 m at clearance 0.25): room = 1x, 2x, 3x the clearance reached the
+#: goal in 31.9, 29.1, 27.8 s (office), 51.9, 43.1, 39.3 s (warehouse), 22.3, 19.6, 16.0 s (the paper's
+#: circles); a larger clearance than 0.25 lengthened the office's path through its doors and was slower.
+DEFAULT_ROOM = 3.0
 _WEIGHT = 4.0
 
 
@@ -139,7 +142,7 @@ def plan_path(
         (conservative) distance, certified between samples.
     room : float, optional
         The clearance the path prefers where there is space (the cost grows
-        below it, as Nav2's inflation cost); default ``2 * clearance``.  A
+        below it, as Nav2's inflation cost); default ``3 * clearance`` (measured: see ``DEFAULT_ROOM``).  A
         wider path gives a larger safe level, so the governor moves faster.
     spacing : float, optional
         The lattice spacing ``h``; default ``max(clearance / 2, (volume / max_nodes)^(1/p))``,

@@ -269,7 +269,9 @@ class Polygons(Obstacles):
         # does any path segment cross an edge, or a path vertex lie inside?
         if np.any(self.distance(p) <= 0.0) or self._segments_cross(a, b):
             base = super().path_clearance(path, spacing)
-            return PathClearance(min(base.clearance, 0.0), base.arc_length, base.index)
+            z = path(base.arc_length)
+            near = _point_segment_sq(z[0], z[1], self._ax, self._ay, self._dx, self._dy, self._inv)
+            return PathClearance(min(base.clearance, 0.0), base.arc_length, int(self._owner[np.argmin(near)]))
         # path vertices to edges
         d1 = _point_segment_sq(p[:, 0:1], p[:, 1:2], self._ax, self._ay, self._dx, self._dy, self._inv)
         # polygon vertices to path segments

@@ -30,6 +30,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "map", nargs="?", default=None, help="a ROS map YAML (default: a generated office floor plan)"
     )
+    parser.add_argument(
+        "--world",
+        default=None,
+        choices=["office", "warehouse", "scan"],
+        help="a generated world instead of a map file: the office grid (the default), the polygon "
+        "warehouse, or laser scans of it as a point cloud",
+    )
     parser.add_argument("--start", nargs=2, type=float, metavar=("X", "Y"), help="start position [m]")
     parser.add_argument("--goal", nargs=2, type=float, metavar=("X", "Y"), help="goal position [m]")
     parser.add_argument("--system", default="double_integrator", choices=_SYSTEMS, help="the robot model")
@@ -110,11 +117,18 @@ def navigate(
 
 def run(args: argparse.Namespace) -> int:
     """``mininav navigate``: 0 when the goal is reached safely, 1 when not, 2 when no plan or map."""
-    from ..errors import InfeasibleError, MininavError
+    from ..errors import MininavError
     from ..geometry.grid import OccupancyGrid
-    from ..geometry.planning import DEFAULT_CLEARANCE
-    from ..geometry.worlds import office, write_office
+    from ..geometry.worlds import office, scan_world, warehouse, write_office
 
+    world = getattr(args, "world", None)
+    if world in ("warehouse", "scan"):
+        w = warehouse() if world == "warehouse" else scan_world()
+        obstacles = w.obstacles.inflate(args.robot_radius) if args.robot_radius > 0 else w.obstacles
+        start = w.start if args.start is None else np.array(args.start)
+        goal = w.goal if args.goal is None else np.array(args.goal)
+        print(f"mininav navigate: the generated {w.name}: {w.obstacles!r}")
+        return _drive_and_report(args, obstacles, start, goal)
     tmp = None
     if args.map is None:
         tmp = tempfile.TemporaryDirectory(prefix="mininav-office-")
@@ -132,16 +146,30 @@ def run(args: argparse.Namespace) -> int:
         print(f"mininav navigate: {map_path}")
     try:
         grid = OccupancyGrid.from_ros(map_path, unknown=args.unknown)
-        obstacles = grid.inflate(args.robot_radius) if args.robot_radius > 0 else grid
-        solver = None if args.solver in ("none", "explicit", None) else args.solver
-        R, C = grid.shape
-        x1, y1 = grid.extent()[1]
-        print(
-            f"  map:        {C} x {R} cells at {grid.resolution:g} m ({R * C} cells), x in "
-            f"[{grid.origin[0]:g}, {x1:g}], y in [{grid.origin[1]:g}, {y1:g}]; "
-            f"{int(grid.occupied.sum())} occupied, {getattr(grid, 'unknown_cells', 0)} unknown "
-            f"(counted as {args.unknown})"
-        )
+    except MininavError as exc:
+        print(f"  error: {exc}")
+        return 2
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    R, C = grid.shape
+    x1, y1 = grid.extent()[1]
+    print(
+        f"  map:        {C} x {R} cells at {grid.resolution:g} m ({R * C} cells), x in "
+        f"[{grid.origin[0]:g}, {x1:g}], y in [{grid.origin[1]:g}, {y1:g}]; "
+        f"{int(grid.occupied.sum())} occupied, {getattr(grid, 'unknown_cells', 0)} unknown "
+        f"(counted as {args.unknown})"
+    )
+    obstacles = grid.inflate(args.robot_radius) if args.robot_radius > 0 else grid
+    return _drive_and_report(args, obstacles, start, goal)
+
+
+def _drive_and_report(args: argparse.Namespace, obstacles, start, goal) -> int:
+    from ..errors import InfeasibleError, MininavError
+    from ..geometry.planning import DEFAULT_CLEARANCE
+
+    solver = None if args.solver in ("none", "explicit", None) else args.solver
+    try:
         path, ctrl, traj, plan_s, drive_s, notes = navigate(
             obstacles,
             start,
@@ -158,9 +186,6 @@ def run(args: argparse.Namespace) -> int:
     except MininavError as exc:
         print(f"  error: {exc}")
         return 2
-    finally:
-        if tmp is not None:
-            tmp.cleanup()
     for note in notes:
         print(f"  note:       {note}")
     tol = 0.01 if args.system == "double_integrator" else 0.05
