@@ -461,3 +461,14 @@ def test_polygon_scalar_fast_path_is_exact_with_many_overlapping_polygons():
     ref = polygon_exact(polys, Z)
     out = ref > 0
     assert np.all(scalar[out] <= ref[out] + 1e-12) and np.all(np.abs(scalar - ref) <= 1.5e-4)
+
+
+def test_polygon_batches_through_the_buckets_match_the_reference():
+    rng = np.random.default_rng(8)
+    polys = [c + np.array([[0, 0], [0.9, 0.2], [0.5, 1.1]]) for c in rng.uniform(0, 5, size=(30, 2))]
+    P = mn.Polygons(polys)
+    Z = rng.uniform(-0.5, 6.5, size=(4000, 2))  # mostly inside the bucket grid, some outside
+    d = P.distance(Z)
+    ref = polygon_exact(polys, Z)
+    out = ref > 0
+    assert np.all(d[out] <= ref[out] + 1e-12) and np.all(np.abs(d - ref) <= 1.5e-4)

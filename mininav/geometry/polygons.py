@@ -1,10 +1,16 @@
 """Polygonal obstacles in the plane: floor plans, shelves, walls.
 
-The distance is exact (point to edge, numpy); a polygon's inside is decided by
-the even-odd rule.  numpy was chosen over shapely by measurement (see
-``mininav bench --maps``): one query against 1000 edges costs a few
-microseconds in numpy, and shapely adds a dependency without a vectorized
-point-to-many-edges distance.
+The distance is exact (point to edge); a polygon's inside is decided by the
+even-odd rule.  A bucket grid keeps, for each small square of the plane, the
+edges that can be nearest there and the polygons that can contain it, so a
+query looks at a few edges only (and gets the same answer as looking at all).
+
+numpy, not shapely, by measurement (250 squares, 1000 edges, shapely 2.2):
+one query costs 6.6 us here against 20 us for ``shapely.distance`` plus
+``contains_xy`` on a prepared geometry; in batches shapely's 7 us per point
+beat the all-edges numpy path (69 us), which the bucket grid brings down
+where the points fall inside it.  The control step is a single query, so
+numpy wins where it matters, without a dependency.
 """
 
 from __future__ import annotations
@@ -153,16 +159,63 @@ class Polygons(Obstacles):
         n_in = meets @ counts
         n_cand = near.sum(axis=1)
         per_poly = [edges[first[m] : first[m + 1]] for m in range(len(self.polygons))]
+        self._bucket_arrays: list = []  # per bucket: candidate edge ids, and the edge ids of the polygons
         for g in range(len(C)):
             if n_cand[g] > 48 or n_in[g] > 96:
                 buckets.append(None)
+                self._bucket_arrays.append(None)
                 continue
-            cand = np.flatnonzero(near[g]).tolist()
-            buckets.append(
-                ([edges[e] for e in cand], [per_poly[m] for m in np.flatnonzero(meets[g]).tolist()])
-            )
+            cand = np.flatnonzero(near[g])
+            meet = np.flatnonzero(meets[g])
+            buckets.append(([edges[e] for e in cand.tolist()], [per_poly[m] for m in meet.tolist()]))
+            pe = np.concatenate([np.arange(first[m], first[m + 1]) for m in meet]) if meet.size else cand[:0]
+            self._bucket_arrays.append((cand, pe))
         self._grid = (float(lo[0]), float(lo[1]), size, nx, ny)
         return buckets
+
+    def _batch_buckets(self, z: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Fill ``out`` for the rows of ``z`` in a bucket, group by group; returns the rows left over."""
+        x0, y0, size, nx, ny = self._grid
+        ix = np.floor((z[:, 0] - x0) / size).astype(np.intp)
+        iy = np.floor((z[:, 1] - y0) / size).astype(np.intp)
+        ok = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+        g = np.where(ok, ix * ny + iy, -1)
+        rows = np.flatnonzero(ok)
+        order = rows[np.argsort(g[rows], kind="stable")]
+        keys, starts = np.unique(g[order], return_index=True)
+        left = [np.flatnonzero(~ok)]
+        for key, a, b in zip(keys.tolist(), starts.tolist(), [*starts[1:].tolist(), len(order)], strict=True):
+            idx = order[a:b]
+            arrays = self._bucket_arrays[key]
+            if arrays is None:
+                left.append(idx)
+                continue
+            cand, pe = arrays
+            zx, zy = z[idx, 0:1], z[idx, 1:2]
+            d = np.sqrt(
+                np.min(
+                    _point_segment_sq(
+                        zx,
+                        zy,
+                        self._ax[cand],
+                        self._ay[cand],
+                        self._dx[cand],
+                        self._dy[cand],
+                        self._inv[cand],
+                    ),
+                    axis=1,
+                )
+            )
+            if pe.size:
+                ay, by = self._ay[pe], self._by[pe]
+                cross = ((ay > zy) != (by > zy)) & (zx < self._ax[pe] + (zy - ay) * self._slope[pe])
+                r, c = np.nonzero(cross)
+                own = self._owner[pe]
+                counts = np.bincount(r * self._npoly + own[c], minlength=len(idx) * self._npoly)
+                inside = np.any(counts.reshape(len(idx), self._npoly) % 2 == 1, axis=1)
+                d = np.where(inside, -d, d)
+            out[idx] = d
+        return np.concatenate(left)
 
     def _fast(self, zx: float, zy: float):
         """The scalar distance through the buckets, or None outside them (or in a crowded bucket)."""
@@ -244,13 +297,15 @@ class Polygons(Obstacles):
             )
             return -d if self._inside(zx, zy) else d
         out = np.empty(z.shape[0])
+        rest = np.arange(z.shape[0]) if self._buckets is None else self._batch_buckets(z, out)
         step = max(1, _CHUNK // max(1, self.n_edges))
-        for s in range(0, z.shape[0], step):
-            zx, zy = z[s : s + step, 0:1], z[s : s + step, 1:2]
+        for s in range(0, rest.size, step):
+            sel = rest[s : s + step]
+            zx, zy = z[sel, 0:1], z[sel, 1:2]
             d = np.sqrt(
                 np.min(_point_segment_sq(zx, zy, self._ax, self._ay, self._dx, self._dy, self._inv), 1)
             )
-            out[s : s + step] = np.where(self._inside(zx, zy), -d, d)
+            out[sel] = np.where(self._inside(zx, zy), -d, d)
         return out
 
     # ------------------------------------------------------------- clearance
