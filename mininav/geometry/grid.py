@@ -136,17 +136,25 @@ class OccupancyGrid(Obstacles):
             u, w = (zx - self._ox) / res, (zy - self._oy) / res
             if 0.0 <= u < self._C and 0.0 <= w < self._R:  # the hot path: inside the map
                 j, i = int(u), int(w)
+                C1 = self._C + 1
+                fu, fw = (u - j) * res, (w - i) * res
+                gu, gw = res - fu, res - fw
+                k = i * C1 + j
                 if not self.occupied[i, j]:
-                    E, C1 = self._Ef, self._C + 1
-                    fu, fw = (u - j) * res, (w - i) * res
-                    gu, gw = res - fu, res - fw
-                    k = i * C1 + j
+                    E = self._Ef
                     return max(
                         E[k] - math.hypot(fu, fw),
                         E[k + 1] - math.hypot(gu, fw),
                         E[k + C1] - math.hypot(fu, gw),
                         E[k + C1 + 1] - math.hypot(gu, gw),
                     )
+                F = self._free_edt().ravel()  # inside: minus the way to the nearest free corner
+                return -min(
+                    F[k] + math.hypot(fu, fw),
+                    F[k + 1] + math.hypot(gu, fw),
+                    F[k + C1] + math.hypot(fu, gw),
+                    F[k + C1 + 1] + math.hypot(gu, gw),
+                )
         z = np.asarray(z, dtype=float)
         if z.shape[-1:] != (2,) or z.ndim > 2:
             raise InvalidArgumentError(f"z must have shape (2,) or (N, 2), got shape {z.shape}")
