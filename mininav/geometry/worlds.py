@@ -163,9 +163,9 @@ def warehouse(aisles: int = 4, shelves: int = 5, seed: int = 0) -> World:
         cx = 1.5 + rng.uniform(0.5, shelves * (L + gap) - 1.0)
         cy = 1.5 + a * (W + aisle) + W + aisle / 2 + rng.uniform(-0.2, 0.2)
         th = rng.uniform(0, math.pi)
-        c, s = math.cos(th), math.sin(th)
+        co, si = math.cos(th), math.sin(th)
         half = np.array([[-0.4, -0.3], [0.4, -0.3], [0.4, 0.3], [-0.4, 0.3]])
-        polys.append((half @ np.array([[c, s], [-s, c]])) + [cx, cy])
+        polys.append((half @ np.array([[co, si], [-si, co]])) + [cx, cy])
     width = 1.5 + shelves * (L + gap) + 0.9
     height = 1.5 + aisles * (W + aisle)
     t = 0.2  # the outer walls
@@ -232,7 +232,9 @@ def scan_world(
     half that gap plus ``radius``).
     """
     w = warehouse(aisles=aisles, shelves=shelves, seed=seed)
-    lo, hi = w.obstacles.extent()
+    box = w.obstacles.extent()
+    assert box is not None  # the warehouse is bounded
+    lo, hi = box
     width, height = hi[0] - 0.2, hi[1] - 0.2
     ys = [0.75] + [1.5 + a * 3.1 + 0.9 + 1.1 for a in range(aisles)]
     ys[-1] = min(ys[-1], height - 0.5)
