@@ -99,7 +99,9 @@ class OccupancyGrid(Obstacles):
         touch = pad[:-1, :-1] | pad[1:, :-1] | pad[:-1, 1:] | pad[1:, 1:]  # (R+1, C+1) vertices
         self._E = _vertex_edt(touch, self.resolution)
         self._Ef = self._E.ravel()
-        self._F = None  # distance from each vertex to the free cells, computed on first need
+        self._F: np.ndarray | None = None  # distance from each vertex to the free cells, on first need
+        self.source: str | None = None  # the map file it was read from, if any
+        self.unknown_cells = 0  # cells that were unknown in that file
 
     # ------------------------------------------------------------------ basics
     @classmethod
@@ -118,11 +120,12 @@ class OccupancyGrid(Obstacles):
         return self._R * self._C
 
     def _free_edt(self) -> np.ndarray:
-        if self._F is None:
+        F = self._F
+        if F is None:
             pad = np.pad(~self.occupied, 1, constant_values=self.outside == "free")
             touch = pad[:-1, :-1] | pad[1:, :-1] | pad[:-1, 1:] | pad[1:, 1:]
-            self._F = _vertex_edt(touch, self.resolution)
-        return self._F
+            F = self._F = _vertex_edt(touch, self.resolution)
+        return F
 
     def distance(self, z):
         """A lower bound of the signed distance from ``z`` to the occupied space (negative inside).

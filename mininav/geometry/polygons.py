@@ -16,6 +16,7 @@ numpy wins where it matters, without a dependency.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -96,7 +97,7 @@ class Polygons(Obstacles):
         self._slope = np.divide(self._dx, self._dy, out=np.zeros_like(self._dx), where=self._dy != 0)
         self._owner = owner
         self._npoly = len(polys)
-        self._buckets = self._build_buckets() if self.n_edges >= _BUCKETS_FROM else None
+        self._buckets: Any = self._build_buckets() if self.n_edges >= _BUCKETS_FROM else None
 
     def _build_buckets(self):
         """A uniform grid of buckets over the polygons' box (grown by two buckets), for the scalar query.
