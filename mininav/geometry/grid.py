@@ -60,6 +60,15 @@ class OccupancyGrid(Obstacles):
         What the space outside the grid is.  It is unknown, so by default it
         is an obstacle: a path or a robot never leaves the map.
 
+    Attributes
+    ----------
+    occupied, resolution, origin, outside
+        As given (``occupied`` and ``origin`` read-only).
+    source : str or None
+        The map YAML it was read from (:meth:`from_ros`), else None.
+    unknown_cells : int
+        How many cells of that file were neither free nor occupied (they follow ``unknown=``).
+
     Notes
     -----
     **Conservatism.**  :meth:`distance` is exact at cell corners and never
