@@ -25,6 +25,7 @@ from .safety import make_safe_level
 __all__ = ["PathFollowingController"]
 
 _NAN = float("nan")
+_F64 = np.dtype(np.float64)
 
 
 class PathFollowingController:
@@ -178,6 +179,7 @@ class PathFollowingController:
         if self._floor >= 1.0:
             raise InvalidArgumentError(f"floor must lie in [0, 1), got {floor!r}")
         self._n, self._m = system.n, system.m
+        self._shape_u = (system.m,)
         self._evaluate = self.certificate.evaluate
         self.clearance = clearance
 
@@ -189,13 +191,19 @@ class PathFollowingController:
             if self.strict:
                 raise
             return u_ze, "nominal_raised", reason_text("nominal_raised", exc=f"{type(exc).__name__}: {exc}")
-        try:
-            nu = raw if type(raw) is np.ndarray and raw.dtype == np.float64 else np.asarray(raw, dtype=float)
-        except (TypeError, ValueError):
-            raise InvalidArgumentError(
-                f"nominal(t, x) must return a numeric input of shape ({self._m},), got {type(raw).__name__}"
-            ) from None
-        if nu.shape != (self._m,):
+        if type(raw) is np.ndarray and raw.dtype is _F64 and raw.shape == self._shape_u:
+            if all(map(math.isfinite, raw.tolist())):
+                return raw, None, None
+            nu = raw
+        else:
+            try:
+                nu = np.asarray(raw, dtype=float)
+            except (TypeError, ValueError):
+                raise InvalidArgumentError(
+                    f"nominal(t, x) must return a numeric input of shape ({self._m},), "
+                    f"got {type(raw).__name__}"
+                ) from None
+        if nu.shape != self._shape_u:
             if nu.size != self._m or nu.dtype == object:
                 raise InvalidArgumentError(
                     f"nominal(t, x) must return an input of shape ({self._m},), got shape {np.shape(raw)}"
@@ -281,14 +289,10 @@ class PathFollowingController:
                     "solver=None (the explicit law); give solver= (e.g. 'osqp')"
                 )
             nu = as_vector("nu", nu, self._m)
-        out = self.control(t, x, tau, nu)
-        if out.filter is None:
-            info = StepInfo.explicit(out.V, out.d, tau, out.tau_dot, out.z_e)
-        else:
-            info = StepInfo.from_outcome(
-                out.filter, self.solver, out.V, out.d, tau, out.tau_dot, out.z_e, out.nominal
-            )
-        return out.u, out.tau_dot, info
+        u, tau_dot, V, d, ze, nominal, out = self.control(t, x, tau, nu)
+        if out is None:
+            return u, tau_dot, StepInfo.explicit(V, d, tau, tau_dot, ze)
+        return u, tau_dot, StepInfo.from_outcome(out, self.solver, V, d, tau, tau_dot, ze, nominal)
 
     def tube(self, x, tau: float) -> tuple[float, float]:
         """``(V, d)`` at the state and path parameter: the state is in the safe tube iff ``V <= d``."""
