@@ -77,7 +77,7 @@ def test_vectorized_certificates_and_lie_derivatives_match_evaluate(system):
 
 
 def test_a_subclass_that_changes_the_scalar_maths_gets_it_batched_too():
-    """A user's subclass overriding evaluate / lie_derivatives is never served the parent's vectorized maths."""
+    """A subclass overriding evaluate or lie_derivatives is never served the parent's vectorized maths."""
 
     class Scaled(mn.QuadraticCertificate):
         def evaluate(self, x, ze):
