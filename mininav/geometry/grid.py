@@ -115,10 +115,38 @@ class OccupancyGrid(Obstacles):
     # ------------------------------------------------------------------ basics
     @classmethod
     def from_ros(cls, yaml_path, unknown: str = "occupied") -> OccupancyGrid:
-        """Load a ROS ``map_server`` map (YAML + PGM/PNG); see :func:`mininav.geometry.maps.load_ros`."""
-        from .maps import load_ros
+        """Load a ROS ``map_server`` map (YAML + PGM/PNG), exactly as map_server reads it.
 
-        return load_ros(yaml_path, unknown=unknown)
+        A cell is free only where map_server would publish 0 and occupied where
+        it would publish 100 (see :mod:`mininav.geometry.maps` for the modes,
+        ``negate`` and the thresholds); every other cell follows ``unknown``.
+
+        Parameters
+        ----------
+        yaml_path : str or path-like
+            The map's YAML file; its ``image`` is relative to it.
+        unknown : {"occupied", "free"}
+            What the unknown cells (and the space outside the map) are.  By
+            default occupied: a navigation library must not drive into the unknown.
+
+        Raises
+        ------
+        MapFileError
+            The YAML or the image does not exist (a ``FileNotFoundError`` and a ``ValueError``).
+        InvalidArgumentError
+            A missing or bad field, or an unreadable image; the message names the file.
+        """
+        from .maps import read_ros
+
+        if unknown not in _OUTSIDE:
+            raise InvalidArgumentError(f"unknown must be 'occupied' or 'free', got {unknown!r}")
+        m = read_ros(yaml_path)
+        known = (m.values == 0) | (m.values == 100)
+        occupied = (m.values == 100) | (~known if unknown == "occupied" else False)
+        grid = cls(occupied, m.resolution, m.origin, outside=unknown)
+        grid.source = m.source
+        grid.unknown_cells = int(np.count_nonzero(~known))
+        return grid
 
     def __len__(self) -> int:
         return self._n_occ + (1 if self.outside == "occupied" else 0)

@@ -16,8 +16,9 @@ pixel becomes what map_server would publish:
   is occupied, and any other value is neither.
 
 A cell is free only where map_server would write 0 and occupied where it
-would write 100.  Every other cell is *unknown* and follows ``unknown=``
-(occupied by default: a navigation library must not drive into the unknown).
+would write 100.  Every other cell is *unknown* and follows ``unknown=`` of
+:meth:`mininav.OccupancyGrid.from_ros` (occupied by default: a navigation library
+must not drive into the unknown).
 Image row 0 is the top of the map.  Reading needs the ``maps`` extra
 (PyYAML and Pillow): ``pip install 'mininav[maps]'``.
 """
@@ -28,13 +29,13 @@ import errno
 import math
 import os
 from pathlib import Path as _FsPath
+from typing import NamedTuple
 
 import numpy as np
 
 from ..errors import InvalidArgumentError, MapFileError
-from .grid import OccupancyGrid
 
-__all__ = ["load_ros", "write_ros", "ros_values"]
+__all__ = ["RosMap", "read_ros", "write_ros", "ros_values"]
 
 _MODES = ("trinary", "scale", "raw")
 
@@ -100,17 +101,32 @@ def ros_values(
     return out
 
 
-def load_ros(yaml_path, unknown: str = "occupied") -> OccupancyGrid:
-    """Read a ROS map_server map (YAML + PGM/PNG) as an :class:`OccupancyGrid`.
+class RosMap(NamedTuple):
+    """A map file as map_server publishes it.
 
-    Parameters
+    Attributes
     ----------
-    yaml_path : str or path-like
-        The map's YAML file.
-    unknown : {"occupied", "free"}
-        What a cell that map_server would publish as neither 0 nor 100
-        becomes (unknown, scale's 1..99, raw values other than 0 and 100), and
-        what the space outside the map is.
+    values : ndarray (rows, cols) of int16
+        100 occupied, 0 free, anything else neither (-1 unknown, 1..99 in scale mode, raw values);
+        row 0 at the bottom (the image's last row).
+    resolution : float
+        The side of a cell, in metres.
+    origin : ndarray (2,)
+        The lower-left corner of cell (0, 0), in metres.
+    source : str
+        The YAML's path.
+    """
+
+    values: np.ndarray
+    resolution: float
+    origin: np.ndarray
+    source: str
+
+
+def read_ros(yaml_path) -> RosMap:
+    """Read a ROS map_server map (YAML + PGM/PNG): what map_server would publish for each cell.
+
+    :meth:`mininav.OccupancyGrid.from_ros` builds the grid from it.
 
     Raises
     ------
@@ -121,8 +137,6 @@ def load_ros(yaml_path, unknown: str = "occupied") -> OccupancyGrid:
         an unknown mode, a non-zero yaw, a bad resolution), or an unreadable image;
         the message names the file.
     """
-    if unknown not in ("occupied", "free"):
-        raise InvalidArgumentError(f"unknown must be 'occupied' or 'free', got {unknown!r}")
     src = _FsPath(os.fspath(yaml_path))
     if not src.is_file():
         raise _missing(src, "map YAML file")
@@ -200,13 +214,7 @@ def load_ros(yaml_path, unknown: str = "occupied") -> OccupancyGrid:
         mode=mode,
         has_alpha=has_alpha,
     )[::-1]  # image row 0 is the top; grid row 0 is the bottom
-    occupied = values == 100
-    if unknown == "occupied":
-        occupied |= values != 0
-    grid = OccupancyGrid(occupied, resolution, (ox, oy), outside=unknown)
-    grid.source = os.fspath(src)
-    grid.unknown_cells = int(np.count_nonzero((values != 0) & (values != 100)))
-    return grid
+    return RosMap(np.ascontiguousarray(values), resolution, np.array([ox, oy]), os.fspath(src))
 
 
 def write_ros(yaml_path, cells, resolution: float, origin=(0.0, 0.0), *, image: str | None = None) -> _FsPath:
@@ -221,7 +229,7 @@ def write_ros(yaml_path, cells, resolution: float, origin=(0.0, 0.0), *, image: 
         Bool (True occupied) or ROS values (0 free, 100 occupied, -1 unknown),
         row 0 at the bottom.
     resolution, origin
-        As in :class:`OccupancyGrid`.
+        As in :class:`mininav.OccupancyGrid`.
 
     Returns
     -------
