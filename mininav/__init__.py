@@ -12,12 +12,14 @@ from ._aliases import install as _install_aliases
 from .controller import PathFollowingController
 from .errors import (
     ChatterWarning,
+    FallbackWarning,
     InfeasibleError,
     InvalidArgumentError,
     MapFileError,
     MininavError,
     MininavWarning,
     OutsideTubeWarning,
+    SimulationCheckWarning,
     SolverError,
     SolverNotInstalledError,
 )
@@ -65,6 +67,7 @@ __all__ = [
     "DoubleIntegrator",
     "ExtendedUnicycle",
     "ExtendedUnicycleCertificate",
+    "FallbackWarning",
     "Governor",
     "Inflated",
     "InfeasibleError",
@@ -87,6 +90,7 @@ __all__ = [
     "RadialLevel",
     "SafeLevel",
     "SampledLevel",
+    "SimulationCheckWarning",
     "SolverError",
     "SolverNotInstalledError",
     "StepInfo",

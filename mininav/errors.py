@@ -16,6 +16,8 @@ __all__ = [
     "MininavWarning",
     "OutsideTubeWarning",
     "ChatterWarning",
+    "FallbackWarning",
+    "SimulationCheckWarning",
 ]
 
 
@@ -66,4 +68,22 @@ class ChatterWarning(MininavWarning):
     """The continuous closed loop chattered, and part of it was simulated with a held input.
 
     See the ``rhs_budget`` argument of :func:`mininav.simulate`.
+    """
+
+
+class FallbackWarning(MininavWarning):
+    """Some control steps of a simulated run fell back to the explicit law.
+
+    The message gives the count and the most frequent reason codes
+    (:data:`mininav.info.REASONS`); :attr:`Trajectory.fallback_reasons` has them all.
+    """
+
+
+class SimulationCheckWarning(MininavWarning):
+    """A simulated run broke a promise of the closed loop, or its integrator failed.
+
+    :func:`mininav.simulate` re-checks every run: no collision between the
+    output samples, ``V <= d`` once the state entered the tube, ``tau``
+    monotone.  A broken promise sets ``Trajectory.success = False``; the message
+    names the promise and when it broke.
     """

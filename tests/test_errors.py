@@ -434,11 +434,7 @@ def _faulty_pd(kind: str, period: float = 0.5, width: float = 0.1):
 
 
 FAULTS = ["nan", "inf", "raise"]
-REASON = {
-    "nan": "nominal returned a non-finite input",
-    "inf": "nominal returned a non-finite input",
-    "raise": "nominal raised RuntimeError: sensor dropout",
-}
+REASON = {"nan": "nominal_nonfinite", "inf": "nominal_nonfinite", "raise": "nominal_raised"}
 
 
 @pytest.mark.parametrize("kind", FAULTS)
@@ -507,7 +503,7 @@ def test_solver_time_out_falls_back_and_is_counted():
     assert "fallback" in set(st) <= {"unchanged", "fallback"}  # the nominal meets the CLF row, or the law
     assert traj.fallback_count == int(np.sum(st == "fallback")) > 10
     assert sum(traj.fallback_reasons.values()) == traj.fallback_count
-    assert all(r.startswith("time limit exceeded") for r in traj.fallback_reasons)
+    assert set(traj.fallback_reasons) == {"time_limit"}
     for i in samples[st == "fallback"]:
         law = ctrl.certificate.law(traj.x[i], ctrl.path(float(traj.tau[i])))
         np.testing.assert_array_equal(traj.u[i], law)

@@ -196,21 +196,21 @@ class _Slow(Backend):
 
 
 FAULTS = {
-    "fault-raises": (_Raises, "solver raised RuntimeError: boom"),
-    "fault-none": (_ReturnsNone, r"no solution \(status no_solution\)"),
-    "fault-nan": (_ReturnsNaN, "non-finite solution"),
-    "fault-infeasible": (_Infeasible, "solver status primal_infeasible"),
-    "fault-misshapen": (_Misshapen, "misshapen solution"),
-    "fault-type": (_WrongType, "solver returned tuple, not a BackendResult"),
-    "fault-violates": (_Violates, "CLF row violated by"),
-    "fault-slow": (_Slow, r"time limit exceeded \(.* s > 0.001 s\)"),
+    "fault-raises": (_Raises, "solver raised RuntimeError: boom", "solver_raised"),
+    "fault-none": (_ReturnsNone, r"no solution \(status no_solution\)", "no_solution"),
+    "fault-nan": (_ReturnsNaN, "non-finite solution", "solution_nonfinite"),
+    "fault-infeasible": (_Infeasible, "solver status primal_infeasible", "solver_status"),
+    "fault-misshapen": (_Misshapen, "misshapen solution", "misshapen"),
+    "fault-type": (_WrongType, "solver returned tuple, not a BackendResult", "bad_result"),
+    "fault-violates": (_Violates, "CLF row violated by", "row_violated"),
+    "fault-slow": (_Slow, r"time limit exceeded \(.* s > 0.001 s\)", "time_limit"),
 }
 
 
 @pytest.fixture
 def faults():
     """The fault-injection backends, registered for one test and removed afterwards."""
-    for name, (cls, _) in FAULTS.items():
+    for name, (cls, *_) in FAULTS.items():
         register_backend(name, cls)
     yield FAULTS
     for name in FAULTS:
@@ -224,7 +224,7 @@ def di_scene():
 
 @pytest.mark.parametrize("name", list(FAULTS))
 def test_fault_falls_back_to_the_explicit_law(name, di_scene, faults):
-    reason = faults[name][1]
+    _, reason, code = faults[name]
     opts = dict(time_limit=1e-3) if name == "fault-slow" else {}
     ctrl = di_scene.controller(solver=name, nominal=di_scene.nominal(), **opts)
     # One step where the PD nominal violates the row: the fallback is the explicit law, recorded in StepInfo.
@@ -234,14 +234,16 @@ def test_fault_falls_back_to_the_explicit_law(name, di_scene, faults):
     import re
 
     assert re.search(reason, info.reason), info.reason
+    assert info.code == code and code in mn.info.REASONS
     np.testing.assert_array_equal(u, ctrl.certificate.law(x, ctrl.path(0.5)))
     # The closed loop goes on, with every fallback counted on the Trajectory.  Switching between
     # the nominal and the explicit law is discontinuous, so run it as a digital controller
     # (zero-order hold): an adaptive integrator would grind on the switching surface.
-    traj = mn.simulate(ctrl, di_scene.x0, t_final=1.0, dt=0.01)
+    with pytest.warns(mn.FallbackWarning, match=rf"fell back to the explicit law; top reasons: {code} \("):
+        traj = mn.simulate(ctrl, di_scene.x0, t_final=1.0, dt=0.01)
     assert traj.success and traj.t[-1] == pytest.approx(1.0)
     assert traj.fallback_count > 0
-    assert all(re.search(reason, r) for r in traj.fallback_reasons)
+    assert set(traj.fallback_reasons) == {code}
     assert traj.fallback.any() and set(traj.status[traj.fallback]) == {"fallback"}
     assert traj.min_clearance > 0
 

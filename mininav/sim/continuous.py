@@ -12,7 +12,8 @@ import numpy as np
 from scipy.integrate import OdeSolver, solve_ivp
 
 from .._validation import as_vector, positive
-from ..errors import ChatterWarning, InvalidArgumentError, OutsideTubeWarning
+from ..errors import ChatterWarning, InvalidArgumentError, OutsideTubeWarning, SimulationCheckWarning
+from .checks import check_promises, warn_broken, warn_fallbacks
 from .loop import ClosedLoop
 from .sampled import simulate_sampled
 from .trajectory import Trajectory
@@ -38,6 +39,7 @@ def simulate(
     window: float = 5.0,
     rhs_budget: int = 20000,
     hold_dt: float = 1e-3,
+    check_dt: float | None = 1e-3,
 ) -> Trajectory:
     """Simulate the closed loop (19) from ``x0``, ``tau(0) = tau0``, on ``[0, t_final]``.
 
@@ -71,12 +73,23 @@ def simulate(
         :class:`~mininav.ChatterWarning` is issued, and the window is listed
         in :attr:`Trajectory.held_windows`.  Ordinary runs of the shipped
         scenes use at most ~2000 calls per second of simulated time.
+    check_dt : float or None
+        Step [s] of the finer grid on which the clearance is also checked
+        between the output samples (the integrator's dense output; every hold
+        of a held window).  None: the samples only.
 
     Warns
     -----
     OutsideTubeWarning
         ``x0`` lies outside the safe tube; the governor then waits until the
         state enters it (Fig. 3 starts so).
+    FallbackWarning
+        Some control steps fell back to the explicit law (the count and the
+        top reason codes).
+    SimulationCheckWarning
+        The run broke a promise of the closed loop (a collision, also between
+        samples; ``V > d`` after entering the tube; ``tau`` decreasing), or the
+        integrator failed; ``success`` is then False.
     """
     if not hasattr(controller, "control"):
         raise InvalidArgumentError(
@@ -108,6 +121,7 @@ def simulate(
     calls = [0]
     window = positive("window", window)
     hold_dt = positive("hold_dt", hold_dt)
+    check_dt = None if check_dt is None else positive("check_dt", check_dt)
     if isinstance(rhs_budget, bool) or not isinstance(rhs_budget, (int, np.integer)) or rhs_budget < 100:
         raise InvalidArgumentError(f"rhs_budget must be an integer >= 100, got {rhs_budget!r}")
 
@@ -119,7 +133,7 @@ def simulate(
         out = control(t, x, y[n])
         res = out.filter
         if res is not None and res.fallback:
-            reasons[res.reason] += 1
+            reasons[res.code] += 1
         dy = np.empty(n + 1)
         dy[:n] = f(x) + g(x) @ out.u
         dy[n] = out.tau_dot
@@ -133,10 +147,17 @@ def simulate(
     limit = [math.inf]
     y = np.append(x0, tau0)
     T_out, Y_out, held = [], [], []
+    dense: list = []  # (ta, tb, solution) per window, for the clearance between samples
     success, message = True, "reached t_final"
     skip, backoff = 0, 1
     edges = np.append(np.arange(0.0, t_final, window), t_final)
     for ta, tb in zip(edges[:-1], edges[1:], strict=True):
+        if not np.all(np.isfinite(y)):
+            success, message = (
+                False,
+                f"the integrator failed before t = {ta:.6g} s: the state left the floats",
+            )
+            break
         last = tb >= t_final
         te = t_eval[(t_eval >= ta) & ((t_eval <= tb) if last else (t_eval < tb))]
         sol = None
@@ -152,28 +173,39 @@ def simulate(
                     rtol=rtol,
                     atol=atol,
                     max_step=max_step,
+                    dense_output=check_dt is not None,
                 )
             except _Chatter:
                 sol = None
             limit[0] = math.inf
         if sol is None:
-            Ys, y = _hold_window(controller, y, ta, tb, te, hold_dt, reasons)
+            Ys, y, fine = _hold_window(controller, y, ta, tb, te, hold_dt, reasons)
             held.append((float(ta), float(tb)))
+            dense.append(fine)
             skip, backoff = (backoff, backoff * 2) if skip == 0 else (skip - 1, backoff)
             T_out.append(te)
             Y_out.append(Ys)
             continue
         backoff = 1
         if not sol.success:
-            success, message = False, str(sol.message)
-            keep = sol.t <= sol.t[-1] if len(sol.t) else slice(0, 0)
-            T_out.append(sol.t[keep])
-            Y_out.append(sol.y.T[keep])
+            success = False
+            message = f"the integrator failed in [{ta:.6g}, {tb:.6g}] s: {sol.message}"
+            if len(sol.t):  # the samples it reached (none when it failed before the first)
+                T_out.append(sol.t)
+                Y_out.append(np.asarray(sol.y).T)
             break
         k = len(te)
         T_out.append(sol.t[:k])
         Y_out.append(sol.y.T[:k])
+        if sol.sol is not None:
+            dense.append((ta, tb, sol.sol))
         y = sol.y[:, -1].copy()
+        if not np.all(np.isfinite(y)):
+            success, message = (
+                False,
+                f"the integrator failed in [{ta:.6g}, {tb:.6g}] s: the state left the floats",
+            )
+            break
     if held:
         warnings.warn(
             f"the closed loop chattered (over {rhs_budget} right-hand-side calls in a {window:g} s window) "
@@ -185,7 +217,35 @@ def simulate(
         )
     t = np.concatenate(T_out) if T_out else np.zeros(0)
     Y = np.vstack(Y_out) if Y_out else np.zeros((0, n + 1))
-    return _assemble(controller, t, Y, reasons, calls[0], success, message, start, held=tuple(held))
+    finite = np.all(np.isfinite(Y), axis=1)
+    if not finite.all():  # keep the rows before the state left the floats
+        k = int(np.argmin(finite))
+        t, Y = t[:k], Y[:k]
+        success = False
+    fine_t, fine_clr = _between_samples(controller, dense, check_dt)
+    traj = _assemble(
+        controller,
+        t,
+        Y,
+        reasons,
+        calls[0],
+        success,
+        message,
+        start,
+        held=tuple(held),
+        fine=(fine_t, fine_clr),
+    )
+    if not traj.success and not traj.broken:
+        warnings.warn(
+            f"simulate did not reach t_final: {traj.message}. Inputs this large or this fast usually mean "
+            "a nominal the filter cannot bound (its one row does not limit |u|): give bounds=, or simulate "
+            "the sampled loop, mininav.simulate(ctrl, x0, t_final, dt=...).",
+            SimulationCheckWarning,
+            stacklevel=2,
+        )
+    warn_broken(list(traj.broken), "continuous")
+    warn_fallbacks(Counter(traj.fallback_reasons))
+    return traj
 
 
 class _Chatter(Exception):
@@ -206,6 +266,7 @@ def _hold_window(controller, y, ta, tb, te, hold_dt, reasons):
     loop.reset(float(y[n]))
     x = y[:n].copy()
     out = np.empty((len(te), n + 1))
+    fine = []  # (t, x) at every hold, for the clearance between samples
     j = 0
     steps = max(1, int(round((tb - ta) / hold_dt)))
     h = (tb - ta) / steps
@@ -217,6 +278,7 @@ def _hold_window(controller, y, ta, tb, te, hold_dt, reasons):
         if k == steps:
             break
         u = loop.act(t, x).u
+        fine.append(np.append(t, x))
         sub = 0.5 * h
         for _ in range(2):
             k1 = f(x) + g(x) @ u
@@ -226,13 +288,49 @@ def _hold_window(controller, y, ta, tb, te, hold_dt, reasons):
             x = x + (sub / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         loop.advance(h)
     reasons.update(loop.fallbacks)
-    return out, np.append(x, loop.tau)
+    return out, np.append(x, loop.tau), (ta, tb, np.array(fine))
+
+
+def _between_samples(controller, dense, check_dt):
+    """``(times, clearance)`` on a grid of step ``check_dt`` inside the integrated windows."""
+    obstacles = controller.obstacles
+    if check_dt is None or not dense or len(obstacles) == 0:
+        return None, None
+    n = controller.system.n
+    T, X = [], []
+    for ta, tb, sol in dense:
+        if isinstance(sol, np.ndarray):  # a held window: the state at every hold
+            if len(sol):
+                T.append(sol[:, 0])
+                X.append(sol[:, 1 : n + 1])
+            continue
+        tf = np.arange(ta, tb, check_dt)
+        if len(tf):
+            T.append(tf)
+            X.append(np.asarray(sol(tf))[:n].T)
+    if not T:
+        return None, None
+    Xf = np.vstack(X)
+    ok = np.all(np.isfinite(Xf), axis=1)
+    Tf = np.concatenate(T)[ok]
+    return Tf, np.asarray(obstacles.distance(controller.system.h_batch(Xf[ok])), dtype=float)
 
 
 def _assemble(
-    controller, t, Y, reasons, rhs_calls, success, message, start, u=None, mode="continuous", held=()
+    controller,
+    t,
+    Y,
+    reasons,
+    rhs_calls,
+    success,
+    message,
+    start,
+    u=None,
+    mode="continuous",
+    held=(),
+    fine=(None, None),
 ):
-    """Evaluate the controller at every sample and pack a :class:`Trajectory`."""
+    """Evaluate the controller at every sample, check the run's promises, and pack a :class:`Trajectory`."""
     system = controller.system
     n, m = system.n, system.m
     X, tau = Y[:, :n], Y[:, n]
@@ -255,6 +353,11 @@ def _assemble(
             status[i], fb[i], st[i] = res.status, res.fallback, res.solve_time
     Z = system.h_batch(X)
     clearance = controller.obstacles.distance(Z) if len(controller.obstacles) else np.full(N, np.inf)
+    fine_t, fine_clr = fine
+    broken = check_promises(t, V, D, tau, clearance, fine_t, fine_clr)
+    if broken:
+        success = False
+        message = f"{message}; broken: {', '.join(b.promise for b in broken)}"
     return Trajectory(
         t=t,
         x=X,
@@ -277,4 +380,6 @@ def _assemble(
         path_length=controller.path.length,
         mode=mode,
         held_windows=held,
+        between_clearance=float(np.min(fine_clr)) if fine_clr is not None and len(fine_clr) else math.inf,
+        broken=tuple(broken),
     )

@@ -34,7 +34,7 @@ class ClosedLoop:
     last : ControlOutcome or None
         The outcome of the latest :meth:`act`.
     fallbacks : collections.Counter
-        Fallbacks since :meth:`reset`, by reason.
+        Fallbacks since :meth:`reset`, by reason code (:data:`mininav.info.REASONS`).
     """
 
     def __init__(self, controller) -> None:
@@ -60,7 +60,7 @@ class ClosedLoop:
         out = self._control(t, x, self.tau, nu)
         f = out.filter
         if f is not None and f.fallback:
-            self.fallbacks[f.reason] += 1
+            self.fallbacks[f.code] += 1
         self.last = out
         return out
 

@@ -58,6 +58,7 @@ from scipy.integrate import solve_ivp
 
 from .._validation import as_vector, positive
 from ..model.systems import LinearSystem
+from .checks import check_promises, warn_broken, warn_fallbacks
 from .loop import ClosedLoop
 from .trajectory import Trajectory
 
@@ -245,7 +246,13 @@ def simulate_sampled(
     Z = system.h_batch(X)
     obstacles = controller.obstacles
     clearance = obstacles.distance(Z) if len(obstacles) else np.full(len(t), np.inf)
-    return Trajectory(
+    # V <= d is promised at the sampling instants t_k = k dt (the first row of each hold).
+    instants = np.flatnonzero(np.isclose(t / dt, np.round(t / dt), rtol=0.0, atol=1e-9) | (t == t_final))
+    broken = check_promises(t, V, D, tau_arr, clearance, tube_rows=instants)
+    if broken:
+        success = False
+        message = f"{message}; broken: {', '.join(b.promise for b in broken)}"
+    traj = Trajectory(
         t=t,
         x=X,
         z=Z,
@@ -266,4 +273,8 @@ def simulate_sampled(
         endpoint=controller.path.endpoint.copy(),
         path_length=controller.path.length,
         mode="sampled",
+        broken=tuple(broken),
     )
+    warn_broken(broken, "sampled")
+    warn_fallbacks(reasons)
+    return traj

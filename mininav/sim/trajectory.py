@@ -37,13 +37,14 @@ class Trajectory:
         Backend time at each sample [s].
     fallback_count : int
         Fallbacks over every controller call of the run (integrator stages
-        included), with ``fallback_reasons`` counting them by reason.
+        included), with ``fallback_reasons`` counting them by reason code
+        (:data:`mininav.info.REASONS`).
     rhs_calls : int
         Right-hand-side evaluations of the integrator.
     wall_time : float
         Seconds for the whole simulation (integration and sampling).
     success : bool
-        The integrator reached ``t_final``.
+        The integrator reached ``t_final`` and the run broke no promise (:attr:`broken`).
     message : str
         The integrator's message.
     endpoint : ndarray (p,)
@@ -52,6 +53,14 @@ class Trajectory:
         ``T``.
     mode : str
         ``"continuous"``, or ``"sampled"`` for ``simulate(..., dt=...)``.
+    between_clearance : float
+        The smallest clearance on the finer check grid between the samples
+        (``check_dt`` of :func:`simulate`; ``inf`` where none was checked).
+        :attr:`min_clearance` includes it.
+    broken : tuple of BrokenPromise
+        The promises of the closed loop the run broke (no collision, ``V <= d``
+        after entry, ``tau`` monotone; see :mod:`mininav.sim.checks`); empty
+        for a sound run.  Any entry sets ``success`` to False.
     held_windows : tuple of (float, float)
         Time windows of a continuous run where the closed loop chattered and
         was integrated with a 1 kHz zero-order hold instead (see
@@ -79,6 +88,8 @@ class Trajectory:
     path_length: float = float("nan")
     mode: str = "continuous"
     held_windows: tuple = ()
+    between_clearance: float = float("inf")
+    broken: tuple = ()
 
     @property
     def error(self) -> np.ndarray:
@@ -92,8 +103,9 @@ class Trajectory:
 
     @property
     def min_clearance(self) -> float:
-        """The smallest signed distance to the obstacles over the run."""
-        return float(np.min(self.clearance))
+        """The smallest signed distance to the obstacles over the run, between the samples too."""
+        rows = float(np.min(self.clearance)) if len(self.clearance) else float("inf")
+        return min(rows, self.between_clearance)
 
     def time_to_goal(self, tol: float = 0.01) -> float:
         """First time with ``|z - s*| < tol`` (``nan`` if never)."""
