@@ -472,3 +472,12 @@ def test_polygon_batches_through_the_buckets_match_the_reference():
     ref = polygon_exact(polys, Z)
     out = ref > 0
     assert np.all(d[out] <= ref[out] + 1e-12) and np.all(np.abs(d - ref) <= 1.5e-4)
+
+
+def test_many_circles_answer_a_scalar_query_through_buckets_exactly():
+    rng = np.random.default_rng(9)
+    c = mn.Circles(rng.uniform(0, 20, size=(300, 2)), rng.uniform(0.05, 1.0, 300))
+    assert c._buckets is not None
+    Z = rng.uniform(-3, 23, size=(3000, 2))
+    ref = np.min(np.linalg.norm(Z[:, None] - c.centers[None], axis=2) - c.radii[None], axis=1)
+    assert np.allclose([c.distance(z) for z in Z], ref, atol=1e-12, rtol=0)

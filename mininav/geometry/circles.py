@@ -51,6 +51,36 @@ class Circles(Obstacles):
             if self.dim == 2 and 0 < len(self.radii) <= 32
             else None
         )
+        # Many planar circles: a bucket grid, each bucket with the circles that can be nearest in it.
+        self._buckets = self._build_buckets() if self.dim == 2 and len(self.radii) > 32 else None
+
+    def _build_buckets(self):
+        """Per bucket of a uniform grid over the discs (grown by two buckets), the discs whose signed
+        distance at the bucket's centre is within one bucket diagonal of the smallest: every disc
+        that can be nearest to a point of the bucket (exact; crowded buckets keep None)."""
+        n = len(self.radii)
+        lo = np.min(self.centers - self.radii[:, None], axis=0)
+        hi = np.max(self.centers + self.radii[:, None], axis=0)
+        size = math.sqrt(max(float(np.prod(np.maximum(hi - lo, 1e-9))), 1e-12) / (4.0 * n))
+        lo, hi = lo - 2 * size, hi + 2 * size
+        nx, ny = (int(v) for v in np.ceil((hi - lo) / size))
+        if nx * ny > 200_000:
+            return None
+        cx = lo[0] + (np.arange(nx) + 0.5) * size
+        cy = lo[1] + (np.arange(ny) + 0.5) * size
+        C = np.column_stack([np.repeat(cx, ny), np.tile(cy, nx)])
+        circles = list(zip(self._cx.tolist(), self._cy.tolist(), self.radii.tolist(), strict=True))
+        buckets: list = []
+        step = max(1, 2_000_000 // n)
+        for k in range(0, len(C), step):
+            c = C[k : k + step]
+            D = np.hypot(c[:, :1] - self._cx[None], c[:, 1:] - self._cy[None]) - self.radii[None]
+            near = D <= D.min(axis=1, keepdims=True) + math.sqrt(2.0) * size + 1e-12
+            for row in near:
+                idx = np.flatnonzero(row)
+                buckets.append([circles[i] for i in idx.tolist()] if len(idx) <= 48 else None)
+        self._grid = (float(lo[0]), float(lo[1]), size, nx, ny)
+        return buckets
 
     def __len__(self) -> int:
         return len(self.radii)
@@ -71,6 +101,21 @@ class Circles(Obstacles):
                     best = v
             if best < math.inf:  # else z is not finite: the checks below say so
                 return best
+        if self._buckets is not None and type(z) is np.ndarray and z.shape == (2,):
+            z0, z1 = z.tolist()
+            x0, y0, size, nx, ny = self._grid
+            if math.isfinite(z0 + z1):
+                ix, iy = int((z0 - x0) // size), int((z1 - y0) // size)
+                if 0 <= ix < nx and 0 <= iy < ny:
+                    bucket = self._buckets[ix * ny + iy]
+                    if bucket is not None:
+                        best = math.inf
+                        hypot = math.hypot
+                        for cx, cy, r in bucket:
+                            v = hypot(cx - z0, cy - z1) - r
+                            if v < best:
+                                best = v
+                        return best
         z = np.asarray(z, dtype=float)
         if z.shape[-1] != self.dim:
             raise InvalidArgumentError(f"z must have {self.dim} coordinates per point, got shape {z.shape}")
