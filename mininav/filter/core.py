@@ -277,10 +277,11 @@ class MinimallyInvasiveFilter:
 
     def _degenerate(self, nl, b, scale, u_ze) -> FilterOutcome:
         """``L_g V = 0``: the row ``0 u <= b`` holds for every input, or for none (Remark 5)."""
+        lbl, ubl = self._lbl, self._ubl
         u = (
             nl
-            if self.lb is None
-            else [min(max(v, lo), hi) for v, lo, hi in zip(nl, self._lbl, self._ubl, strict=False)]
+            if lbl is None or ubl is None
+            else [min(max(v, lo), hi) for v, lo, hi in zip(nl, lbl, ubl, strict=False)]
         )
         if vacuous(b, self.rtol, scale):
             return FilterOutcome(np.array(u), "vacuous", False, False, None, None, 0.0, 0.0, -b, 0)
@@ -336,11 +337,12 @@ class MinimallyInvasiveFilter:
         if not (inv_na < _INF and _isfinite(bh)):  # |L_g V| so small that the row overflows
             return self._degenerate(nl, b, scale, u_ze)
         viol = (sum(map(_mul, lg, nl)) - b) * inv_na
-        lbl = self._lbl
+        lbl, ubl = self._lbl, self._ubl
         if viol <= 0.0 and (lbl is None or self._in_box(nl)):
             return FilterOutcome(nu.copy(), "unchanged", False, False, None, None, 0.0, 0.0, viol, 0)
         nnorm = _hypot(*nl)
         t0 = _perf()
+        it: int | None
         if self._closed:  # the exact projection, inline (no bounds, no slack by construction)
             c = viol * inv_na
             ul = [v - c * w for v, w in zip(nl, lg, strict=False)]
@@ -357,9 +359,10 @@ class MinimallyInvasiveFilter:
                 g0[i] = lg[i] * inv_na
             h[0] = bh * inv
             lb = ub = None
-            if lbl is not None:
-                lb = np.multiply(self._blb, inv, out=self._lbs)
-                ub = np.multiply(self._bub, inv, out=self._ubs)
+            blb, bub = self._blb, self._bub
+            if blb is not None and bub is not None and lbl is not None:
+                lb = np.multiply(blb, inv, out=self._lbs)
+                ub = np.multiply(bub, inv, out=self._ubs)
             try:
                 res = self._solve(q, self._G, h, lb, ub)
             except Exception as exc:  # any backend fault falls back (or raises in strict mode)
@@ -402,8 +405,10 @@ class MinimallyInvasiveFilter:
             return self._fallback("solver_status", u_ze, dt, residual, it, status=status)
         if residual > tol:
             return self._fallback("row_violated", u_ze, dt, residual, it, residual=residual, tol=tol)
-        if lbl is not None and not all(
-            lo - tol <= v <= hi + tol for v, lo, hi in zip(ul, lbl, self._ubl, strict=False)
+        if (
+            lbl is not None
+            and ubl is not None
+            and not all(lo - tol <= v <= hi + tol for v, lo, hi in zip(ul, lbl, ubl, strict=False))
         ):
             return self._fallback("bounds_violated", u_ze, dt, residual, it, u=ul)
         if slack < -tol:

@@ -99,7 +99,7 @@ class Polygons(Obstacles):
         self._npoly = len(polys)
         self._buckets: Any = self._build_buckets() if self.n_edges >= _BUCKETS_FROM else None
 
-    def _build_buckets(self):
+    def _build_buckets(self) -> list | None:
         """A uniform grid of buckets over the polygons' box (grown by two buckets), for the scalar query.
 
         Each bucket keeps every edge that can be nearest to a point in it (those within

@@ -176,7 +176,7 @@ class LinearSystem(ControlAffineSystem):
         C = as_matrix("C", C, (None, n))
         self.A, self.B, self.C = A.copy(), B.copy(), C.copy()
         m, p = B.shape[1], C.shape[0]
-        self.R = R * np.eye(m) if np.isscalar(R) else as_matrix("R", R, (m, m))
+        self.R = float(np.asarray(R)) * np.eye(m) if np.ndim(R) == 0 else as_matrix("R", R, (m, m))
         self.Q = np.eye(n) if Q is None else as_matrix("Q", Q, (n, n))
         super().__init__(
             f=lambda x: self.A @ x,

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..._validation import as_vector
+from ..systems import ControlAffineSystem
 
 __all__ = ["Certificate"]
 
@@ -37,7 +38,7 @@ class Certificate:
         ``S`` when ``eta_ze(q) = (q - ze)' S (q - ze)`` exactly.
     """
 
-    system = None
+    system: ControlAffineSystem | None = None
     certified: bool = True
     quadratic_form: np.ndarray | None = None
 

@@ -43,6 +43,10 @@ class QuadraticCertificate(Certificate):
         ``Q + K' R K``, so that ``Vdot = -e' W e`` along the law; computed when omitted.
     """
 
+    #: The LQR weights, when built by :meth:`lqr` (None otherwise).
+    Q: np.ndarray | None = None
+    R: np.ndarray | None = None
+
     def __init__(self, system, P, K, W=None) -> None:
         A, B, C = system.A, system.B, system.C
         n, m, p = system.n, system.m, system.p
