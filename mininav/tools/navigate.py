@@ -4,7 +4,7 @@
     mininav navigate map.yaml --start 1 1 --goal 8 4   # a ROS map_server map
     mininav navigate map.yaml --start 1 1 --goal 8 4 --system extended_unicycle --plot run.png
 
-The run is judged as the acceptance checks judge it: the goal reached to the
+The run is judged by what a navigation user needs: the goal reached to the
 tolerance (0.01 m for the double integrator, 0.05 m for the extended
 unicycle) within ``30 + 5 L`` or ``300 + 20 L`` seconds for a path of
 length ``L``, and a positive clearance all along.
