@@ -22,9 +22,22 @@ def _zbar(e1, e2, c, s):
     return -(c * e1 + s * e2), s * e1 - c * e2
 
 
+def _p3(v):
+    """``v**3``: ``pow`` on scalars (as always), two products on arrays (numpy's power is ~100x slower)."""
+    return v * v * v if type(v) is np.ndarray else v**3
+
+
+def _p4(v):
+    """``v**4``, the same way as :func:`_p3`."""
+    if type(v) is np.ndarray:
+        v2 = v * v
+        return v2 * v2
+    return v**4
+
+
 def _unicycle_V(b1, b2):
     """``V = 1/2 zb' P1 zb + 1/4 zb1^4 + 1/4 zb2^4`` (eq. 12 with E4's squares)."""
-    return 0.5 * (b1 * b1 + 2.0 * b1 * b2 + 2.0 * b2 * b2) + 0.25 * (b1**4 + b2**4)
+    return 0.5 * (b1 * b1 + 2.0 * b1 * b2 + 2.0 * b2 * b2) + 0.25 * (_p4(b1) + _p4(b2))
 
 
 def _unicycle_pair(e1, e2, c, s, gain):
@@ -34,10 +47,10 @@ def _unicycle_pair(e1, e2, c, s, gain):
     ``[p1, p2, theta]``.  Plain arithmetic: one state or many rows alike.
     """
     b1, b2 = _zbar(e1, e2, c, s)
-    g1 = b1 + b2 + b1**3
-    g2 = b1 + 2.0 * b2 + b2**3
+    g1 = b1 + b2 + _p3(b1)
+    g2 = b1 + 2.0 * b2 + _p3(b2)
     grad = (-(c * g1 - s * g2), -(s * g1 + c * g2), g1 * b2 - g2 * b1)
-    u = (gain * (b1 * b2 * b2 + 1.25 * b1**3 + b2**3), gain * b1 * b2)
+    u = (gain * (b1 * b2 * b2 + 1.25 * _p3(b1) + _p3(b2)), gain * b1 * b2)
     return _unicycle_V(b1, b2), grad, u
 
 
@@ -48,11 +61,11 @@ def _extended_pair(e1, e2, c, s, v, w, gain, k, certified):
     backstepping one, or the printed one when ``certified`` is False.
     """
     b1, b2 = _zbar(e1, e2, c, s)
-    u1 = gain * (b1 * b2 * b2 + 1.25 * b1**3 + b2**3)
+    u1 = gain * (b1 * b2 * b2 + 1.25 * _p3(b1) + _p3(b2))
     u2 = gain * b1 * b2
     e1, e2 = v - u1, w - u2
-    g1 = b1 + b2 + b1**3
-    g2 = b1 + 2.0 * b2 + b2**3
+    g1 = b1 + b2 + _p3(b1)
+    g2 = b1 + 2.0 * b2 + _p3(b2)
     # Jacobian of (u1, u2) with respect to zb.
     j11 = gain * (b2 * b2 + 3.75 * b1 * b1)
     j12 = gain * (2.0 * b1 * b2 + 3.0 * b2 * b2)
@@ -141,6 +154,23 @@ class _UnicycleEta:
         """The heading-free level of NOTES E6 (``d_rot``)."""
         return unicycle_radial_level(r)
 
+    def box_level(self, ze, lb, ub):
+        """The level below which the law stays in ``[lb, ub]`` (:func:`unicycle_box_level`; ``u_e = 0``).
+
+        Computed once per box and cached: it does not depend on ``ze``.
+        """
+        key = (tuple(np.asarray(lb, dtype=float).tolist()), tuple(np.asarray(ub, dtype=float).tolist()))
+        cache = self.__dict__.setdefault("_box_cache", {})
+        if key not in cache:
+            margin = np.minimum(np.asarray(ub, dtype=float), -np.asarray(lb, dtype=float))
+            extended = isinstance(self, ExtendedUnicycleCertificate)
+            cache[key] = (
+                0.0
+                if extended and not self.certified
+                else unicycle_box_level(margin, extended, self.gain, getattr(self, "k", 1.0))
+            )
+        return cache[key]
+
 
 class UnicycleCertificate(_UnicycleEta, Certificate):
     """The kinematic unicycle pair: V of eq. (12) (NOTES E4) and the law (13).
@@ -148,6 +178,8 @@ class UnicycleCertificate(_UnicycleEta, Certificate):
     ``V = 1/2 zb' P1 zb + 1/4 zb1^4 + 1/4 zb2^4`` with ``zb = -R(theta)'(z - ze)``
     and ``u = gain [zb1 zb2^2 + 5/4 zb1^3 + zb2^3, zb1 zb2]`` (the paper uses gain 20).
     """
+
+    certified = True  # by its maths: eq. (8) with alpha3 of Example 4 (NOTES E4)
 
     def __init__(self, gain: float = 20.0) -> None:
         self.system = Unicycle()
