@@ -21,6 +21,7 @@ from .geometry import Obstacles, Path
 from .governor import Governor
 from .info import ControlOutcome, FilterOutcome, StepInfo
 from .safety import make_safe_level
+from .sampled_design import SampledDesign
 
 __all__ = ["PathFollowingController"]
 
@@ -74,6 +75,10 @@ class PathFollowingController:
         the unrelaxed QP of Remark 5.
     floor_rate : float
         Rate [1/s] of the relaxation (default 10).
+    dt : float, optional
+        The sampling period [s] the controller is designed for, under a
+        zero-order hold: safe *between* samples (Concepts, "Sampled data";
+        :meth:`for_period`).  None (default): continuous time.
 
     Raises
     ------
@@ -96,6 +101,7 @@ class PathFollowingController:
         alpha3="sigma",
         sigma: float = 0.5,
         bounds=None,
+        dt: float | None = None,
         slack: float | None = None,
         rtol: float = 1e-6,
         time_limit: float | None = None,
@@ -105,6 +111,8 @@ class PathFollowingController:
         floor: float = 1e-4,
         floor_rate: float = 10.0,
     ) -> None:
+        # The arguments as given, for for_period() (a copy designed for another sampling period).
+        self._init_args = {k: v for k, v in locals().items() if k != "self"}
         if not isinstance(path, Path):
             raise InvalidArgumentError(f"path must be a mininav.Path, got {type(path).__name__}")
         if not isinstance(obstacles, Obstacles):
@@ -143,6 +151,12 @@ class PathFollowingController:
                 f"certificate is for a system with n={self.certificate.system.n}, "
                 f"got system with n={system.n}"
             )
+        #: The sampling period [s] the controller is designed for (None: continuous time).
+        self.dt = None if dt is None else positive("dt", dt)
+        self._design = None
+        if self.dt is not None:  # the DARE pair, the level with the motion between samples, ...
+            self._design = SampledDesign(system, path, obstacles, self.certificate, self.dt, safe_level)
+            self.certificate = self._design.certificate
         self.governor = Governor(c, path.length)
         self.c = self.governor.c
         if (
@@ -153,7 +167,11 @@ class PathFollowingController:
             raise InvalidArgumentError(
                 f"points_per_circle must be an integer >= 3, got {points_per_circle!r}"
             )
-        self.level = make_safe_level(self.certificate, obstacles, safe_level, points_per_circle)
+        self.level = (
+            make_safe_level(self.certificate, obstacles, safe_level, points_per_circle)
+            if self._design is None
+            else self._design.level
+        )
         self.nominal = nominal
         self.strict = bool(strict)
         self.solver = solver
@@ -182,6 +200,10 @@ class PathFollowingController:
         self._shape_u = (system.m,)
         self._evaluate = self.certificate.evaluate
         self.clearance = clearance
+        if self._design is not None:
+            self._design.floor = self._floor
+            self._design.sigma = self.filter.sigma if self.filter is not None else 1.0
+            self.control = self._control_held  # type: ignore[method-assign]
 
     def _nominal(self, t, x, u_ze):
         """``nu(t, x)``, checked.  Returns ``(nu, failure_code, failure_detail)``."""
@@ -252,6 +274,28 @@ class PathFollowingController:
         ``V < phi d``, else 0 (see ``floor`` in the class docstring; none without obstacles, d = inf)."""
         relax = self._floor * d - V
         return self._floor_rate * relax if 0.0 < relax < math.inf else 0.0
+
+    def _control_held(self, t: float, x: np.ndarray, tau: float, nu: np.ndarray | None = None):
+        """:meth:`control` of a controller designed for its period (``dt=h``): the continuous step, the
+        check of the held interval (a failed filtered input falls back, ``"hold_check_failed"``) and the
+        discrete governor; ``tau_dot = (tau_{k+1} - tau_k) / h`` is the rate to hold over the period."""
+        out = PathFollowingController.control(self, t, x, tau, nu)
+        assert self._design is not None
+        return self._design.finish(self.governor, self.level, x, tau, out)
+
+    def for_period(self, dt: float) -> PathFollowingController:
+        """A copy designed for the sampling period ``dt`` [s] (zero-order hold): safe between samples.
+
+        Same system, path, obstacles, certificate weights, bounds, nominal,
+        solver and options; the certificate of a linear plant comes from the
+        DARE of its ZOH model, the safe level covers the motion between
+        samples, and the governor steps in discrete time (Concepts, "Sampled
+        data").  Every sampled runner uses it for a controller built with
+        ``dt=None``.
+        """
+        kwargs = dict(self._init_args)
+        kwargs["dt"] = positive("dt", dt)
+        return PathFollowingController(**kwargs)
 
     def step(self, t: float, x, tau: float, nu=None) -> tuple[np.ndarray, float, StepInfo]:
         """One control step at time ``t`` [s], state ``x`` and path parameter ``tau``.

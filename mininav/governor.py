@@ -47,6 +47,25 @@ class Governor:
             raise InvalidArgumentError(f"{name} must lie in [0, 2T] = [0, {self._2T:.4g}], got {tau}")
         return tau
 
+    def step(self, tau: float, V: float, d: float, h: float, accept, tries: int = 12) -> float:
+        """``tau_{k+1}`` of the discrete-time governor of a controller designed for the period ``h``.
+
+        The largest ``tau`` in ``[tau_k, tau_k + h c (d - V)]`` (clipped to
+        ``2T``) that ``accept(tau)`` passes - the controller's test
+        ``V_{s(tau)}(x_{k+1}) <= d_h(s(tau))`` at the *predicted* next sample -
+        found by halving the step ``tries`` times; ``tau_k`` itself when none
+        passes (it passes whenever V does not increase over the hold).
+        """
+        top = self.advance(tau, self.rate(V, d, tau), h)
+        cand = top
+        for _ in range(tries):
+            if cand <= tau:
+                break
+            if accept(cand):
+                return cand
+            cand = tau + 0.5 * (cand - tau)
+        return tau
+
     def advance(self, tau, tau_dot: float, h):
         """``tau`` after holding the rate ``tau_dot`` for ``h`` seconds, clipped to ``[0, 2T]`` (Remark 4).
 

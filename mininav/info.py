@@ -30,6 +30,7 @@ REASONS: dict[str, str] = {
     "row_violated": "the QP backend's solution violates the CLF row",
     "bounds_violated": "the QP backend's solution violates the input bounds",
     "negative_slack": "the QP backend's slack is negative",
+    "hold_check_failed": "the filtered input failed the check of the held interval (sampled design, dt=)",
 }
 
 

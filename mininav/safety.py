@@ -29,7 +29,14 @@ import numpy as np
 from .errors import InvalidArgumentError
 from .geometry import Obstacles
 
-__all__ = ["SafeLevel", "RadialLevel", "QuadraticLevel", "SampledLevel", "make_safe_level"]
+__all__ = [
+    "SafeLevel",
+    "RadialLevel",
+    "SampledDataLevel",
+    "QuadraticLevel",
+    "SampledLevel",
+    "make_safe_level",
+]
 
 
 class SafeLevel:
@@ -74,6 +81,47 @@ class RadialLevel(SafeLevel):
         finite = dist < np.inf
         out[finite] = np.asarray(self.radial(np.maximum(dist[finite], 0.0)), dtype=float)
         return out
+
+
+class SampledDataLevel(RadialLevel):
+    """The level of a controller designed for its sampling period ``h``: the held interval stays clear.
+
+    ``d_h(z_e) = g(rho(dist(z_e, O)))``, a :class:`RadialLevel` (only the
+    obstacles' ``distance`` is used):
+
+    * linear plants: ``g(r) = s_h r^2`` with ``s_h`` the hold factor of
+      :class:`~mininav.model.discrete.DiscreteQuadraticCertificate` (the
+      output's ellipse over the whole held interval), ``rho(r) = r``;
+    * nonlinear plants: ``g`` the certificate's radial level, shrunk by the
+      output's travel within one hold (a Lipschitz margin, Breeden et al.
+      2022): ``rho(r)`` is the largest ``rho`` with ``rho + h vbar(rho) <= r``,
+      ``vbar`` a bound on ``|z'|`` on ``{V <= g(rho)}``, tabulated (``table``).
+
+    Parameters
+    ----------
+    radial : callable
+        ``g(r)``, increasing.
+    obstacles : Obstacles
+    dt : float
+        The period [s].
+    table : (r, rho) arrays, optional
+        The margin ``rho(r)``, increasing and concave (linear interpolation
+        never overstates it); beyond its end, its last value.  None: ``rho(r) = r``.
+    """
+
+    def __init__(self, radial, obstacles: Obstacles, dt: float, table=None) -> None:
+        self.dt = float(dt)
+        self.table = table
+        if table is None:
+            super().__init__(radial, obstacles)
+            return
+        r_tab, rho_tab = (np.asarray(a, dtype=float) for a in table)
+
+        def shrunk(r):
+            rho = np.interp(r, r_tab, rho_tab)
+            return radial(float(rho) if np.ndim(rho) == 0 else rho)
+
+        super().__init__(shrunk, obstacles)
 
 
 class QuadraticLevel(SafeLevel):

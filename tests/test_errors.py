@@ -495,12 +495,13 @@ def test_step_info_records_the_fallback():
 @pytest.mark.filterwarnings("ignore:The default value of raise_error:PendingDeprecationWarning")
 def test_solver_time_out_falls_back_and_is_counted():
     """A time limit no solve can meet: every step that needs the QP falls back to the explicit law."""
-    ctrl = SCENE.controller(solver="osqp", nominal=SCENE.nominal(), time_limit=1e-12)
-    traj = mn.simulate(ctrl, X0, 4.0, dt=0.05)
+    ctrl = SCENE.controller(solver="osqp", nominal=SCENE.nominal(), time_limit=1e-12, dt=0.05)
+    traj = mn.simulate(ctrl, X0, 4.0)  # the sampled loop of the controller's own period
     samples = np.arange(0, len(traj.t), 5)  # dt / sample_dt = 5 rows per hold; row 5k is t_k
     assert len(samples) == 81
     st = traj.status[samples]
-    assert "fallback" in set(st) <= {"unchanged", "fallback"}  # the nominal meets the CLF row, or the law
+    # the nominal meets the CLF row (scaled toward the law by the hold check: "modified"), or the law
+    assert "fallback" in set(st) <= {"unchanged", "modified", "fallback"}
     assert traj.fallback_count == int(np.sum(st == "fallback")) > 10
     assert sum(traj.fallback_reasons.values()) == traj.fallback_count
     assert set(traj.fallback_reasons) == {"time_limit"}

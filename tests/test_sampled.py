@@ -1,6 +1,9 @@
 """Sampled-data mode: zero-order hold of period dt, the plant integrated exactly between samples.
 
-The margin degrades with dt: measured on the paper scenes by
+Most tests here run *today's loop*: a controller designed for continuous time
+(dt=None) held over dt as given (``simulate_sampled(..., redesign=False)``),
+the negative control of tests/test_sampled_design.py, where the controller
+designed for its period is tested.  Its margin degrades with dt: measured on the paper scenes by
 ``python examples/sampled_dt.py`` (largest safe dt: DI explicit LQR 0.061 s,
 where the sampled LQR loses stability; DI filtered PD 0.118 s; EU explicit
 backstepping 0.561 s; EU filtered go-to-goal 0.0296 s; the table is in
@@ -17,16 +20,21 @@ import numpy as np
 import pytest
 
 import mininav as mn
+from mininav.sim import simulate_sampled
 
 DI_SCENE = mn.scenarios.paper("double_integrator")
 EU_SCENE = mn.scenarios.paper("extended_unicycle")
 
 
 def _run(scene, t_final, dt=None, **opts):
-    ctrl = scene.controller(**opts)
+    """The continuous loop (dt=None), or today's sampled loop: the dt=None controller held as given."""
+    design = opts.pop("dt_design", None)
+    ctrl = scene.controller(dt=design, **opts)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", mn.OutsideTubeWarning)
-        return ctrl, mn.simulate(ctrl, scene.x0, t_final, dt=dt)
+        if dt is None:
+            return ctrl, mn.simulate(ctrl, scene.x0, t_final)
+        return ctrl, simulate_sampled(ctrl, scene.x0, t_final, dt=dt, redesign=False)
 
 
 def _sample_rows(traj, per_hold):
@@ -62,7 +70,7 @@ def test_hold_is_exact_for_the_extended_unicycle():
 
 
 def test_inputs_and_tau_follow_the_controller_at_the_samples():
-    ctrl, traj = _run(DI_SCENE, 5.0, dt=0.02, solver="osqp", nominal=DI_SCENE.nominal())
+    ctrl, traj = _run(DI_SCENE, 5.0, dt=0.02, solver="osqp", nominal=DI_SCENE.nominal(), dt_design=0.02)
     rows = _sample_rows(traj, 2)
     for i in rows[::25]:
         u, tau_dot, info = ctrl.step(traj.t[i], traj.x[i], traj.tau[i])

@@ -30,6 +30,7 @@ REASON_DETAIL: dict[str, str] = {
     "row_violated": "CLF row violated by {residual:.3g} (tolerance {tol:.3g})",
     "bounds_violated": "input bounds violated: u = {u}",
     "negative_slack": "negative slack {slack:.3g}",
+    "hold_check_failed": "held interval check failed: {detail}",
 }
 assert REASON_DETAIL.keys() == REASONS.keys()
 

@@ -6,7 +6,7 @@ import math
 import time
 import warnings
 from collections import Counter
-from typing import Literal, get_args
+from typing import Any, Literal, get_args
 
 import numpy as np
 from scipy.integrate import OdeSolver, solve_ivp
@@ -14,11 +14,39 @@ from scipy.integrate import OdeSolver, solve_ivp
 from .._validation import as_vector, positive
 from ..errors import ChatterWarning, InvalidArgumentError, OutsideTubeWarning, SimulationCheckWarning
 from .checks import check_promises, warn_broken, warn_fallbacks
-from .loop import ClosedLoop
+from .loop import ClosedLoop, designed_for
 from .sampled import simulate_sampled
 from .trajectory import Trajectory
 
 __all__ = ["simulate"]
+
+
+class _Default:
+    """The default of a continuous-only option, so that an option given with ``dt=`` can be refused."""
+
+    def __init__(self, value) -> None:
+        self.value = value
+
+    def __repr__(self) -> str:
+        return repr(self.value)
+
+
+def _value(option) -> Any:
+    """An option's value: the one given, or its default."""
+    return option.value if isinstance(option, _Default) else option
+
+
+#: The defaults of the continuous-only options.
+_D_METHOD = _Default("LSODA")
+_D_RTOL = _Default(1e-7)
+_D_ATOL = _Default(1e-9)
+_D_MAX_STEP = _Default(0.05)
+_D_WINDOW = _Default(5.0)
+_D_RHS_BUDGET = _Default(20000)
+_D_HOLD_DT = _Default(1e-3)
+_D_CHECK_DT = _Default(1e-3)
+
+_CONTINUOUS_ONLY = ("method", "rtol", "atol", "max_step", "window", "rhs_budget", "hold_dt", "check_dt")
 
 _IvpMethod = Literal["LSODA", "RK45", "RK23", "DOP853", "Radau", "BDF"]
 _METHODS: tuple[_IvpMethod, ...] = get_args(_IvpMethod)
@@ -32,14 +60,14 @@ def simulate(
     tau0: float = 0.0,
     dt: float | None = None,
     sample_dt: float = 0.01,
-    method: _IvpMethod | type[OdeSolver] = "LSODA",
-    rtol: float = 1e-7,
-    atol: float = 1e-9,
-    max_step: float = 0.05,
-    window: float = 5.0,
-    rhs_budget: int = 20000,
-    hold_dt: float = 1e-3,
-    check_dt: float | None = 1e-3,
+    method: _IvpMethod | type[OdeSolver] = _D_METHOD,  # type: ignore[assignment]
+    rtol: float = _D_RTOL,  # type: ignore[assignment]
+    atol: float = _D_ATOL,  # type: ignore[assignment]
+    max_step: float = _D_MAX_STEP,  # type: ignore[assignment]
+    window: float = _D_WINDOW,  # type: ignore[assignment]
+    rhs_budget: int = _D_RHS_BUDGET,  # type: ignore[assignment]
+    hold_dt: float = _D_HOLD_DT,  # type: ignore[assignment]
+    check_dt: float | None = _D_CHECK_DT,  # type: ignore[assignment]
 ) -> Trajectory:
     """Simulate the closed loop (19) from ``x0``, ``tau(0) = tau0``, on ``[0, t_final]``.
 
@@ -53,11 +81,19 @@ def simulate(
         Initial path parameter (0).
     dt : float, optional
         Sampled-data mode: hold each input constant for ``dt`` [s] (a digital
-        controller with zero-order hold), see :mod:`mininav.sampled`.
-        None (default): continuous time, the controller inside the
-        right-hand side.
+        controller with zero-order hold), see :func:`mininav.sim.simulate_sampled`.
+        It runs the controller designed for ``dt``: the one given if its
+        ``dt`` matches, a copy (:meth:`~mininav.PathFollowingController.for_period`)
+        if it was built with ``dt=None``; a different ``ctrl.dt`` is an
+        :class:`~mininav.InvalidArgumentError`.  None (default): the
+        controller's own ``dt`` if it has one, else continuous time, the
+        controller inside the right-hand side.  The continuous-only options
+        (``method``, ``rtol``, ``atol``, ``max_step``, ``window``,
+        ``rhs_budget``, ``hold_dt``, ``check_dt``) are refused with ``dt``.
     sample_dt : float
-        Spacing of the output samples [s] (continuous mode).
+        Spacing of the output samples [s]; in sampled mode, the largest
+        spacing of the rows recorded inside each hold (the motion between
+        samples).
     method, rtol, atol, max_step
         Passed to :func:`scipy.integrate.solve_ivp`.  LSODA switches to a
         stiff method when it must: the extended unicycle under the filter is
@@ -95,6 +131,32 @@ def simulate(
         raise InvalidArgumentError(
             f"controller must be a mininav.PathFollowingController, got {type(controller).__name__}"
         )
+    given = {
+        name: value
+        for name, value in zip(
+            _CONTINUOUS_ONLY,
+            (method, rtol, atol, max_step, window, rhs_budget, hold_dt, check_dt),
+            strict=True,
+        )
+        if not isinstance(value, _Default)
+    }
+    if dt is None:
+        dt = getattr(controller, "dt", None)
+    if dt is not None:
+        if given:
+            raise InvalidArgumentError(
+                f"{', '.join(given)}: continuous-time option(s) of simulate, meaningless with dt={dt!r} "
+                "(the sampled loop holds each input over dt and integrates the plant exactly between "
+                "samples); drop them, or drop dt"
+            )
+        controller = designed_for(controller, positive("dt", dt))
+    method, rtol, atol, max_step = _value(method), _value(rtol), _value(atol), _value(max_step)
+    window, rhs_budget, hold_dt, check_dt = (
+        _value(window),
+        _value(rhs_budget),
+        _value(hold_dt),
+        _value(check_dt),
+    )
     x0 = as_vector("x0", x0, controller.system.n)
     t_final = positive("t_final", t_final)
     tau0 = controller.governor.check(tau0, "tau0")
@@ -107,7 +169,9 @@ def simulate(
             stacklevel=2,
         )
     if dt is not None:
-        return simulate_sampled(controller, x0, t_final, tau0=tau0, dt=positive("dt", dt))
+        return simulate_sampled(
+            controller, x0, t_final, tau0=tau0, dt=dt, sample_dt=positive("sample_dt", sample_dt)
+        )
     sample_dt = positive("sample_dt", sample_dt)
     if not (method in _METHODS or (isinstance(method, type) and issubclass(method, OdeSolver))):
         raise InvalidArgumentError(

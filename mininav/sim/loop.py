@@ -17,7 +17,27 @@ import numpy as np
 from ..errors import InvalidArgumentError
 from ..info import ControlOutcome
 
-__all__ = ["ClosedLoop"]
+__all__ = ["ClosedLoop", "designed_for"]
+
+
+def designed_for(controller, dt: float):
+    """The controller a sampled runner of period ``dt`` [s] runs (DESIGN, "the rule for sampled runners").
+
+    The controller itself when it was designed for ``dt``; a copy designed for
+    ``dt`` (:meth:`~mininav.PathFollowingController.for_period`) when it was
+    built with ``dt=None``; an :class:`~mininav.InvalidArgumentError` when it
+    was designed for another period.
+    """
+    own = getattr(controller, "dt", None)
+    if own is None:
+        return controller.for_period(dt)
+    if abs(own - dt) <= 1e-12 * max(own, dt):
+        return controller
+    raise InvalidArgumentError(
+        f"dt = {dt:g} s, but the controller was designed for dt = {own:g} s: give dt={own:g}, or build "
+        f"the controller with dt=None (each sampled runner then designs a copy for its period), or use "
+        f"ctrl.for_period({dt:g})"
+    )
 
 
 class ClosedLoop:

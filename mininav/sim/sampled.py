@@ -59,7 +59,7 @@ from scipy.integrate import solve_ivp
 from .._validation import as_vector, positive
 from ..model.systems import LinearSystem
 from .checks import check_promises, warn_broken, warn_fallbacks
-from .loop import ClosedLoop
+from .loop import ClosedLoop, designed_for
 from .trajectory import Trajectory
 
 __all__ = ["simulate_sampled"]
@@ -92,6 +92,7 @@ def simulate_sampled(
     rtol: float = 1e-10,
     atol: float = 1e-12,
     divergence: float = 1e6,
+    redesign: bool = True,
 ):
     """Simulate the loop with a zero-order hold of period ``dt`` [s] on ``[0, t_final]``.
 
@@ -117,6 +118,13 @@ def simulate_sampled(
         ``|x|`` or ``|u|`` (max norm) exceeds this value: the sampled loop
         has gone unstable.  Without it a diverged hold can take hours to
         integrate (a turn rate of 1e8 rad/s held over dt, say).
+    redesign : bool
+        True (default): run the controller designed for ``dt`` (the rule of
+        every sampled runner: the one given if its ``dt`` matches, a copy
+        :meth:`~mininav.PathFollowingController.for_period` if it was built
+        with ``dt=None``; another ``dt`` raises).  False: run the controller as
+        given, even one designed for continuous time - the old loop, safe only
+        as ``dt -> 0`` (the table above; kept as a negative control).
 
     Returns
     -------
@@ -128,11 +136,13 @@ def simulate_sampled(
         over, by reason in ``fallback_reasons``; ``rhs_calls`` counts
         the plant evaluations of the integrator.
     """
+    dt = positive("dt", dt)
+    if redesign:
+        controller = designed_for(controller, dt)
     system = controller.system
     n = system.n
     x = as_vector("x0", x0, n).copy()
     t_final = positive("t_final", t_final)
-    dt = positive("dt", dt)
     sample_dt = positive("sample_dt", sample_dt)
     divergence = positive("divergence", divergence)
     loop = ClosedLoop(controller)
@@ -247,7 +257,7 @@ def simulate_sampled(
     obstacles = controller.obstacles
     clearance = obstacles.distance(Z) if len(obstacles) else np.full(len(t), np.inf)
     # V <= d is promised at the sampling instants t_k = k dt (the first row of each hold).
-    instants = np.flatnonzero(np.isclose(t / dt, np.round(t / dt), rtol=0.0, atol=1e-9) | (t == t_final))
+    instants = np.flatnonzero(np.isclose(t / dt, np.round(t / dt), rtol=0.0, atol=1e-9))
     broken = check_promises(t, V, D, tau_arr, clearance, tube_rows=instants)
     if broken:
         success = False

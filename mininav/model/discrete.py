@@ -1,0 +1,277 @@
+"""A controller designed for its sampling period: the zero-order-hold (ZOH) model and its certificate.
+
+A digital controller reads ``x_k = x(k h)``, computes ``u_k`` and holds it over
+``[k h, (k + 1) h)``.  This module gives what the sampled design of
+:class:`~mininav.PathFollowingController` (``dt=h``) needs:
+
+* :func:`zoh` - the exact discretization ``x(t) = Phi(t) x_k + Gamma(t) u_k``
+  of a linear plant, from ``expm([[A, B], [0, 0]] t)``;
+* :class:`DiscreteQuadraticCertificate` - ``V = e' P_d e`` and ``u = u_e + K_d e``
+  from the discrete Riccati equation (DARE) on the ZOH model, with the
+  continuous weights scaled by the period (``Q h``, ``R h``), together with
+  the factor ``s_h`` of the level that covers the motion *between* samples;
+* :class:`HoldModel` - the held interval predicted from ``(x_k, u_k)``:
+  exactly for a linear plant, by DOP853 otherwise, with a lower bound on the
+  clearance along the whole interval;
+* :func:`tube_speed_bound` - a bound on the output speed ``|z'|`` over a
+  sublevel set of the shipped unicycle pairs (the Lipschitz margin of the
+  nonlinear design, in the spirit of Breeden et al. 2022).
+
+The guarantee and its assumptions are stated in the Concepts page
+("Sampled data").
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+from scipy.integrate import solve_ivp
+
+from .._validation import positive, positive_definite
+from ..errors import InfeasibleError, InvalidArgumentError
+from .certificates.quadratic import QuadraticCertificate
+from .certificates.unicycle import ExtendedUnicycleCertificate, UnicycleCertificate, unicycle_radial_level
+from .systems import ExtendedUnicycle, LinearSystem, Unicycle
+
+__all__ = ["zoh", "DiscreteQuadraticCertificate", "HoldModel", "tube_speed_bound"]
+
+#: Points of the t-grid on which ``lambda_min(S(t))`` is minimized over one hold.
+HOLD_GRID = 400
+
+
+def zoh(system, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(Phi, Gamma)`` with ``x(t) = Phi x(0) + Gamma u`` for ``u`` held over ``[0, t]`` (exact ZOH).
+
+    From ``expm([[A, B], [0, 0]] t)`` (machine precision).
+    """
+    n, m = system.n, system.m
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = system.A
+    M[:n, n:] = system.B
+    E = scipy.linalg.expm(M * t)
+    return E[:n, :n], E[:n, n:]
+
+
+class DiscreteQuadraticCertificate(QuadraticCertificate):
+    """The LQR pair of the ZOH model of period ``h``: ``V = e' P_d e``, ``u = u_e + K_d e`` held.
+
+    ``P_d`` solves the DARE of ``(A_d, B_d) = zoh(system, h)`` with the weights
+    ``Q h`` and ``R h`` (the continuous running cost ``e'Qe + u'Ru`` times the
+    period: as ``h -> 0``, ``P_d -> P`` of CARE and ``K_d -> K``), and
+    ``K_d = -(R h + B_d' P_d B_d)^-1 B_d' P_d A_d``.  Along the held law,
+    ``V(e_{k+1}) - V(e_k) = -e_k' (Q h + K_d' R h K_d) e_k < 0`` exactly (ze fixed).
+
+    **The motion between samples.**  Under the held law ``e(t) = M(t) e_k`` with
+    ``M(t) = Phi(t) + Gamma(t) K_d``, so the output error ``z(t) - z_e`` lies in
+    the ellipse ``C M(t) {e : e' P_d e <= V_k}``, i.e. ``|z(t) - z_e|^2 <= V_k / s_h``
+    for every ``t`` in ``[0, h]`` with
+
+    ``s_h = 1 / max_t |C M(t) P_d^-1/2|_2^2``.
+
+    The maximum is taken on a grid of :data:`HOLD_GRID` points plus a rigorous
+    Lipschitz bound in ``t`` between them (``dM/dt = A M + B K_d``, and
+    ``|M(t)| <= e^{|A| h} (1 + h |B K_d|)``), so ``s_h`` never overstates the
+    exact value.  The safe level ``d_h(z_e) = s_h dist(z_e, O)^2`` then keeps
+    the whole held interval out of the obstacles (:attr:`hold_factor`).
+
+    Parameters
+    ----------
+    system : LinearSystem
+    h : float
+        The sampling period [s].
+    Q, R : ndarray, optional
+        The continuous weights (default the system's ``Q`` and ``R``).
+    """
+
+    def __init__(self, system, h: float, Q=None, R=None) -> None:
+        if not isinstance(system, LinearSystem):
+            raise InvalidArgumentError(
+                f"system must be a LinearSystem for a DARE certificate, got {type(system).__name__}"
+            )
+        h = positive("dt", h)
+        Q = np.asarray(system.Q if Q is None else Q, dtype=float)
+        R = np.asarray(system.R if R is None else R, dtype=float)
+        positive_definite("Q", Q)
+        positive_definite("R", R)
+        Ad, Bd = zoh(system, h)
+        try:
+            Pd = scipy.linalg.solve_discrete_are(Ad, Bd, Q * h, R * h)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            raise InfeasibleError(
+                f"the DARE of the ZOH model at dt = {h:g} s has no solution: {exc}"
+            ) from None
+        Pd = 0.5 * (Pd + Pd.T)
+        Kd = -np.linalg.solve(R * h + Bd.T @ Pd @ Bd, Bd.T @ Pd @ Ad)
+        closed = Ad + Bd @ Kd
+        if np.max(np.abs(np.linalg.eigvals(closed))) >= 1.0:
+            raise InfeasibleError(f"the DARE gain does not stabilize the ZOH model at dt = {h:g} s")
+        super().__init__(system, Pd, Kd)
+        self._plant: LinearSystem = system
+        # Certified for the held law: V(e_{k+1}) - V(e_k) = -e_k' W_d e_k < 0 (W_d positive definite).
+        self.certified = True
+        self.Q, self.R = Q.copy(), R.copy()
+        self.h = h
+        self.Ad, self.Bd = Ad, Bd
+        #: ``Q h + K_d' R h K_d``: ``V_k - V_{k+1} = e_k' W_d e_k`` along the held law.
+        self.Wd = Q * h + Kd.T @ (R * h) @ Kd
+        self.hold_factor = self._hold_factor()
+
+    def _hold_factor(self) -> float:
+        """``s_h = 1 / max_t |C M(t) P_d^-1/2|^2`` over ``t in [0, h]``, never overstated."""
+        system, h, K = self._plant, self.h, self.K
+        A, B, C = system.A, system.B, system.C
+        L = np.linalg.cholesky(np.linalg.inv(self.P))  # P^-1 = L L'
+        ts = np.linspace(0.0, h, HOLD_GRID + 1)
+        step_phi, step_gam = zoh(system, ts[1])
+        Phi, Gam = np.eye(system.n), np.zeros_like(B)
+        sigma = 0.0
+        for _ in ts:
+            M = Phi + Gam @ K
+            sigma = max(sigma, float(np.linalg.norm(C @ M @ L, 2)))
+            Phi, Gam = step_phi @ Phi, step_phi @ Gam + step_gam
+        nA, nBK = float(np.linalg.norm(A, 2)), float(np.linalg.norm(B @ K, 2))
+        M_bar = math.exp(nA * h) * (1.0 + h * nBK)
+        lip = float(np.linalg.norm(C, 2)) * (nA * M_bar + nBK) * float(np.linalg.norm(L, 2))
+        sigma += 0.5 * (h / HOLD_GRID) * lip
+        return 1.0 / (sigma * sigma)
+
+    def radial_level(self, r):
+        """``s_h r^2``: the level that keeps the held interval in ``dist(z_e, O)`` (see the class)."""
+        s = self.hold_factor
+        if type(r) is float:
+            return s * r * r
+        r = np.asarray(r, dtype=float)
+        return s * r * r
+
+
+#: ``max |c s^2 + 5/4 c^3 + s^3|`` over the unit circle (``c, s = cos phi, sin phi``): 1.25, at phi = 0,
+#: found on 2e6 angles; plus the grid's Lipschitz margin (|d/dphi| <= 9.75, spacing 3.2e-6): 1.2501.
+_CUBIC_MAX = 1.2501
+
+
+def tube_speed_bound(certificate):
+    """``vbar(rho)``: a bound on ``|z'|`` at the states of ``{V_ze <= g(rho)}``, or None.
+
+    For the shipped unicycle pairs (``g`` the heading-free level ``d_rot``,
+    NOTES E6), ``V >= g(|zb|)`` gives ``|zb| <= rho`` on that set, so the
+    kinematic law's speed ``|u1| = gain |zb1 zb2^2 + 5/4 zb1^3 + zb2^3|`` is at
+    most ``1.2501 gain rho^3`` (the cubic's maximum on the unit circle is 5/4);
+    the extended unicycle adds
+    ``|v - u1| <= sqrt(2 W) <= sqrt(2 g(rho))``.  ``|z'| = |v|`` for both.
+    """
+    coef = _CUBIC_MAX
+    if type(certificate) is UnicycleCertificate:
+        gain = certificate.gain
+        return lambda rho: gain * coef * rho**3
+    if type(certificate) is ExtendedUnicycleCertificate and certificate.certified:
+        gain = certificate.gain
+        return lambda rho: gain * coef * rho**3 + np.sqrt(2.0 * unicycle_radial_level(rho))
+    return None
+
+
+def hold_margin_table(radial, speed, h: float, r_max: float, points: int = 2001):
+    """``(r, rho)``: the largest ``rho <= r`` with ``rho + h vbar(rho) <= r``, tabulated on ``[0, r_max]``.
+
+    ``rho + h vbar(rho)`` is convex and increasing (``vbar`` is), so ``rho(r)``
+    is concave and its linear interpolation never overstates it.
+    """
+    rho = np.linspace(0.0, r_max, 4 * points)
+    reach = rho + h * np.asarray(speed(rho), dtype=float)
+    r = np.linspace(0.0, r_max, points)
+    # The largest tabulated rho whose reach is <= r (a lower bound of the exact one).
+    idx = np.searchsorted(reach, r, side="right") - 1
+    return r, rho[np.maximum(idx, 0)]
+
+
+class HoldModel:
+    """The held interval ``[t_k, t_k + h]`` from ``(x_k, u_k)``: states on a grid, and the clearance along it.
+
+    Linear plants are propagated exactly (:func:`zoh` on each grid step);
+    others by :func:`scipy.integrate.solve_ivp` (DOP853, ``rtol = 1e-9``), as
+    :func:`~mininav.sim.simulate_sampled` integrates them.
+
+    Parameters
+    ----------
+    system : ControlAffineSystem
+    h : float
+        The period [s].
+    points : int
+        Grid steps per hold (the clearance bound is rigorous between them
+        where ``|z'|`` is convex in ``t``; see :meth:`clearance`).
+    """
+
+    def __init__(self, system, h: float, points: int = 10) -> None:
+        self.system = system
+        self.h = positive("dt", h)
+        self.points = int(points)
+        self.offsets = np.linspace(0.0, self.h, self.points + 1)
+        self.linear = isinstance(system, LinearSystem)
+        self._n = system.n
+        if self.linear:
+            phis, gams = zip(*(zoh(system, float(t)) for t in self.offsets), strict=True)
+            self._Phi = np.stack(phis)  # (J+1, n, n)
+            self._Gam = np.stack(gams)  # (J+1, n, m)
+            self._C = system.C
+            self._CA, self._CB = system.C @ system.A, system.C @ system.B
+            # z' = C A x + C B u is affine in t when C A^2 = 0 and C A B = 0 (the double integrator).
+            self._affine_speed = bool(
+                np.allclose(self._CA @ system.A, 0.0) and np.allclose(self._CA @ system.B, 0.0)
+            )
+            nA = float(np.linalg.norm(system.A, 2))
+            self._speed_growth = math.exp(nA * self.h / self.points)
+        self._unicycle = isinstance(system, (Unicycle, ExtendedUnicycle))
+
+    def states(self, x: np.ndarray, u: np.ndarray) -> np.ndarray | None:
+        """The states at the grid's offsets, ``(J + 1, n)``; None when the integration fails."""
+        if self.linear:
+            return self._Phi @ x + self._Gam @ u
+        f, g = self.system.f, self.system.g
+
+        def plant(t, y):
+            return f(y) + g(y) @ u
+
+        sol = solve_ivp(plant, (0.0, self.h), x, method="DOP853", rtol=1e-9, atol=1e-11, t_eval=self.offsets)
+        if not sol.success or sol.y.shape[1] != len(self.offsets) or not np.all(np.isfinite(sol.y)):
+            return None
+        return sol.y.T
+
+    def next_state(self, x: np.ndarray, u: np.ndarray) -> np.ndarray | None:
+        """``x_{k+1}``: the state one period later under the held ``u``."""
+        if self.linear:
+            return self._Phi[-1] @ x + self._Gam[-1] @ u
+        X = self.states(x, u)
+        return None if X is None else X[-1]
+
+    def speeds(self, X: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``|z'|`` at the grid's states (a bound valid over each grid step for linear plants)."""
+        if self.linear:
+            s = np.linalg.norm(X @ self._CA.T + self._CB @ u, axis=1)
+            return s if self._affine_speed else s * self._speed_growth
+        if self._unicycle:
+            return np.abs(X[:, 3]) if X.shape[1] == 5 else np.full(len(X), abs(float(u[0])))
+        system = self.system
+        eps = 1e-6
+        Z = system.h_batch(X)
+        Xd = np.array([system.f(x) + system.g(x) @ u for x in X])
+        return 1.5 * np.linalg.norm(system.h_batch(X + eps * Xd) - Z, axis=1) / eps
+
+    def clearance(self, obstacles, X: np.ndarray, u: np.ndarray) -> float:
+        """A lower bound on the clearance of ``z(t)`` over the whole hold, from the grid's states.
+
+        On each grid step ``[t_j, t_{j+1}]`` of length ``delta``, with ``L`` the
+        larger of the two end speeds, ``dist(z(t)) >= (dist_j + dist_{j+1} - L delta) / 2``.
+        It is rigorous when ``|z'|`` is convex on the step: the double
+        integrator (``z'`` affine in t), the unicycles (``|z'| = |v|``, with
+        ``v`` held or affine in t); for other linear plants the speed is
+        inflated by ``e^{|A| delta}``; for user systems the grid speed by 1.5
+        (a check, not a proof).
+        """
+        if len(obstacles) == 0:
+            return math.inf
+        dist = np.asarray(obstacles.distance(self.system.h_batch(X)), dtype=float)
+        sp = self.speeds(X, u)
+        L = np.maximum(sp[:-1], sp[1:])
+        delta = self.h / self.points
+        return float(np.min(0.5 * (dist[:-1] + dist[1:] - L * delta)))
