@@ -12,16 +12,19 @@ from ._aliases import install as _install_aliases
 from .controller import PathFollowingController
 from .errors import (
     ChatterWarning,
+    ExtraNotInstalledError,
     FallbackWarning,
     InfeasibleError,
     InvalidArgumentError,
     MapFileError,
     MininavError,
     MininavWarning,
+    MissingMethodError,
     OutsideTubeWarning,
     SimulationCheckWarning,
     SolverError,
     SolverNotInstalledError,
+    SolverOptionError,
 )
 from .filter import MinimallyInvasiveFilter
 from .filter import batch as batch  # mn.batch.filter_batch, right after `import mininav as mn`
@@ -93,6 +96,9 @@ __all__ = [
     "SimulationCheckWarning",
     "SolverError",
     "SolverNotInstalledError",
+    "SolverOptionError",
+    "ExtraNotInstalledError",
+    "MissingMethodError",
     "StepInfo",
     "Trajectory",
     "Unicycle",

@@ -8,6 +8,7 @@ One direction, no back and forth::
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Callable
 
@@ -27,6 +28,29 @@ __all__ = ["PathFollowingController"]
 
 _NAN = float("nan")
 _F64 = np.dtype(np.float64)
+#: A nominal larger than this times ``max(1, |u_ze(x)|)`` is treated like NaN (``"nominal_nonfinite"``).
+_NU_OVERFLOW = 1e15
+
+
+def _check_nominal_signature(nominal, n: int) -> None:
+    """Refuse a nominal that cannot be called as ``nominal(t, x)`` (it would fail at every step).
+
+    Callables without an introspectable signature (builtins, some C extensions) are accepted: their
+    first call tells.  ``functools.partial``, bound methods, callable objects and ``*args`` work.
+    """
+    try:
+        sig = inspect.signature(nominal)
+    except (TypeError, ValueError):
+        return
+    try:
+        sig.bind(0.0, np.zeros(n))
+    except TypeError as exc:
+        name = getattr(nominal, "__name__", None) or type(nominal).__name__
+        raise InvalidArgumentError(
+            f"nominal must be callable as nominal(t, x) -> u (t the time in s, x the state, as "
+            f"python-control and scipy call controllers), got {name}{sig}: {exc}; "
+            "for a policy of the state alone, pass lambda t, x: policy(x)"
+        ) from None
 
 
 class PathFollowingController:
@@ -48,7 +72,11 @@ class PathFollowingController:
     c : float
         Governor gain (10 in the paper).
     nominal : callable, optional
-        ``nu(t, x) -> u`` of length m; None: the explicit law itself.
+        ``nu(t, x) -> u`` of length m; None: the explicit law itself.  A
+        callable whose signature cannot take ``(t, x)`` is refused here.  An
+        output of the wrong shape raises; an exception or a non-finite or
+        overflowing output (``|nu| > 1e15 max(1, |u_ze(x)|)``) falls back to the
+        explicit law (``"nominal_raised"``, ``"nominal_nonfinite"``).
     solver : str or None
         A backend name (``"osqp"``, ``"clarabel"``, ``"closed-form"``,
         ``"daqp"``, ``"qpsolvers:<name>"``), or None for the explicit law with
@@ -57,8 +85,10 @@ class PathFollowingController:
         How ``d`` is computed (:func:`mininav.safety.make_safe_level`).
     alpha3, sigma, bounds, slack, rtol, time_limit, solver_options
         Passed to :class:`MinimallyInvasiveFilter`.
-    strict : bool
-        Raise on a solver or nominal failure instead of falling back.
+    strict : bool or "nominal"
+        True: raise on a solver or nominal failure instead of falling back.
+        ``"nominal"``: raise on a nominal failure (it raised, or returned a
+        non-finite or overflowing input) while solver hiccups still fall back.
     points_per_circle : int
         Boundary samples per circle for the sampled levels (eq. 23).
     floor : float
@@ -136,6 +166,10 @@ class PathFollowingController:
             raise InvalidArgumentError(
                 f"nominal must be a callable nu(t, x) or None, got {type(nominal).__name__}"
             )
+        if nominal is not None:
+            _check_nominal_signature(nominal, system.n)
+        if not (isinstance(strict, (bool, np.bool_)) or (isinstance(strict, str) and strict == "nominal")):
+            raise InvalidArgumentError(f"strict must be True, False or 'nominal', got {strict!r}")
         clearance, arc, idx = obstacles.path_clearance(path)
         if clearance <= 0.0:
             raise InfeasibleError(
@@ -173,7 +207,9 @@ class PathFollowingController:
             else self._design.level
         )
         self.nominal = nominal
-        self.strict = bool(strict)
+        #: True: solver and nominal faults raise; "nominal": nominal faults raise, solver hiccups fall back.
+        self.strict: bool | str = "nominal" if isinstance(strict, str) else bool(strict)
+        self._strict_nominal = bool(self.strict)
         self.solver = solver
         self.filter = None
         if solver is not None:
@@ -187,7 +223,7 @@ class PathFollowingController:
                 slack=slack,
                 rtol=rtol,
                 time_limit=time_limit,
-                strict=strict,
+                strict=self.strict is True,
                 solver_options=solver_options,
             )
         elif bounds is not None or slack is not None:
@@ -210,11 +246,12 @@ class PathFollowingController:
         try:
             raw = self.nominal(t, x)
         except Exception as exc:
-            if self.strict:
+            if self._strict_nominal:
                 raise
             return u_ze, "nominal_raised", reason_text("nominal_raised", exc=f"{type(exc).__name__}: {exc}")
         if type(raw) is np.ndarray and raw.dtype is _F64 and raw.shape == self._shape_u:
-            if all(map(math.isfinite, raw.tolist())):
+            rl = raw.tolist()
+            if all(map(math.isfinite, rl)) and self._small(rl, u_ze):
                 return raw, None, None
             nu = raw
         else:
@@ -231,11 +268,24 @@ class PathFollowingController:
                     f"nominal(t, x) must return an input of shape ({self._m},), got shape {np.shape(raw)}"
                 )
             nu = nu.reshape(-1)
-        if not all(map(math.isfinite, nu.tolist())):
-            if self.strict:
-                raise InvalidArgumentError(f"nominal(t, x) returned a non-finite input {nu.tolist()}")
+        nl = nu.tolist()
+        if not all(map(math.isfinite, nl)):
+            if self._strict_nominal:
+                raise InvalidArgumentError(f"nominal(t, x) returned a non-finite input {nl}")
+            return u_ze, "nominal_nonfinite", reason_text("nominal_nonfinite")
+        if not self._small(nl, u_ze):
+            if self._strict_nominal:
+                raise InvalidArgumentError(
+                    f"nominal(t, x) returned an overflowing input {nl}: larger than 1e15 max(1, |u_ze(x)|)"
+                )
             return u_ze, "nominal_nonfinite", reason_text("nominal_nonfinite")
         return nu, None, None
+
+    @staticmethod
+    def _small(nl, u_ze) -> bool:
+        """``|nu| <= 1e15 max(1, |u_ze(x)|)``: a larger nominal is treated like NaN."""
+        size = math.hypot(*nl)
+        return size <= _NU_OVERFLOW or size <= _NU_OVERFLOW * max(1.0, math.hypot(*u_ze.tolist()))
 
     # ------------------------------------------------------------------ step
     def control(self, t: float, x: np.ndarray, tau: float, nu: np.ndarray | None = None) -> ControlOutcome:

@@ -13,6 +13,9 @@ __all__ = [
     "MapFileError",
     "SolverError",
     "SolverNotInstalledError",
+    "SolverOptionError",
+    "ExtraNotInstalledError",
+    "MissingMethodError",
     "MininavWarning",
     "OutsideTubeWarning",
     "ChatterWarning",
@@ -48,8 +51,34 @@ class SolverError(MininavError, RuntimeError):
     """A QP backend failed inside the control loop and ``strict=True`` was asked for."""
 
 
-class SolverNotInstalledError(MininavError, ValueError):
+class ExtraNotInstalledError(MininavError, ImportError, ValueError):
+    """An optional feature was asked for but the package behind it is not installed.
+
+    The message names the pip extra that installs it.  It is an ``ImportError``
+    (what a missing package raises) and a ``ValueError`` (bad input, by the
+    convention of every mininav error).
+    """
+
+
+class SolverNotInstalledError(ExtraNotInstalledError):
     """A QP backend was asked for by name but its package is not installed."""
+
+
+class MissingMethodError(MininavError, NotImplementedError, ValueError):
+    """A user's subclass (a :class:`~mininav.Certificate`) lacks a method that is needed.
+
+    The message names the method and what it must return.  It is a
+    ``NotImplementedError`` (what the base class raises) and a ``ValueError``
+    (the object handed in is bad input).
+    """
+
+
+class SolverOptionError(InvalidArgumentError, TypeError):
+    """A backend rejected a setting of ``solver_options``; the message names the setting.
+
+    It is a ``ValueError`` (bad input) and a ``TypeError`` (what a backend
+    raises for an unknown keyword), so ``except`` clauses for either keep working.
+    """
 
 
 class MininavWarning(UserWarning):

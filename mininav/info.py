@@ -16,7 +16,8 @@ _NAN = float("nan")
 #: :class:`StepInfo` carries the code in ``code`` and the detail (numbers included) in ``reason``.
 REASONS: dict[str, str] = {
     "nominal_raised": "the nominal controller raised an exception",
-    "nominal_nonfinite": "the nominal controller returned a non-finite input",
+    "nominal_nonfinite": "the nominal controller returned a non-finite or overflowing input "
+    "(|nu| > 1e15 max(1, |u_ze(x)|))",
     "alpha3_raised": "the decay alpha3 raised an exception",
     "row_nonfinite": "the CLF row (L_f V, L_g V or alpha3) is not finite",
     "row_infeasible": "L_g V = 0 and no input meets the decay",
@@ -168,9 +169,13 @@ class StepInfo:
     nominal: np.ndarray | None
 
     @property
-    def in_tube(self) -> bool:
-        """``V <= d``: the state is in the safe sublevel set (Def. 2)."""
-        return self.V <= self.d
+    def in_tube(self) -> bool | None:
+        """``V <= d``: the state is in the safe sublevel set (Def. 2); None when ``d`` is unknown
+        (``nan``: the filter used alone knows no obstacles)."""
+        d = self.d
+        if d != d:
+            return None
+        return self.V <= d
 
     @classmethod
     def from_outcome(

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import InvalidArgumentError
+from .errors import InfeasibleError, InvalidArgumentError
 from .geometry import Circles, Path
 from .model.certificates import ExtendedUnicycleCertificate
 from .model.systems import ControlAffineSystem, DoubleIntegrator, ExtendedUnicycle
@@ -180,6 +180,10 @@ def naive_nominal(system, goal) -> Callable:
 # ---------------------------------------------------------------------------
 # Random clutter
 # ---------------------------------------------------------------------------
+#: Random paths tried by :func:`random_scene` before it gives up (InfeasibleError).
+_ATTEMPTS = 1000
+
+
 def random_scene(
     seed: int,
     system: str = "double_integrator",
@@ -197,6 +201,12 @@ def random_scene(
     ``max_turn_deg`` at each corner, and never folds back on itself.  Circles
     are placed near the path (so that they matter) by rejection sampling.
     ``x0`` is the path's start at rest.
+
+    Raises
+    ------
+    InfeasibleError
+        No such scene was found (too many or too large circles for the
+        clearance, say); the message names the seed and what to relax.
     """
     rng = np.random.default_rng(seed)
 
@@ -204,7 +214,7 @@ def random_scene(
         return int(rng.integers(v[0], v[1] + 1)) if isinstance(v, tuple) else int(v)
 
     nseg, ncirc = pick(n_segments), pick(n_circles)
-    for _ in range(1000):
+    for _ in range(_ATTEMPTS):
         heading = rng.uniform(-0.5, 0.5)
         pts = [np.zeros(2)]
         for k in range(nseg):
@@ -254,7 +264,11 @@ def random_scene(
         return Scenario(
             f"random-{system}-{seed}", sys_, path, obstacles, x0, tf if t_final is None else t_final
         )
-    raise RuntimeError(f"random_scene: could not place a scene for seed {seed}")  # pragma: no cover
+    raise InfeasibleError(
+        f"random_scene(seed={seed}): no scene with {nseg} segments and {ncirc} circles of radius in "
+        f"{tuple(radius)} at least clearance={clearance:g} from the path was found in {_ATTEMPTS} attempts; "
+        "ask for fewer or smaller circles, a smaller clearance, a smaller max_turn_deg, or another seed"
+    )
 
 
 def heading_at_start(path: Path) -> float:

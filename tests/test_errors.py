@@ -319,6 +319,73 @@ BAD_INPUTS = [
         lambda c: mn.LinearSystem(np.zeros((2, 2)), np.zeros((3, 1)), np.zeros((1, 2))),
         r"B must have shape \(2, any\), got shape \(3, 1\)",
     ),
+    # --- bounds of the wrong length, backend options, the nominal's signature, strict (issue 10)
+    (
+        "bounds-lb-length",
+        lambda c: _controller(bounds=([-1.0, -1.0, -1.0], [1.0, 1.0])),
+        r"bounds: lb must be a number or an array of length m = 2 \(one entry per input\), got shape \(3,\)",
+    ),
+    (
+        "bounds-ub-length",
+        lambda c: mn.MinimallyInvasiveFilter(DI, bounds=(-1.0, np.ones((2, 2)))),
+        r"bounds: ub must be a number or an array of length m = 2 .*got shape \(2, 2\)",
+    ),
+    (
+        "bounds-not-numeric",
+        lambda c: _controller(bounds=("low", 1.0)),
+        r"bounds: lb must be a number .*got str",
+    ),
+    (
+        "osqp-option-unknown",
+        lambda c: _controller(solver="osqp", solver_options=dict(max_iters=10)),
+        r"solver_options: OSQP rejected max_iters=10 \(ValueError: Unrecognized settings",
+    ),
+    (
+        "osqp-option-value",
+        lambda c: _controller(solver="osqp", solver_options=dict(max_iter=100, rho=-1.0)),
+        r"solver_options: OSQP rejected rho=-1.0 \(ValueError: OSQP's setup refused",
+    ),
+    (
+        "clarabel-option-unknown",
+        lambda c: _controller(solver="clarabel", solver_options=dict(tolerance=1e-9)),
+        r"solver_options: Clarabel rejected tolerance=1e-09 \(TypeError: Clarabel has no setting 'tolerance'",
+    ),
+    (
+        "clarabel-option-type",
+        lambda c: _controller(solver="clarabel", solver_options=dict(max_iter="many")),
+        r"solver_options: Clarabel rejected max_iter='many' \(TypeError: argument 'max_iter'",
+    ),
+    (
+        "clarabel-option-presolve",
+        lambda c: _controller(solver="clarabel", solver_options=dict(presolve_enable=True)),
+        r"Clarabel rejected presolve_enable=True \(ValueError: presolve_enable=True forbids",
+    ),
+    (
+        "daqp-option-unknown",
+        lambda c: _controller(solver="daqp", solver_options=dict(eps=1e-9)),
+        r"solver_options: DAQP rejected eps=1e-09 \(TypeError: DAQP has no setting eps\)",
+    ),
+    (
+        "daqp-option-type",
+        lambda c: _controller(solver="daqp", solver_options=dict(primal_tol="tight")),
+        r"solver_options: DAQP rejected primal_tol='tight' \(TypeError: must be real number",
+    ),
+    (
+        "qpsolvers-option-unknown",
+        lambda c: _controller(solver="qpsolvers:osqp", solver_options=dict(nope=1)),
+        r"solver_options: qpsolvers:osqp rejected nope=1 \(ValueError: Unrecognized settings",
+    ),
+    (
+        "nominal-of-x-alone",
+        lambda c: _controller(nominal=lambda x: -x[:2]),
+        r"nominal must be callable as nominal\(t, x\) -> u .*got <lambda>\(x\): too many positional",
+    ),
+    (
+        "nominal-three-arguments",
+        lambda c: _controller(nominal=lambda t, x, k: -x[:2]),
+        r"nominal must be callable as nominal\(t, x\).*\(t, x, k\): missing a required argument: 'k'",
+    ),
+    ("strict-unknown", lambda c: _controller(strict="solver"), r"strict must be True, False or 'nominal'"),
     # --- scenes
     ("scene-unknown", lambda c: mn.scenarios.paper("quadrotor"), r"name must be one of double_integrator"),
     (

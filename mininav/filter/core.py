@@ -45,6 +45,27 @@ _isfinite = math.isfinite
 _hypot = math.hypot
 _INF = math.inf
 _NAN = float("nan")
+#: A nominal larger than this times ``max(1, |u_ze(x)|)`` is treated like NaN (``"nominal_nonfinite"``):
+#: past it the post-solve check, relative to ``|nu|``, could not tell a solution from a violation.
+NU_OVERFLOW = 1e15
+
+
+def _bound(name: str, value, m: int) -> np.ndarray:
+    """One side of ``bounds``: a number (every input) or an array of length m, as a float array."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(
+            f"bounds: {name} must be a number or an array of length m = {m}, got {type(value).__name__}"
+        ) from None
+    if arr.ndim == 0:
+        return np.full(m, float(arr))
+    if arr.shape != (m,):
+        raise InvalidArgumentError(
+            f"bounds: {name} must be a number or an array of length m = {m} (one entry per input), "
+            f"got shape {arr.shape}"
+        )
+    return arr.copy()
 
 
 class MinimallyInvasiveFilter:
@@ -141,8 +162,7 @@ class MinimallyInvasiveFilter:
                 lo, hi = bounds
             except (TypeError, ValueError):
                 raise InvalidArgumentError("bounds must be a pair (lb, ub) of arrays of length m") from None
-            lb = np.broadcast_to(np.asarray(lo, float), (m,)).copy()
-            ub = np.broadcast_to(np.asarray(hi, float), (m,)).copy()
+            lb, ub = _bound("lb", lo, m), _bound("ub", hi, m)
             if np.any(np.isnan(lb)) or np.any(np.isnan(ub)) or np.any(lb > ub):
                 raise InvalidArgumentError(f"bounds must satisfy lb <= ub without NaN, got lb={lb}, ub={ub}")
         self.lb, self.ub = lb, ub
@@ -297,7 +317,9 @@ class MinimallyInvasiveFilter:
         x : ndarray (n,)
             The state (float64, finite: not checked).
         nu : ndarray (m,)
-            The nominal input (float64, finite: not checked).
+            The nominal input (float64).  A non-finite or overflowing one,
+            ``|nu| > NU_OVERFLOW max(1, |u_ze|)`` (1e15), falls back
+            (``"nominal_nonfinite"``), as NaN does.
         V, grad, u_ze
             The certificate's ``evaluate(x, ze)``.
         relax : float
@@ -319,6 +341,9 @@ class MinimallyInvasiveFilter:
         Lf = float(Lf)  # a numpy scalar would make every operation below slower (and warn)
         lg = Lg.tolist()
         nl = nu.tolist()
+        nnorm = _hypot(*nl)
+        if not nnorm <= NU_OVERFLOW and not nnorm <= NU_OVERFLOW * max(1.0, _hypot(*u_ze.tolist())):
+            return self._fallback("nominal_nonfinite", u_ze)  # NaN, inf or overflowing: like NaN
         if self._alpha_fn is None:
             alpha = decay_sigma(self.sigma, Lf, sum(map(_mul, lg, u_ze.tolist())))
         else:
@@ -340,7 +365,6 @@ class MinimallyInvasiveFilter:
         lbl, ubl = self._lbl, self._ubl
         if viol <= 0.0 and (lbl is None or self._in_box(nl)):
             return FilterOutcome(nu.copy(), "unchanged", False, False, None, None, 0.0, 0.0, viol, 0)
-        nnorm = _hypot(*nl)
         t0 = _perf()
         it: int | None
         if self._closed:  # the exact projection, inline (no bounds, no slack by construction)

@@ -128,15 +128,27 @@ def warn_broken(broken: list[BrokenPromise], mode: str, stacklevel: int = 3) -> 
     )
 
 
-def warn_fallbacks(reasons: Counter, stacklevel: int = 3) -> None:
-    """A :class:`~mininav.FallbackWarning` with the count and the top reason codes, if any step fell back."""
+def warn_fallbacks(reasons: Counter, stacklevel: int = 3, mode: str = "sampled") -> None:
+    """A :class:`~mininav.FallbackWarning` with the count and the top reason codes, if any step fell back.
+
+    ``mode="continuous"``: when the nominal was at fault (``"nominal_raised"``,
+    ``"nominal_nonfinite"``), the text points to the sampled loop, where each
+    fault is one held step instead of a switch inside the integrator's right-hand side.
+    """
     total = sum(reasons.values())
     if not total:
         return
     top = ", ".join(f"{code} ({n})" for code, n in reasons.most_common(3))
+    hint = ""
+    if mode == "continuous" and any(code.startswith("nominal_") for code in reasons):
+        hint = (
+            " The nominal failed: in continuous time each fault switches the integrator's right-hand "
+            "side, and the run may not be a solution of the closed loop; fix the nominal, or simulate "
+            "the sampled loop, mininav.simulate(ctrl, x0, t_final, dt=...), where a fault is one held step."
+        )
     warnings.warn(
         f"{total} control step(s) fell back to the explicit law; top reasons: {top}. "
-        "Trajectory.fallback_reasons counts them all; StepInfo.reason has each step's detail.",
+        f"Trajectory.fallback_reasons counts them all; StepInfo.reason has each step's detail.{hint}",
         FallbackWarning,
         stacklevel,
     )

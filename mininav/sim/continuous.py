@@ -308,7 +308,7 @@ def simulate(
             stacklevel=2,
         )
     warn_broken(list(traj.broken), "continuous")
-    warn_fallbacks(Counter(traj.fallback_reasons))
+    warn_fallbacks(Counter(traj.fallback_reasons), mode="continuous")
     return traj
 
 

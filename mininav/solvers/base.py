@@ -17,7 +17,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Backend", "BackendResult"]
+from ..errors import SolverOptionError
+
+__all__ = ["Backend", "BackendResult", "option_error"]
 
 
 class BackendResult(NamedTuple):
@@ -83,3 +85,29 @@ class Backend:
     def raw_call(self):  # pragma: no cover - used by the benchmark
         """A zero-argument callable timing the bare solver on the last problem, for ``mininav bench``."""
         return None
+
+
+def option_error(solver: str, options: dict, attempt, exc: BaseException) -> Exception:
+    """The error to raise when a backend rejected its ``solver_options``: a :class:`SolverOptionError`.
+
+    ``attempt(opts)`` sets the solver up with the user's options ``opts`` alone
+    (over the backend's defaults) and raises if the solver rejects them; it is
+    tried with each option on its own, so that the message names the culprit.
+    Without user options the original exception is returned unchanged (a bug,
+    not bad input).
+    """
+    if not options:
+        return exc if isinstance(exc, Exception) else RuntimeError(str(exc))
+    bad = []
+    for key, value in options.items():
+        try:
+            attempt({key: value})
+        except Exception:
+            bad.append(key)
+    named = bad or list(options)
+    text = ", ".join(f"{k}={options[k]!r}" for k in named)
+    detail = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    return SolverOptionError(
+        f"solver_options: {solver} rejected {text} ({type(exc).__name__}{': ' + detail if detail else ''}); "
+        f"solver_options takes {solver}'s own settings with values of their documented types"
+    )

@@ -6,7 +6,7 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-from .base import Backend, BackendResult
+from .base import Backend, BackendResult, option_error
 
 __all__ = ["ClarabelBackend", "DEFAULT_CLARABEL_SETTINGS"]
 
@@ -25,6 +25,13 @@ DEFAULT_CLARABEL_SETTINGS = dict(
     tol_feas=1e-12,
     tol_ktratio=1e-8,
     max_iter=100,
+    # With a slack and bounds, near V = 0 the CLF row lies far from the solution (normalized h ~ 120
+    # against a box of 1): its KKT system is then so ill-conditioned that the default refinement
+    # (abstol 1e-12) stalls, and Clarabel stops with InsufficientProgress.  Measured on the paper's
+    # double integrator (naive nominal, slack=10, bounds=+-0.3, 30 s): 7202 of 17144 solves failed,
+    # and the run took 10.5 s instead of 2.5; with 1e-14 none of them fails, the answers are unchanged
+    # (1e-13 sufficed), and the cost per solve is unchanged on the other streams (18-45 us).
+    iterative_refinement_abstol=1e-14,
 )
 
 _STATUS = {
@@ -42,6 +49,18 @@ _STATUS = {
     clarabel.SolverStatus.Unsolved: "unsolved",
 }
 _SOLVED = clarabel.SolverStatus.Solved
+
+
+def _settings(opts: dict):
+    """Clarabel's ``DefaultSettings`` with ``opts`` set (TypeError/ValueError when it refuses one)."""
+    settings = clarabel.DefaultSettings()
+    for key, value in opts.items():
+        if not hasattr(settings, key):
+            raise TypeError(f"Clarabel has no setting {key!r}")
+        setattr(settings, key, value)
+    if settings.presolve_enable:
+        raise ValueError("presolve_enable=True forbids Clarabel's in-place updates, which every step uses")
+    return settings
 
 
 class ClarabelBackend(Backend):
@@ -89,17 +108,17 @@ class ClarabelBackend(Backend):
             self._b[r : r + nb_u] = self.ub[self._iub]
         if nb_l:
             self._b[r + nb_u :] = -self.lb[self._ilb]
-        settings = clarabel.DefaultSettings()
         opts = dict(DEFAULT_CLARABEL_SETTINGS)
         opts.update(options)
         if opts.get("time_limit") is None:
             opts.pop("time_limit", None)
-        for key, value in opts.items():
-            if not hasattr(settings, key):
-                raise TypeError(f"solver_options: Clarabel has no setting {key!r}")
-            setattr(settings, key, value)
-        if settings.presolve_enable:
-            raise ValueError("solver_options: presolve_enable=True forbids Clarabel's in-place updates")
+        try:
+            settings = _settings(opts)
+        except (TypeError, ValueError, OverflowError) as exc:
+            user = {k: v for k, v in options.items() if not (k == "time_limit" and v is None)}
+            raise option_error(
+                "Clarabel", user, lambda o: _settings({**DEFAULT_CLARABEL_SETTINGS, **o}), exc
+            ) from None
         self.settings = opts
         Pu = sp.triu(sp.csc_matrix(self.P), format="csc")
         self._solver = clarabel.DefaultSolver(

@@ -8,7 +8,7 @@ from ctypes import c_int
 import daqp
 import numpy as np
 
-from .base import Backend, BackendResult
+from .base import Backend, BackendResult, option_error
 
 __all__ = ["DAQPBackend", "DEFAULT_DAQP_SETTINGS"]
 
@@ -60,11 +60,24 @@ class DAQPBackend(Backend):
         opts.update(options)
         if opts.get("time_limit") is None:
             opts.pop("time_limit", None)
-        unknown = set(opts) - _SETTINGS
-        if unknown:
-            raise TypeError(f"solver_options: DAQP has no setting {', '.join(sorted(unknown))}")
+        try:
+            self._trial(opts)
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise option_error(
+                "DAQP", dict(options), lambda o: self._trial({**DEFAULT_DAQP_SETTINGS, **o}), exc
+            ) from None
         self.settings = opts
         self._last = None
+
+    def _trial(self, opts: dict) -> None:
+        """One solve of a trivial QP with the settings ``opts``: TypeError/ValueError if DAQP refuses them."""
+        unknown = set(opts) - _SETTINGS
+        if unknown:
+            raise TypeError(f"DAQP has no setting {', '.join(sorted(unknown))}")
+        k = self.k
+        r = self._ms + self.n_rows
+        bu, bl = np.full(r, _BIG), np.full(r, -_BIG)
+        daqp.solve(self._H, np.zeros(k), np.zeros((self.n_rows, k)), bu, bl, np.zeros(r, dtype=c_int), **opts)
 
     def _set_bounds(self, lb, ub):
         ms = self._ms

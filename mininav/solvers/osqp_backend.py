@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from .base import Backend, BackendResult
+from .base import Backend, BackendResult, option_error
+from .quiet import install, muted
 
 __all__ = ["OSQPBackend", "DEFAULT_OSQP_SETTINGS"]
 
@@ -43,18 +42,9 @@ _OK = 1  # OSQP_SOLVED
 # solve(raise_error=False) is explicit: osqp 1.1 warns (PendingDeprecationWarning) on every call
 # without it, which also costs ~1 us.
 
-
-class _Sink:
-    """Swallows osqp 1.1's "Polishing not needed" line (printed even with verbose=False)."""
-
-    def write(self, s):
-        return len(s)
-
-    def flush(self):
-        pass
-
-
-_SINK = _Sink()
+# osqp 1.1 prints "Polishing not needed" to sys.stdout even with verbose=False: every solve runs
+# `with muted:`, which drops this thread's writes through the one guard installed here (quiet.py).
+install()
 
 
 class OSQPBackend(Backend):
@@ -98,10 +88,33 @@ class OSQPBackend(Backend):
             hi[r:] = np.inf if self.ub is None else self.ub
         self._l, self._u = lo, hi
         self._P = sp.triu(sp.csc_matrix(self.P), format="csc")
-        self._solver = osqp.OSQP()
-        self._solver.setup(self._P, np.zeros(k), self._A, lo, hi, **settings)
+        self._solver = self._setup(lo, hi, settings)
+        if self._solver is None:  # the user's options were rejected: name them
+
+            def attempt(opts):
+                self._setup(lo, hi, {**DEFAULT_OSQP_SETTINGS, **opts}, reraise=True)
+
+            try:
+                self._setup(lo, hi, settings, reraise=True)
+            except Exception as exc:
+                raise option_error("OSQP", dict(options), attempt, exc) from None
         self._q = np.zeros(k)
         self._G = None
+
+    def _setup(self, lo, hi, settings, reraise=False):
+        """A set-up OSQP workspace, or None when OSQP rejects the settings (``reraise``: raise)."""
+        solver = osqp.OSQP()
+        try:
+            solver.setup(self._P, np.zeros(self.k), self._A, lo, hi, **settings)
+        except (TypeError, ValueError, osqp.OSQPException) as exc:  # unknown setting, bad value or type
+            if not reraise:
+                return None
+            if isinstance(exc, osqp.OSQPException):  # its reason went to stderr, from C
+                raise ValueError(
+                    f"OSQP's setup refused the settings (error {exc}; the reason is on stderr)"
+                ) from None
+            raise
+        return solver
 
     def solve(self, q, G, h, lb=None, ub=None):
         s = self._solver
@@ -121,12 +134,8 @@ class OSQPBackend(Backend):
                 s.update(q=q, Ax=self._Ax, l=self._l, u=self._u)
             else:
                 s.update(q=q, Ax=self._Ax, u=self._u)
-        out = sys.stdout
-        sys.stdout = _SINK
-        try:
+        with muted:
             res = s.solve(raise_error=False)
-        finally:
-            sys.stdout = out
         info = res.info
         return BackendResult(res.x, info.status, info.status_val == _OK, info.iter)
 
@@ -138,11 +147,7 @@ class OSQPBackend(Backend):
 
         def call():
             s.update(**data)
-            out = sys.stdout
-            sys.stdout = _SINK
-            try:
+            with muted:
                 return s.solve(raise_error=False)
-            finally:
-                sys.stdout = out
 
         return call

@@ -7,15 +7,14 @@ backends (measured here), but it reaches every solver qpsolvers knows.
 
 from __future__ import annotations
 
-import sys
 import warnings
 
 import numpy as np
 import qpsolvers
 import scipy.sparse as sp
 
-from .base import Backend, BackendResult
-from .osqp_backend import _SINK
+from .base import Backend, BackendResult, option_error
+from .quiet import install, muted
 
 __all__ = ["QpSolversBackend", "qpsolvers_names", "QPSOLVERS_OPTIONS"]
 
@@ -48,6 +47,9 @@ _TIME_LIMIT_KEY = {
     "daqp": "time_limit",
     "highs": "time_limit",
 }
+
+
+install()  # osqp (through qpsolvers) prints "Polishing not needed" to sys.stdout: see quiet.py
 
 
 def qpsolvers_names() -> list[str]:
@@ -111,6 +113,29 @@ class QpSolversBackend(Backend):
             self._Gs = sp.csc_matrix(pattern)
             cols = np.repeat(np.arange(k), np.diff(self._Gs.indptr))
             self._gidx = (self._Gs.indices.copy(), cols)
+        user = {key: v for key, v in options.items() if key != "time_limit"}
+        if user:  # qpsolvers passes them to the solver at the first solve: try them here, by name
+            defaults = dict(opts)
+            for key in user:
+                defaults.pop(key, None)
+                if key in QPSOLVERS_OPTIONS.get(solver, {}):
+                    defaults[key] = QPSOLVERS_OPTIONS[solver][key]
+            try:
+                self._trial(opts)
+            except Exception as exc:
+                raise option_error(
+                    f"qpsolvers:{solver}", user, lambda o: self._trial({**defaults, **o}), exc
+                ) from None
+
+    def _trial(self, settings: dict) -> None:
+        """One solve of a trivial QP of this structure with ``settings``: raises if the solver refuses."""
+        k, r = self.k, self.n_rows
+        lb = np.full(k, -np.inf) if self.lb is None else self.lb
+        ub = np.full(k, np.inf) if self.ub is None else self.ub
+        P, q, G, h, lbs, ubs = self._problem(np.zeros(k), np.zeros((r, k)), np.ones(r), lb, ub)
+        with muted, warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            qpsolvers.solve_qp(P, q, G, h, lb=lbs, ub=ubs, solver=self.solver, **settings)
 
     def _problem(self, q, G, h, lb, ub):
         """``(P, q, G, h, lb, ub)`` as handed to ``solve_qp``."""
@@ -137,14 +162,9 @@ class QpSolversBackend(Backend):
 
     def _call(self, args):
         P, q, G, h, lb, ub = args
-        out = sys.stdout
-        sys.stdout = _SINK  # osqp 1.1 prints "Polishing not needed" even with verbose=False
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # status warnings: a None answer reports them
-                return qpsolvers.solve_qp(P, q, G, h, lb=lb, ub=ub, solver=self.solver, **self.settings)
-        finally:
-            sys.stdout = out
+        with muted, warnings.catch_warnings():  # muted: osqp 1.1 prints "Polishing not needed"
+            warnings.simplefilter("ignore")  # status warnings: a None answer reports them
+            return qpsolvers.solve_qp(P, q, G, h, lb=lb, ub=ub, solver=self.solver, **self.settings)
 
     def raw_call(self):
         """``qpsolvers.solve_qp`` on the last problem."""

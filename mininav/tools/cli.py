@@ -28,7 +28,7 @@ def _demo(args: argparse.Namespace) -> int:
     print(f"mininav demo: {sc.name} on the paper's scene (Fig. 1), {label}, t_final = {t_final:g} s")
     import warnings
 
-    from ..errors import OutsideTubeWarning
+    from ..errors import FallbackWarning, MininavWarning, OutsideTubeWarning
 
     start = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
@@ -38,6 +38,12 @@ def _demo(args: argparse.Namespace) -> int:
     for w in caught:
         if issubclass(w.category, OutsideTubeWarning):
             print(f"  note: {w.message} (as in Fig. 3)")
+        elif issubclass(w.category, FallbackWarning):
+            pass  # the count and the codes are printed below
+        elif issubclass(w.category, MininavWarning):
+            print(f"  warning ({w.category.__name__}): {w.message}")
+        else:  # not ours: shown as Python would have shown it
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
     s = traj.summary()
     goal_tol = args.tol
     reached = traj.time_to_goal(goal_tol)
@@ -65,7 +71,9 @@ def _demo(args: argparse.Namespace) -> int:
         f"  safe tube V <= d:          {'held' if traj.tube_violation() <= 1e-9 else 'violated'} "
         f"after t = {s['first_in_tube']:.2f} s"
     )
-    print(f"  fallbacks:                 {s['fallbacks']}")
+    reasons = sorted(traj.fallback_reasons.items(), key=lambda kv: -kv[1])
+    codes = f"  ({', '.join(f'{code}: {n}' for code, n in reasons)})" if reasons else ""
+    print(f"  fallbacks:                 {traj.fallback_count}{codes}")
     print(f"  wall time:                 {wall:.2f} s ({s['rhs_calls']} right-hand-side calls)")
     if args.plot:
         try:

@@ -23,7 +23,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass
 from functools import lru_cache
 
-from ..errors import InvalidArgumentError, SolverNotInstalledError
+from ..errors import ExtraNotInstalledError, InvalidArgumentError
 
 __all__ = ["Case", "cases", "run_case", "sweep", "ProgressBar", "SYSTEMS"]
 
@@ -263,8 +263,8 @@ def _dask_client(scheduler: str):
     try:
         from distributed import Client
     except ImportError:
-        raise SolverNotInstalledError(
-            f"scheduler={scheduler!r} needs dask.distributed: {_DASK_EXTRA}"
+        raise ExtraNotInstalledError(
+            f"scheduler={scheduler!r} needs dask.distributed, which is not installed: {_DASK_EXTRA}"
         ) from None
     return Client(scheduler)
 

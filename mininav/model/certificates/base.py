@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..._validation import as_vector
+from ...errors import MissingMethodError
 from ..systems import ControlAffineSystem
 
 __all__ = ["Certificate"]
@@ -44,7 +45,7 @@ class Certificate:
 
     def evaluate(self, x: np.ndarray, ze: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         """Return ``(V_ze(x), grad_x V_ze(x), u_ze(x))`` in one pass."""
-        raise NotImplementedError
+        raise _missing(self, "evaluate(x, ze)", "(V, grad_V, u_ze): V a float, grad_V (n,), u_ze (m,)")
 
     def evaluate_batch(self, X: np.ndarray, Ze: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`evaluate` over the rows of ``X`` (N, n) and ``Ze`` (N, p): ``(N,)``, ``(N, n)``, ``(N, m)``.
@@ -89,16 +90,23 @@ class Certificate:
 
     def alpha3(self, V: float) -> float:
         """The certified decay ``alpha3(V)`` of eq. (8)."""
-        raise NotImplementedError
+        raise _missing(self, "alpha3(V)", "a float, the decay of eq. (8) (needed by alpha3='certificate')")
 
     def eta(self, q: np.ndarray, ze: np.ndarray, x: np.ndarray) -> np.ndarray:
         """The projection ``eta_ze`` at output points ``q`` (shape ``(k, p)``) for state ``x``."""
-        raise NotImplementedError
+        raise _missing(self, "eta(q, ze, x)", "an array (k,) of min V at the outputs q (or radial_level)")
 
     def eta_lipschitz(self, rho: np.ndarray) -> np.ndarray:
         """An upper bound on ``|grad_q eta_ze(q)|`` over ``|q - ze| <= rho``."""
-        raise NotImplementedError
+        raise _missing(self, "eta_lipschitz(rho)", "a bound on |grad_q eta| over |q - ze| <= rho (with eta)")
 
     def radial_level(self, r):
         """``g(r) = min eta_ze(q)`` over ``|q - ze| = r`` and every state (monotone), or None."""
         return None
+
+
+def _missing(cert, method: str, returns: str) -> MissingMethodError:
+    """The error of a method a subclass did not implement: its name, and what it must return."""
+    return MissingMethodError(
+        f"{type(cert).__name__}.{method} is not implemented: a Certificate must return {returns}"
+    )

@@ -15,33 +15,16 @@ last problem).
 from __future__ import annotations
 
 import gc
-import sys
 import time
-from contextlib import contextmanager
 from functools import partial
 
 import numpy as np
 
+# osqp 1.1 prints "Polishing not needed" on sys.stdout even with verbose=False: the bare calls run
+# muted, through the one thread-safe guard of the backends (no rebinding of sys.stdout).
+from ...solvers.quiet import muted as _quiet_stdout
+
 __all__ = ["native_replay", "time_calls"]
-
-
-class _Sink:
-    def write(self, s):
-        return len(s)
-
-    def flush(self):
-        pass
-
-
-@contextmanager
-def _quiet_stdout():
-    """osqp 1.1 prints "Polishing not needed" on sys.stdout even with verbose=False."""
-    out = sys.stdout
-    sys.stdout = _Sink()
-    try:
-        yield
-    finally:
-        sys.stdout = out
 
 
 def time_calls(fn, args_list, reps: int = 1) -> np.ndarray:
@@ -52,7 +35,7 @@ def time_calls(fn, args_list, reps: int = 1) -> np.ndarray:
     enabled = gc.isenabled()
     gc.disable()
     try:
-        with _quiet_stdout():
+        with _quiet_stdout:
             for _ in range(reps):
                 for args in args_list:
                     t0 = perf()
@@ -71,7 +54,7 @@ def _osqp(backend, data):
 
     k = len(data[0][0])
     s = osqp.OSQP()
-    with _quiet_stdout():
+    with _quiet_stdout:
         s.setup(
             sp.triu(sp.eye(k, format="csc"), format="csc"),
             np.zeros(k),
@@ -83,7 +66,7 @@ def _osqp(backend, data):
     update = s.update
     # As the backend calls it: osqp 1.1 warns on every solve() without an explicit raise_error.
     try:
-        with _quiet_stdout():
+        with _quiet_stdout:
             s.solve(raise_error=False)
         solve = partial(s.solve, raise_error=False)
     except TypeError:  # osqp < 1.1
