@@ -11,6 +11,7 @@ from . import scenarios
 from ._aliases import install as _install_aliases
 from .controller import PathFollowingController
 from .errors import (
+    CertificateWarning,
     ChatterWarning,
     ExtraNotInstalledError,
     FallbackWarning,
@@ -43,6 +44,7 @@ from .governor import Governor
 from .info import QuadraticProgram, StepInfo
 from .model import (
     Certificate,
+    CertificateReport,
     ControlAffineSystem,
     DoubleIntegrator,
     ExtendedUnicycle,
@@ -51,6 +53,7 @@ from .model import (
     QuadraticCertificate,
     Unicycle,
     UnicycleCertificate,
+    check_certificate,
     default_certificate,
 )
 from .safety import QuadraticLevel, RadialLevel, SafeLevel, SampledLevel, make_safe_level
@@ -64,6 +67,8 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Certificate",
+    "CertificateReport",
+    "CertificateWarning",
     "ChatterWarning",
     "Circles",
     "ControlAffineSystem",
@@ -106,6 +111,7 @@ __all__ = [
     "UnicycleCertificate",
     "available_solvers",
     "batch",
+    "check_certificate",
     "default_certificate",
     "make_safe_level",
     "plan_path",

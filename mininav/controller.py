@@ -10,18 +10,22 @@ from __future__ import annotations
 
 import inspect
 import math
+import warnings
 from collections.abc import Callable
 
 import numpy as np
 
 from ._validation import as_vector, check_tau, check_time, in_range, positive
-from .errors import InfeasibleError, InvalidArgumentError
+from .errors import CertificateWarning, InfeasibleError, InvalidArgumentError
 from .filter import MinimallyInvasiveFilter
 from .filter.rows import reason_text
 from .geometry import Obstacles, Path
 from .governor import Governor
 from .info import ControlOutcome, FilterOutcome, StepInfo
-from .safety import make_safe_level
+from .model.certificates.base import Certificate
+from .model.certificates.check import check_certificate as _check_certificate
+from .model.certificates.check import enforce as _enforce_certificate
+from .safety import BoxCappedLevel, QuadraticLevel, RadialLevel, SampledLevel, make_safe_level
 from .sampled_design import SampledDesign
 
 __all__ = ["PathFollowingController"]
@@ -51,6 +55,52 @@ def _check_nominal_signature(nominal, n: int) -> None:
             f"python-control and scipy call controllers), got {name}{sig}: {exc}; "
             "for a policy of the state alone, pass lambda t, x: policy(x)"
         ) from None
+
+
+def _level_kind(level) -> str:
+    """Which certificate methods a safe level needs (for :func:`mininav.check_certificate`)."""
+    if isinstance(level, RadialLevel):
+        return "radial"
+    if isinstance(level, SampledLevel):
+        return "sampled"
+    if isinstance(level, QuadraticLevel):
+        return "quadratic"
+    return "none"
+
+
+def _cap_to_box(level, certificate, lb, ub, path, system):
+    """Bounds are hard limits: the level capped so that the explicit law stays in the box in the tube.
+
+    Warns when the cap is far below the obstacles' level on the path (the reference would crawl).
+    """
+    if getattr(type(certificate), "box_level", None) is getattr(Certificate, "box_level", None):
+        warnings.warn(
+            f"certificate {type(certificate).__name__} has no box_level(ze, lb, ub): the safe level is "
+            "not capped to the bounds, so the explicit law may leave the box inside the tube; its "
+            "fallbacks are clipped to the box, where the guarantee does not cover them",
+            CertificateWarning,
+            stacklevel=3,
+        )
+        return level
+    capped = BoxCappedLevel(level, certificate, lb, ub)
+    worst = (math.inf, 0.0, 0.0)
+    for t in np.linspace(0.0, path.length, 5):
+        ze = path(float(t))
+        x = np.zeros(system.n)
+        inner, cap = float(level(x, ze)), capped.cap(ze)
+        if 0.0 < inner < math.inf and cap / inner < worst[0]:
+            worst = (cap / inner, cap, inner)
+    if worst[0] < 0.01:
+        warnings.warn(
+            f"the bounds [{lb.tolist()}, {ub.tolist()}] cap the safe level at d = {worst[1]:.3g} where the "
+            f"obstacles allow {worst[2]:.3g}: inside the tube the explicit law of "
+            f"{type(certificate).__name__} must fit the box, and its gains are too high for it, so the "
+            "reference will crawl; a certificate with gentler gains fits the box (e.g. "
+            "QuadraticCertificate.lqr(system, R=...) with a larger R)",
+            CertificateWarning,
+            stacklevel=3,
+        )
+    return capped
 
 
 class PathFollowingController:
@@ -109,12 +159,25 @@ class PathFollowingController:
         The sampling period [s] the controller is designed for, under a
         zero-order hold: safe *between* samples (Concepts, "Sampled data";
         :meth:`for_period`).  None (default): continuous time.
+    check_certificate : bool
+        True (default): a user's certificate (``certified = False``, the
+        default of a subclass) is checked at construction
+        (:func:`mininav.check_certificate`: shapes, the gradient, eq. (8)
+        along the explicit law at states near the path, the safe level's
+        methods and claim), and a failure raises
+        :class:`~mininav.InvalidArgumentError`.  False: only the structure is
+        checked, with a :class:`~mininav.CertificateWarning` unless the
+        class says ``certified = True``.  The shipped pairs are not checked
+        (certified by their maths).  The report is kept as
+        ``certificate_report``.
 
     Raises
     ------
     InfeasibleError
         The path touches or crosses an obstacle (the message gives the arc
         length and the circle).
+    InvalidArgumentError
+        A bad argument, or a user's certificate that fails its check.
     """
 
     def __init__(
@@ -140,6 +203,7 @@ class PathFollowingController:
         points_per_circle: int = 180,
         floor: float = 1e-4,
         floor_rate: float = 10.0,
+        check_certificate: bool = True,
     ) -> None:
         # The arguments as given, for for_period() (a copy designed for another sampling period).
         self._init_args = {k: v for k, v in locals().items() if k != "self"}
@@ -206,6 +270,12 @@ class PathFollowingController:
             if self._design is None
             else self._design.level
         )
+        # A user's certificate is checked, not trusted (mininav.check_certificate; shipped pairs skip it).
+        report = _check_certificate(
+            self.certificate, system, path, level=_level_kind(self.level), numeric=bool(check_certificate)
+        )
+        _enforce_certificate(report, "PathFollowingController", check=bool(check_certificate))
+        self.certificate_report = report
         self.nominal = nominal
         #: True: solver and nominal faults raise; "nominal": nominal faults raise, solver hiccups fall back.
         self.strict: bool | str = "nominal" if isinstance(strict, str) else bool(strict)
@@ -225,9 +295,14 @@ class PathFollowingController:
                 time_limit=time_limit,
                 strict=self.strict is True,
                 solver_options=solver_options,
+                check_certificate=report,
             )
         elif bounds is not None or slack is not None:
             raise InvalidArgumentError("bounds and slack need a QP: give solver= (e.g. 'osqp'), not None")
+        if self.filter is not None and self.filter.lb is not None:
+            self.level = _cap_to_box(
+                self.level, self.certificate, self.filter.lb, self.filter.ub, path, system
+            )
         self._floor = in_range("floor", floor, 0.0, 1.0, low_open=False)
         self._floor_rate = positive("floor_rate", floor_rate)
         if self._floor >= 1.0:
@@ -314,8 +389,9 @@ class PathFollowingController:
             else:
                 nu, code, detail = self._nominal(t, x, u_ze)
                 if code is not None:
-                    out = FilterOutcome(u_ze, "fallback", False, True, detail, code, 0.0, 0.0, _NAN, None)
-                    return ControlOutcome(u_ze, tau_dot, V, d, ze, nu, out)
+                    u_fb = filt.fallback_input(u_ze)  # in the box, with bounds
+                    out = FilterOutcome(u_fb, "fallback", False, True, detail, code, 0.0, 0.0, _NAN, None)
+                    return ControlOutcome(u_fb, tau_dot, V, d, ze, nu, out)
         out = filt.filter_prepared(x, nu, V, grad, u_ze, self.floor_relaxation(V, d))
         return ControlOutcome(out.u, tau_dot, V, d, ze, nu, out)
 

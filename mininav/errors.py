@@ -21,6 +21,7 @@ __all__ = [
     "ChatterWarning",
     "FallbackWarning",
     "SimulationCheckWarning",
+    "CertificateWarning",
 ]
 
 
@@ -115,4 +116,13 @@ class SimulationCheckWarning(MininavWarning):
     output samples, ``V <= d`` once the state entered the tube, ``tau``
     monotone.  A broken promise sets ``Trajectory.success = False``; the message
     names the promise and when it broke.
+    """
+
+
+class CertificateWarning(MininavWarning):
+    """A user's certificate failed the construction check, or was not checked, and is used anyway.
+
+    Raised as a warning (not an error) only when the user opted out: ``certified = True``
+    on the certificate's class, or ``check_certificate=False`` on the controller or filter
+    (see :func:`mininav.check_certificate`).
     """

@@ -134,7 +134,10 @@ def plot_level_sets(ax, traj, controller, indices, *, resolution: int = 300, lab
     At sample ``i`` the reference is ``ze = s(tau_i)``, and the contour
     ``eta_ze(q) = d_i`` of the certificate's projection (eq. 25; eq. 27 for
     the quadratic certificate, eq. 30 at the state's heading for the
-    unicycles) is drawn with the reference point as a cyan dot.  With the
+    unicycles) is drawn with the reference point as a cyan dot.  A
+    certificate without ``eta`` is drawn with its ``radial_level``
+    (``g(|q - ze|) = d``), or else with ``V_ze`` itself over the states
+    that share the current state but for their output.  With the
     heading-free level ``d_rot`` of NOTES E6 this is the set of positions at
     the current heading; the projection over every heading is the disc of
     radius ``dist(ze, O)``, which contains it.
@@ -171,13 +174,44 @@ def plot_level_sets(ax, traj, controller, indices, *, resolution: int = 300, lab
         if not math.isfinite(d) or d <= 0.0:
             continue
         ze = path(float(traj.tau[i]))
-        eta = np.asarray(cert.eta(grid, ze, traj.x[i]), dtype=float).reshape(gx.shape)
+        eta = _projection(cert, controller, grid, ze, np.asarray(traj.x[i], dtype=float)).reshape(gx.shape)
         ax.contour(gx, gy, eta, levels=[d], colors=LEVEL_SET, linewidths=1.2, zorder=1)
         ax.plot(*ze, "o", color=LEVEL_SET, ms=3.5, zorder=1)
         drawn += 1
     if drawn and label:
         ax.plot([], [], color=LEVEL_SET, lw=1.2, label=r"safe sets $\eta_{z_e}(q) \leq d$")
     return drawn
+
+
+def _overrides(cert, name: str) -> bool:
+    from .model.certificates.base import Certificate
+
+    return getattr(type(cert), name, None) is not getattr(Certificate, name, None)
+
+
+def _projection(cert, controller, grid, ze, x) -> np.ndarray:
+    """The function whose ``d``-contour is the safe set at ``x``: ``eta_ze`` when the certificate has one,
+    else its radial level ``g(|q - ze|)``, else ``V_ze`` itself at the states that move ``x``'s output to
+    each grid point (through the pseudo-inverse of ``dh/dx``, exact for a linear output)."""
+    if _overrides(cert, "eta"):
+        try:
+            return np.asarray(cert.eta(grid, ze, x), dtype=float)
+        except NotImplementedError:
+            pass
+    if _overrides(cert, "radial_level"):
+        g = cert.radial_level(np.hypot(grid[:, 0] - ze[0], grid[:, 1] - ze[1]))
+        if g is not None:
+            return np.asarray(g, dtype=float)
+    system = controller.system
+    n, z = system.n, system.h(x)
+    J = np.empty((system.p, n))
+    for j in range(n):
+        dx = np.zeros(n)
+        dx[j] = 1e-6
+        J[:, j] = (system.h(x + dx) - system.h(x - dx)) / 2e-6
+    X = x + (grid - z) @ np.linalg.pinv(J).T
+    V, _, _ = cert.evaluate_batch(X, np.broadcast_to(ze, grid.shape).copy())
+    return np.asarray(V, dtype=float)
 
 
 def _input_labels(system, m: int) -> list[str]:

@@ -35,6 +35,7 @@ __all__ = [
     "SampledDataLevel",
     "QuadraticLevel",
     "SampledLevel",
+    "BoxCappedLevel",
     "make_safe_level",
 ]
 
@@ -188,6 +189,65 @@ class SampledLevel(SafeLevel):
             rho = np.hypot(self.points[:, 0] - ze[0], self.points[:, 1] - ze[1])
             vals = vals - self.delta * self.certificate.eta_lipschitz(rho + self.delta)
         return max(float(np.min(vals)), 0.0)
+
+
+class BoxCappedLevel(SafeLevel):
+    """A level capped so that the explicit law stays in the input box inside the tube (hard bounds).
+
+    ``d_capped(x, z_e) = min(d(x, z_e), d_box(z_e))`` with ``d_box(z_e)`` the
+    certificate's :meth:`~mininav.Certificate.box_level`: the largest level
+    whose sublevel set ``{V_ze <= d_box}`` keeps ``u_ze(x)`` in ``[lb, ub]``
+    (for the quadratic pair ``min_i (margin_i / |K_i P^-1/2|)^2`` with
+    ``margin_i`` the distance of ``u_e(z_e)_i`` to the nearer bound; for the
+    unicycles a conservative numerical bound, see
+    :func:`~mininav.model.certificates.unicycle.unicycle_box_level`).  Inside
+    the capped tube the explicit law is in the box, so the bounded QP is
+    always feasible (the law satisfies its row and the box), the fallback is
+    in the box, and the governor's invariance argument (eq. 19) holds as for
+    any level continuous in ``z_e``: the guarantee keeps its proof.  The
+    price is a slower reference where the cap binds (a tube too small for
+    the law's gains to fit the box).
+
+    Parameters
+    ----------
+    level : SafeLevel or callable
+        The obstacle level ``d(x, z_e)``.
+    certificate : Certificate
+        Provides ``box_level(ze, lb, ub)``.
+    lb, ub : ndarray (m,)
+        The input box.
+    """
+
+    def __init__(self, level, certificate, lb, ub) -> None:
+        self.level = level
+        self.certificate = certificate
+        self.lb = np.asarray(lb, dtype=float).copy()
+        self.ub = np.asarray(ub, dtype=float).copy()
+        self._box = certificate.box_level
+        # A cap that does not depend on z_e (u_e = 0: the double integrator, the unicycles) is computed
+        # once: box_level(None, lb, ub) gives it, or None when the cap depends on z_e.
+        const = self._box(None, self.lb, self.ub)
+        self._constant: float | None = None if const is None else float(const)
+
+    def cap(self, ze) -> float:
+        """``d_box(z_e)``."""
+        if self._constant is not None:
+            return self._constant
+        return float(self._box(ze, self.lb, self.ub))
+
+    def __call__(self, x, ze):
+        d = self.level(x, ze)
+        c = self.cap(ze)
+        return c if c < d else d
+
+    def batch(self, X: np.ndarray, Ze: np.ndarray) -> np.ndarray:
+        """The capped level at the rows of ``X`` and ``Ze``."""
+        if hasattr(self.level, "batch"):
+            inner = self.level.batch(X, Ze)
+        else:
+            inner = [self.level(x, ze) for x, ze in zip(X, Ze, strict=True)]
+        caps = np.array([self.cap(ze) for ze in np.asarray(Ze, dtype=float)], dtype=float).reshape(len(X))
+        return np.minimum(np.asarray(inner, dtype=float), caps)
 
 
 def make_safe_level(

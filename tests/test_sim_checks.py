@@ -133,9 +133,15 @@ def test_an_integrator_that_fails_before_the_first_sample_returns_a_failed_traje
     system = _Dies()
     cert = _ZeroCert(system)
     path = mn.Path.polyline([[1.0, 0.0], [2.0, 0.0]])
-    ctrl = mn.PathFollowingController(
-        system, path, mn.Circles([[0.5, 2.0]], [0.3]), certificate=cert, solver=None
-    )
+    with pytest.warns(mn.CertificateWarning, match="unchecked"):  # V rises here: the check would refuse it
+        ctrl = mn.PathFollowingController(
+            system,
+            path,
+            mn.Circles([[0.5, 2.0]], [0.3]),
+            certificate=cert,
+            solver=None,
+            check_certificate=False,
+        )
     with pytest.warns(mn.SimulationCheckWarning, match="did not reach t_final"):
         # Windows of 0.25 s and rows every 0.5 s: the window [0.75, 1] holds no row, and fails in it.
         traj = _quiet_runtime(

@@ -33,6 +33,8 @@ import numpy as np
 from .._validation import as_vector, in_range, positive
 from ..errors import InvalidArgumentError, SolverError
 from ..info import FilterOutcome, QuadraticProgram, StepInfo
+from ..model.certificates.check import CertificateReport, enforce, is_shipped_certificate
+from ..model.certificates.check import check_certificate as _check_certificate
 from ..solvers import BackendResult, make_backend
 from ..solvers.closed_form import ClosedFormBackend
 from .batch import filter_batch
@@ -94,7 +96,10 @@ class MinimallyInvasiveFilter:
         ``rho delta^2``), for when bounds make the row infeasible.  Measured
         here: OSQP needs ~200 iterations at ``rho = 10``, ~2000 at 100 and does
         not converge in 4000 at 1e4 (each such step falls back); Clarabel and
-        DAQP are unaffected.
+        DAQP are unaffected by rho.  Clarabel needed a tighter refinement
+        (``iterative_refinement_abstol=1e-14``, its default here): with 1e-12,
+        near ``V = 0`` with a slack and bounds (the row far from the box), 7202
+        of 17144 solves of a 30 s run stopped with ``insufficient_progress``.
     rtol : float
         Relative tolerance of the post-solve check (1e-6).
     time_limit : float, optional
@@ -104,6 +109,14 @@ class MinimallyInvasiveFilter:
         Raise :class:`SolverError` instead of falling back.
     solver_options : dict, optional
         Passed to the backend.
+    check_certificate : bool or CertificateReport
+        True (default): a user's certificate is checked at construction
+        (:func:`mininav.check_certificate`: shapes, the gradient against
+        finite differences, eq. (8) along the explicit law) and a failure
+        raises :class:`~mininav.InvalidArgumentError`; a class that says
+        ``certified = True`` only warns (:class:`~mininav.CertificateWarning`).
+        False: the structure only, with a warning.  A report of the same
+        certificate (the controller's) is reused.  Shipped pairs are skipped.
     """
 
     def __init__(
@@ -120,6 +133,7 @@ class MinimallyInvasiveFilter:
         time_limit: float | None = None,
         strict: bool = False,
         solver_options: dict | None = None,
+        check_certificate: bool | CertificateReport = True,
     ) -> None:
         if certificate is None:
             certificate = system.default_certificate()
@@ -127,11 +141,18 @@ class MinimallyInvasiveFilter:
             raise InvalidArgumentError(
                 f"certificate is for a system with n={certificate.system.n}, got system with n={system.n}"
             )
-        if not getattr(certificate, "certified", True):
+        if not getattr(certificate, "certified", False) and is_shipped_certificate(certificate, system):
             raise InvalidArgumentError(
                 "certificate is not certified (its explicit law does not make V decrease; "
                 "see NOTES E5): use ExtendedUnicycleCertificate(law='backstepping') for the QP"
             )
+        # A user's certificate is checked, not trusted (a report of the same certificate is reused).
+        if not (
+            isinstance(check_certificate, CertificateReport) and check_certificate.certificate is certificate
+        ):
+            check = bool(check_certificate)
+            report = _check_certificate(certificate, system, levels=False, numeric=check)
+            enforce(report, "MinimallyInvasiveFilter", check=check)
         self.system = system
         self.certificate = certificate
         self.m = m = system.m
@@ -286,7 +307,20 @@ class MinimallyInvasiveFilter:
                 f"solver {self.solver!r} failed ({reason}) and the explicit law u_ze(x) = {u_ze.tolist()} "
                 "is not finite either: there is no safe input to fall back on"
             )
-        return FilterOutcome(u_ze, "fallback", False, True, reason, code, solve_time, 0.0, res, iterations)
+        u = self.fallback_input(u_ze)
+        return FilterOutcome(u, "fallback", False, True, reason, code, solve_time, 0.0, res, iterations)
+
+    def fallback_input(self, u_ze: np.ndarray) -> np.ndarray:
+        """The fallback: the explicit law ``u_ze(x)``, clipped to the bounds (bounds are hard limits).
+
+        Inside the controller's capped tube (:class:`~mininav.safety.BoxCappedLevel`) the law is in
+        the box already, and it is returned as it is; only outside it (a start outside the tube)
+        does the clip act.  Without bounds it is ``u_ze`` itself.
+        """
+        lbl, ubl = self._lbl, self._ubl
+        if lbl is None or ubl is None or self._in_box(u_ze.tolist()):
+            return u_ze
+        return np.clip(u_ze, self.lb, self.ub)
 
     def _in_box(self, u) -> bool:
         """``lb <= u <= ub`` (lists of floats), exactly."""
@@ -435,6 +469,10 @@ class MinimallyInvasiveFilter:
             and not all(lo - tol <= v <= hi + tol for v, lo, hi in zip(ul, lbl, ubl, strict=False))
         ):
             return self._fallback("bounds_violated", u_ze, dt, residual, it, u=ul)
+        if lbl is not None and ubl is not None and not self._in_box(ul):
+            # Bounds are hard limits: the solver's last tolerance is clipped off (the row moves by as much).
+            ul = [min(max(v, lo), hi) for v, lo, hi in zip(ul, lbl, ubl, strict=False)]
+            residual = (sum(map(_mul, lg, ul)) - b) * inv_na - slack
         if slack < -tol:
             return self._fallback("negative_slack", u_ze, dt, residual, it, slack=slack)
         return FilterOutcome(

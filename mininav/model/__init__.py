@@ -4,15 +4,18 @@ from __future__ import annotations
 
 from .certificates import (
     Certificate,
+    CertificateReport,
     ExtendedUnicycleCertificate,
     QuadraticCertificate,
     UnicycleCertificate,
+    check_certificate,
     default_certificate,
 )
 from .systems import ControlAffineSystem, DoubleIntegrator, ExtendedUnicycle, LinearSystem, Unicycle
 
 __all__ = [
     "Certificate",
+    "CertificateReport",
     "ControlAffineSystem",
     "DoubleIntegrator",
     "ExtendedUnicycle",
@@ -21,5 +24,6 @@ __all__ = [
     "QuadraticCertificate",
     "Unicycle",
     "UnicycleCertificate",
+    "check_certificate",
     "default_certificate",
 ]

@@ -9,11 +9,14 @@ package registers each as the default pair of its system.
 from __future__ import annotations
 
 from .base import Certificate
+from .check import CertificateReport, check_certificate
 from .quadratic import QuadraticCertificate
 from .unicycle import ExtendedUnicycleCertificate, UnicycleCertificate, unicycle_radial_level
 
 __all__ = [
     "Certificate",
+    "CertificateReport",
+    "check_certificate",
     "QuadraticCertificate",
     "UnicycleCertificate",
     "ExtendedUnicycleCertificate",

@@ -33,14 +33,22 @@ class Certificate:
     system : ControlAffineSystem
         The system the pair certifies.
     certified : bool
-        True when (8) holds for the explicit law; only certified pairs may
-        serve the QP filter.
+        False by default: a user's pair is *checked, not trusted*.  The
+        controller and the filter check it at construction
+        (:func:`mininav.check_certificate`: shapes, the gradient against
+        finite differences, the decrease (8) along the explicit law, the safe
+        level's methods) and raise :class:`~mininav.InvalidArgumentError` on a
+        failure.  Set ``certified = True`` on your class when you have a
+        proof: the structural checks still raise, the numeric ones then only
+        warn (:class:`~mininav.CertificateWarning`).  The shipped pairs set it
+        from their maths (the extended unicycle's printed law is not certified,
+        NOTES E5, and may not serve the QP filter).
     quadratic_form : ndarray or None
         ``S`` when ``eta_ze(q) = (q - ze)' S (q - ze)`` exactly.
     """
 
     system: ControlAffineSystem | None = None
-    certified: bool = True
+    certified: bool = False  # the default for user subclasses: checked, not trusted
     quadratic_form: np.ndarray | None = None
 
     def evaluate(self, x: np.ndarray, ze: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
@@ -99,6 +107,17 @@ class Certificate:
     def eta_lipschitz(self, rho: np.ndarray) -> np.ndarray:
         """An upper bound on ``|grad_q eta_ze(q)|`` over ``|q - ze| <= rho``."""
         raise _missing(self, "eta_lipschitz(rho)", "a bound on |grad_q eta| over |q - ze| <= rho (with eta)")
+
+    def box_level(self, ze: np.ndarray | None, lb: np.ndarray, ub: np.ndarray) -> float | None:
+        """The largest level ``d`` with ``lb <= u_ze(x) <= ub`` on all of ``{V_ze(x) <= d}``, or None.
+
+        With input bounds the controller caps its safe level by this
+        (:class:`~mininav.safety.BoxCappedLevel`): inside the capped tube the
+        explicit law is in the box, so the bounded QP is feasible and its
+        fallback honours the bounds.  None (the default): unknown.  With
+        ``ze=None``: the level when it is the same for every ``z_e``, else None.
+        """
+        return None
 
     def radial_level(self, r):
         """``g(r) = min eta_ze(q)`` over ``|q - ze| = r`` and every state (monotone), or None."""

@@ -59,6 +59,8 @@ class QuadraticCertificate(Certificate):
         if W is None:
             W = -(closed.T @ self.P + self.P @ closed)
         self.W = 0.5 * (W + W.T)
+        # Certified by its maths when Vdot = -e' W e < 0 along the law (W positive definite).
+        self.certified = bool(np.linalg.eigvalsh(self.W)[0] > 0.0)
         # Equilibrium map of Assumption 1: [A B; C 0] [x_e; u_e] = [0; z_e].
         M = np.block([[A, B], [C, np.zeros((p, m))]])
         rhs = np.vstack([np.zeros((n, p)), np.eye(p)])
@@ -175,6 +177,28 @@ class QuadraticCertificate(Certificate):
     def eta_lipschitz(self, rho):
         """``|grad eta| = 2 |S (q - ze)| <= 2 lambda_max(S) rho``."""
         return 2.0 * self._eta_max * np.asarray(rho)
+
+    def box_level(self, ze, lb, ub):
+        """``min_i ((distance of u_e(ze)_i to the nearer bound) / |K_i P^-1/2|)^2``: the law's box level.
+
+        Inside ``{e' P e <= d}``, ``|K_i e| <= sqrt(d) |K_i P^-1/2|`` (Cauchy-Schwarz in the
+        ``P`` metric, attained), so ``u = u_e + K e`` stays in ``[lb, ub]`` exactly when ``d``
+        is at most this.  0 when ``u_e(ze)`` itself is outside the box.
+        """
+        kn = self.__dict__.get("_row_norms")
+        if kn is None:  # |K_i P^-1/2| = sqrt(K_i P^-1 K_i')
+            kn = self._row_norms = np.sqrt(np.einsum("ij,ji->i", self.K, np.linalg.solve(self.P, self.K.T)))
+        if ze is None:  # the same for every z_e only when u_e = 0
+            if not self._zero_ue:
+                return None
+            ze = np.zeros(self.Eu.shape[1])
+        ue = self.Eu @ np.asarray(ze, dtype=float)
+        margin = np.minimum(np.asarray(ub, dtype=float) - ue, ue - np.asarray(lb, dtype=float))
+        if np.any(margin < 0.0):
+            return 0.0
+        with np.errstate(divide="ignore"):
+            ratio = np.where(kn > 0.0, margin / np.where(kn > 0.0, kn, 1.0), np.inf)
+        return float(np.min(ratio) ** 2)
 
     def radial_level(self, r):
         """``lambda_min(S) r^2``: exact when S is isotropic (``s I``), a lower bound otherwise."""

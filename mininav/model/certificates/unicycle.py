@@ -135,6 +135,129 @@ def unicycle_radial_level(r):
     return np.vectorize(_radial_scalar, otypes=[float])(r_in)
 
 
+def _law_terms(b1, b2, extended: bool, gain: float, k: float):
+    """The explicit law at ``zb`` as ``c0 + M e`` (affine in the velocity error ``e``), and ``V(zb)``.
+
+    Heading-free: the law depends on the position error only through ``zb``
+    (take ``theta = 0``, so that ``z - ze = -zb``).  The kinematic law has no ``e`` (``M = 0``).
+    """
+    one, zero = np.ones_like(b1), np.zeros_like(b1)
+    if not extended:
+        _, _, u = _unicycle_pair(-b1, -b2, one, zero, gain)
+        return np.stack(u), np.zeros((2, 2) + b1.shape), _unicycle_V(b1, b2)
+    u1 = gain * (b1 * b2 * b2 + 1.25 * b1**3 + b2**3)
+    u2 = gain * b1 * b2
+    laws = []
+    for e1, e2 in ((0.0, 0.0), (1.0, 0.0), (0.0, 1.0)):
+        _, _, u = _extended_pair(-b1, -b2, one, zero, u1 + e1, u2 + e2, gain, k, True)
+        laws.append(np.stack(u))
+    c0 = laws[0]
+    M = np.stack([laws[1] - c0, laws[2] - c0], axis=1)  # M[i, j] = d u_i / d e_j
+    return c0, M, _unicycle_V(b1, b2)
+
+
+def _reach_level(c0, M, V, margin):
+    """``V(zb) + 1/2 rho_i(zb)^2``: the smallest level ``W`` at ``zb`` where ``|u_i|`` reaches ``margin_i``.
+
+    ``rho_i = max(0, margin_i - |c0_i|) / |M_i|`` is the smallest ``|e|`` with
+    ``|c0_i + M_i e| >= margin_i`` (an affine function of ``e``).
+    """
+    out = np.full(V.shape, np.inf)
+    for i in range(2):
+        gap = np.maximum(0.0, margin[i] - np.abs(c0[i]))
+        mn = np.hypot(M[i, 0], M[i, 1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rho = np.where(gap <= 0.0, 0.0, np.where(mn > 0.0, gap / np.where(mn > 0.0, mn, 1.0), np.inf))
+        out = np.minimum(out, V + 0.5 * rho * rho)
+    return out
+
+
+#: The computed box level is shrunk by this factor: a conservative margin over the sampling error.
+_BOX_SAFETY = 0.98
+
+
+def unicycle_box_level(margin, extended: bool = False, gain: float = 20.0, k: float = 1.0) -> float:
+    """The largest level ``d`` with ``|u_i| <= margin_i`` on all of ``{V <= d}`` (``{W <= d}``), numerically.
+
+    ``d_box = min_i inf over zb of [V(zb) + 1/2 rho_i(zb)^2]`` (see :func:`_reach_level`;
+    ``rho_i = 0`` for the kinematic law): every state of a smaller level has
+    ``|u_i| < margin_i``.  For the kinematic law the infimum is a minimum over
+    directions of a closed form (:func:`_kinematic_box_level`); for the
+    extended one it is taken on a polar grid of ``zb``
+    (360 directions x 200 log-spaced radii in ``[1e-4, 100]``), refined on a
+    61 x 61 grid around the best point, and the result is multiplied by 0.98,
+    a margin far above the sampling error of the refined grid (the function is
+    smooth; its relative error there is ~1e-5).  It depends on the margins
+    and the gains only, not on ``z_e`` (``u_e = 0``).
+    """
+    margin = np.asarray(margin, dtype=float)
+    if np.any(margin <= 0.0):
+        return 0.0
+    if np.all(np.isinf(margin)):
+        return math.inf
+    key = (tuple(margin.tolist()), bool(extended), float(gain), float(k))
+    if key in _BOX_LEVELS:
+        return _BOX_LEVELS[key]
+    if not extended:
+        out = _BOX_LEVELS[key] = _BOX_SAFETY * _kinematic_box_level(margin, gain)
+        return out
+    phi = np.linspace(0.0, 2.0 * math.pi, 360, endpoint=False)
+    r = np.geomspace(1e-4, 100.0, 200)
+    P, R = np.meshgrid(phi, r, indexing="ij")
+    c0, M, V = _law_terms(R * np.cos(P), R * np.sin(P), extended, gain, k)
+    F = _reach_level(c0, M, V, margin)
+    i, j = np.unravel_index(int(np.argmin(F)), F.shape)
+    best = float(F[i, j])
+    if not math.isfinite(best):
+        return math.inf
+    dphi, lr = phi[1] - phi[0], math.log(r[1] / r[0])
+    p2, r2 = np.meshgrid(
+        phi[i] + np.linspace(-dphi, dphi, 61), r[j] * np.exp(np.linspace(-lr, lr, 61)), indexing="ij"
+    )
+    c0, M, V = _law_terms(r2 * np.cos(p2), r2 * np.sin(p2), extended, gain, k)
+    F2 = _reach_level(c0, M, V, margin)
+    out = _BOX_LEVELS[key] = _BOX_SAFETY * min(best, float(np.min(F2)))
+    return out
+
+
+_BOX_LEVELS: dict[tuple, float] = {}  # (margins, extended, gain, k) -> d_box
+
+
+def _kinematic_box_level(margin, gain: float) -> float:
+    """``min over phi and i of V(r_i(phi), phi)``: along each ray ``zb = r (cos phi, sin phi)`` the law
+    ``u1 = gain r^3 (c s^2 + 5/4 c^3 + s^3)``, ``u2 = gain r^2 c s`` grows with ``r``, and reaches
+    ``margin_i`` at ``r_i(phi)`` in closed form.  The minimum over 20000 directions is refined by
+    golden-section search on the best bracket."""
+
+    def level(phi):
+        c, s = np.cos(phi), np.sin(phi)
+        p1, p2 = np.abs(c * s * s + 1.25 * c**3 + s**3), np.abs(c * s)
+        with np.errstate(divide="ignore"):
+            r1 = np.where(p1 > 0, np.cbrt(margin[0] / (gain * np.where(p1 > 0, p1, 1.0))), np.inf)
+            r2 = np.where(p2 > 0, np.sqrt(margin[1] / (gain * np.where(p2 > 0, p2, 1.0))), np.inf)
+        r = np.minimum(r1, r2)
+        with np.errstate(invalid="ignore"):
+            v = _unicycle_V(r * c, r * s)
+        return np.where(np.isfinite(r), v, np.inf)
+
+    phi = np.linspace(0.0, 2.0 * math.pi, 20000, endpoint=False)
+    F = level(phi)
+    i = int(np.argmin(F))
+    best = float(F[i])
+    if not math.isfinite(best):
+        return math.inf
+    h = phi[1] - phi[0]
+    a, b = phi[i] - h, phi[i] + h
+    g = 0.5 * (math.sqrt(5.0) - 1.0)
+    for _ in range(60):
+        c1, c2 = b - g * (b - a), a + g * (b - a)
+        if float(level(np.array([c1]))[0]) < float(level(np.array([c2]))[0]):
+            b = c2
+        else:
+            a = c1
+    return min(best, float(level(np.array([0.5 * (a + b)]))[0]))
+
+
 class _UnicycleEta:
     """The projection shared by the unicycle and the extended unicycle (eqs. 29, 30)."""
 
