@@ -90,7 +90,7 @@ def test_mute_is_per_thread():
     inside, release = threading.Event(), threading.Event()
 
     def muted_writer():
-        with muted:
+        with muted():
             guard.write("hidden\n")
             inside.set()
             release.wait(5)

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 import osqp
 import scipy.sparse as sp
 
 from .base import Backend, BackendResult, option_error
-from .quiet import install, muted
+from .quiet import call_muted, install
 
 __all__ = ["OSQPBackend", "DEFAULT_OSQP_SETTINGS"]
 
@@ -43,7 +45,7 @@ _OK = 1  # OSQP_SOLVED
 # without it, which also costs ~1 us.
 
 # osqp 1.1 prints "Polishing not needed" to sys.stdout even with verbose=False: every solve runs
-# `with muted:`, which drops this thread's writes through the one guard installed here (quiet.py).
+# through call_muted(), which drops this thread's writes through the one guard installed here (quiet.py).
 install()
 
 
@@ -100,6 +102,7 @@ class OSQPBackend(Backend):
                 raise option_error("OSQP", dict(options), attempt, exc) from None
         self._q = np.zeros(k)
         self._G = None
+        self._solve_quietly = partial(self._solver.solve, raise_error=False)
 
     def _setup(self, lo, hi, settings, reraise=False):
         """A set-up OSQP workspace, or None when OSQP rejects the settings (``reraise``: raise)."""
@@ -134,20 +137,18 @@ class OSQPBackend(Backend):
                 s.update(q=q, Ax=self._Ax, l=self._l, u=self._u)
             else:
                 s.update(q=q, Ax=self._Ax, u=self._u)
-        with muted:
-            res = s.solve(raise_error=False)
+        res = call_muted(self._solve_quietly)
         info = res.info
         return BackendResult(res.x, info.status, info.status_val == _OK, info.iter)
 
     def raw_call(self):
         """``update(q, Ax, l, u)`` with the last data, then ``solve()``: a native OSQP loop's step."""
-        s = self._solver
+        s, solve = self._solver, self._solve_quietly
         q, Ax, lo, hi = self._q.copy(), np.array(self._Ax), self._l.copy(), np.array(self._u)
         data = dict(q=q, Ax=Ax, u=hi) if self._plain else dict(q=q, Ax=Ax, l=lo, u=hi)
 
         def call():
             s.update(**data)
-            with muted:
-                return s.solve(raise_error=False)
+            return call_muted(solve)
 
         return call

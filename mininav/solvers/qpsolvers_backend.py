@@ -133,7 +133,7 @@ class QpSolversBackend(Backend):
         lb = np.full(k, -np.inf) if self.lb is None else self.lb
         ub = np.full(k, np.inf) if self.ub is None else self.ub
         P, q, G, h, lbs, ubs = self._problem(np.zeros(k), np.zeros((r, k)), np.ones(r), lb, ub)
-        with muted, warnings.catch_warnings():
+        with muted(), warnings.catch_warnings():
             warnings.simplefilter("ignore")
             qpsolvers.solve_qp(P, q, G, h, lb=lbs, ub=ubs, solver=self.solver, **settings)
 
@@ -162,7 +162,7 @@ class QpSolversBackend(Backend):
 
     def _call(self, args):
         P, q, G, h, lb, ub = args
-        with muted, warnings.catch_warnings():  # muted: osqp 1.1 prints "Polishing not needed"
+        with muted(), warnings.catch_warnings():  # muted: osqp 1.1 prints "Polishing not needed"
             warnings.simplefilter("ignore")  # status warnings: a None answer reports them
             return qpsolvers.solve_qp(P, q, G, h, lb=lb, ub=ub, solver=self.solver, **self.settings)
 

@@ -6,15 +6,16 @@ thread-safe: two threads that save and restore it interleave, and the process
 is left writing into the sink.  So instead a :class:`StdoutGuard` is installed
 *once*, when a backend that needs it is imported (``import mininav`` imports
 them): a proxy in ``sys.stdout`` that forwards every write to the real stream,
-unless the writing thread is inside :data:`muted` (a thread-local depth).  No
-solve rebinds ``sys.stdout``; other threads' output is never swallowed.
+unless the writing thread is inside :func:`muted` or :func:`call_muted` (a set
+of thread ids).  No solve rebinds ``sys.stdout``; other threads' output is never
+swallowed.
 
 If the user (or a test harness: pytest's ``capsys``, ``contextlib.redirect_stdout``)
 later replaces ``sys.stdout`` with a stream of their own, nothing breaks: the
 next muted solve wraps *that* stream in a guard of its own, once, under a lock
 (the guard forwards every attribute, so ``getvalue()``, ``fileno()``, ``encoding``
 ... still work), and when the user restores their old stream the old guard
-is simply back.  Only writes made by a thread inside :data:`muted` are dropped.
+is simply back.  Only writes made by a thread inside a muted call are dropped.
 When ``sys.stdout`` is None (no console) the guard does nothing.
 """
 
@@ -22,19 +23,21 @@ from __future__ import annotations
 
 import sys
 import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import TypeVar
 
-__all__ = ["StdoutGuard", "install", "muted"]
+__all__ = ["StdoutGuard", "install", "muted", "call_muted"]
 
-_local = threading.local()
+_T = TypeVar("_T")
+_get_ident = threading.get_ident
 _lock = threading.Lock()
-
-
-def _depth() -> int:
-    return getattr(_local, "depth", 0)
+#: The threads inside a muted call (by ``threading.get_ident()``); adding and discarding are atomic.
+_MUTED: set[int] = set()
 
 
 class StdoutGuard:
-    """A proxy for a text stream that drops the writes of the threads inside :data:`muted`.
+    """A proxy for a text stream that drops the writes of the threads inside :func:`muted`.
 
     Everything else (``flush``, ``fileno``, ``encoding``, ``getvalue``, ...) is
     forwarded to the wrapped stream, :attr:`stream`.
@@ -44,12 +47,12 @@ class StdoutGuard:
         object.__setattr__(self, "stream", stream)
 
     def write(self, s):
-        if getattr(_local, "depth", 0):
+        if _MUTED and _get_ident() in _MUTED:
             return len(s)
         return self.stream.write(s)
 
     def writelines(self, lines):
-        if getattr(_local, "depth", 0):
+        if _MUTED and _get_ident() in _MUTED:
             return None
         return self.stream.writelines(lines)
 
@@ -74,20 +77,34 @@ def install() -> None:
             sys.stdout = StdoutGuard(out)
 
 
-class _Muted:
-    """``with muted:`` drops this thread's writes to ``sys.stdout`` (nestable; other threads unaffected)."""
+def call_muted(fn: Callable[[], _T]) -> _T:
+    """``fn()`` with this thread's writes to ``sys.stdout`` dropped: the backends' hot path (~0.2 us).
 
-    __slots__ = ()
+    If the user replaced ``sys.stdout`` since the guard was installed, their stream is guarded too.
+    """
+    if type(sys.stdout) is not StdoutGuard:
+        install()
+    tid = _get_ident()
+    if tid in _MUTED:  # nested: the outer call unmutes
+        return fn()
+    _MUTED.add(tid)
+    try:
+        return fn()
+    finally:
+        _MUTED.discard(tid)
 
-    def __enter__(self):
-        if type(sys.stdout) is not StdoutGuard:  # the user replaced sys.stdout since: guard theirs too
-            install()
-        _local.depth = getattr(_local, "depth", 0) + 1
-        return self
 
-    def __exit__(self, *exc) -> None:
-        _local.depth -= 1
-
-
-#: The context manager of the backends: ``with muted: solver.solve()``.
-muted = _Muted()
+@contextmanager
+def muted() -> Iterator[None]:
+    """``with muted():`` drops this thread's writes to ``sys.stdout`` (nestable; other threads unaffected)."""
+    if type(sys.stdout) is not StdoutGuard:
+        install()
+    tid = _get_ident()
+    if tid in _MUTED:
+        yield
+        return
+    _MUTED.add(tid)
+    try:
+        yield
+    finally:
+        _MUTED.discard(tid)

@@ -35,7 +35,7 @@ def time_calls(fn, args_list, reps: int = 1) -> np.ndarray:
     enabled = gc.isenabled()
     gc.disable()
     try:
-        with _quiet_stdout:
+        with _quiet_stdout():
             for _ in range(reps):
                 for args in args_list:
                     t0 = perf()
@@ -54,7 +54,7 @@ def _osqp(backend, data):
 
     k = len(data[0][0])
     s = osqp.OSQP()
-    with _quiet_stdout:
+    with _quiet_stdout():
         s.setup(
             sp.triu(sp.eye(k, format="csc"), format="csc"),
             np.zeros(k),
@@ -66,7 +66,7 @@ def _osqp(backend, data):
     update = s.update
     # As the backend calls it: osqp 1.1 warns on every solve() without an explicit raise_error.
     try:
-        with _quiet_stdout:
+        with _quiet_stdout():
             s.solve(raise_error=False)
         solve = partial(s.solve, raise_error=False)
     except TypeError:  # osqp < 1.1
