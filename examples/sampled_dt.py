@@ -2,9 +2,18 @@
 
 Usage::
 
-    python examples/sampled_dt.py            # all four runs, full horizons
+    python examples/sampled_dt.py            # all four runs, full horizons, the controller designed for dt
+    python examples/sampled_dt.py --old      # today's loop: a dt=None controller held as given
     python examples/sampled_dt.py --quick    # DI explicit law only, coarse bisection (CI)
     python examples/sampled_dt.py --only EU  # the extended unicycle only
+    python examples/sampled_dt.py --cases    # dt = 0.05, 0.1, 0.2: designed and today's loop, side by side
+
+By default every trial runs ``mn.simulate(ctrl, x0, t_final, dt=dt)``, which
+runs the copy of ``ctrl`` designed for ``dt`` (``ctrl.for_period(dt)``: the
+DARE pair, the level of the held interval, the discrete governor; safe between
+samples).  ``--old`` runs the controller designed for continuous time, held
+over ``dt`` as it is (``simulate_sampled(..., redesign=False)``), which is safe
+only as ``dt -> 0``.
 
 It writes a PNG (``--out``) of the min clearance against dt for every dt tried.
 
@@ -28,8 +37,12 @@ import os
 import warnings
 
 import mininav as mn
+from mininav.sim import simulate_sampled
 
 GRID = [0.005, 0.01, 0.02, 0.03, 0.05, 0.07, 0.1, 0.15, 0.2, 0.3, 0.5, 0.7, 1.0]
+#: The designed controller: scanned from 0.05 s (a small dt costs many holds, and is not the question).
+GRID_DESIGNED = [0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 1.0, 1.5, 2.0]
+OLD = False
 
 
 def runs(quick: bool):
@@ -55,7 +68,11 @@ def trial(scene, opts, dt, label=""):
     ctrl = scene.controller(**opts)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", mn.OutsideTubeWarning)
-        tr = mn.simulate(ctrl, scene.x0, scene.t_final, dt=dt)
+        warnings.simplefilter("ignore", mn.SimulationCheckWarning)
+        if OLD:
+            tr = simulate_sampled(ctrl, scene.x0, scene.t_final, dt=dt, redesign=False)
+        else:
+            tr = mn.simulate(ctrl, scene.x0, scene.t_final, dt=dt)
     safe = bool(tr.success and tr.min_clearance > 0.0 and tr.final_error < TOL[scene.name])
     TRIED.setdefault(label, []).append((dt, tr.min_clearance, safe))
     print(
@@ -85,6 +102,29 @@ def largest_safe(scene, opts, label, grid, width):
         else:
             hi = mid
     return lo, hi
+
+
+def cases(only: str) -> None:
+    """One line per run and dt in (0.05, 0.1, 0.2), for the designed controller and for today's loop."""
+    for label, scene, opts in runs(False):
+        if only not in label:
+            continue
+        for dt in (0.05, 0.1, 0.2):
+            for old in (False, True):
+                ctrl = scene.controller(**opts)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    if old:
+                        tr = simulate_sampled(ctrl, scene.x0, scene.t_final, dt=dt, redesign=False)
+                    else:
+                        tr = mn.simulate(ctrl, scene.x0, scene.t_final, dt=dt)
+                broken = ",".join(b.promise for b in tr.broken) or "-"
+                print(
+                    f"| {label} | {dt:g} | {'today' if old else 'designed'} | {tr.min_clearance:+.3f} "
+                    f"| {broken} | {tr.final_error:.3g} | {tr.time_tau_reached():.4g} "
+                    f"| {tr.fallback_count} |",
+                    flush=True,
+                )
 
 
 def plot(out):
@@ -120,9 +160,23 @@ def main(argv=None):
         help="the DI explicit law only, coarse bisection (also MININAV_QUICK=1)",
     )
     ap.add_argument("--only", default="", help="run only the runs whose label contains this text")
+    ap.add_argument(
+        "--old", action="store_true", help="today's loop: the dt=None controller held as given (no redesign)"
+    )
     ap.add_argument("--out", default="sampled_dt.png", help="PNG to write")
+    ap.add_argument("--cases", action="store_true", help="the table of dt = 0.05, 0.1, 0.2 (both loops)")
     args = ap.parse_args(argv)
-    grid = [0.01, 0.03, 0.05, 0.07, 0.1] if args.quick else GRID
+    if args.cases:
+        print(
+            "| run | dt [s] | loop | min clearance | broken promises | final error "
+            "| tau reaches T [s] | fallbacks |"
+        )
+        print("|---|---|---|---|---|---|---|---|")
+        cases(args.only)
+        return
+    global OLD
+    OLD = args.old
+    grid = [0.01, 0.03, 0.05, 0.07, 0.1] if args.quick else (GRID if OLD else GRID_DESIGNED)
     width = 1.1 if args.quick else 1.02
     results = []
     for label, scene, opts in runs(args.quick):

@@ -96,7 +96,12 @@ class SampledDesign:
             _, pts = path.sample(0.02)
             r_max = float(np.max(obstacles.distance(pts))) + 0.1
             table = hold_margin_table(certificate.radial_level, self.speed, h, r_max)
-        self.level = SampledDataLevel(certificate.radial_level, obstacles, h, table)
+        radial = (
+            certificate.hold_radial_level
+            if isinstance(certificate, DiscreteQuadraticCertificate)
+            else certificate.radial_level
+        )
+        self.level = SampledDataLevel(radial, obstacles, h, table)
 
     def hold_check(self, x, u, ze, V: float, d: float, u_ze, sigma: float, floor: float):
         """``(u, x_next, detail)``: the held input that keeps the interval safe, or ``u = None``.

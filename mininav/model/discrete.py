@@ -137,8 +137,12 @@ class DiscreteQuadraticCertificate(QuadraticCertificate):
         sigma += 0.5 * (h / HOLD_GRID) * lip
         return 1.0 / (sigma * sigma)
 
-    def radial_level(self, r):
-        """``s_h r^2``: the level that keeps the held interval in ``dist(z_e, O)`` (see the class)."""
+    def hold_radial_level(self, r):
+        """``s_h r^2``: the level that keeps the held interval in ``dist(z_e, O)`` (see the class).
+
+        Not :meth:`radial_level` (the at-sample ``lambda_min(S) r^2`` it inherits, which the
+        continuous maths keeps): :class:`~mininav.safety.SampledDataLevel` uses this one.
+        """
         s = self.hold_factor
         if type(r) is float:
             return s * r * r
@@ -210,9 +214,16 @@ class HoldModel:
         self.linear = isinstance(system, LinearSystem)
         self._n = system.n
         if self.linear:
-            phis, gams = zip(*(zoh(system, float(t)) for t in self.offsets), strict=True)
-            self._Phi = np.stack(phis)  # (J+1, n, n)
-            self._Gam = np.stack(gams)  # (J+1, n, m)
+            step_phi, step_gam = zoh(system, self.h / self.points)
+            Phi = np.empty((self.points + 1, system.n, system.n))
+            Gam = np.empty((self.points + 1, system.n, system.m))
+            Phi[0], Gam[0] = np.eye(system.n), 0.0
+            for j in range(
+                self.points
+            ):  # Phi(t + delta) = Phi(delta) Phi(t), Gam(t + delta) = Phi(delta) Gam(t) + Gam(delta)
+                Phi[j + 1] = step_phi @ Phi[j]
+                Gam[j + 1] = step_phi @ Gam[j] + step_gam
+            self._Phi, self._Gam = Phi, Gam  # (J+1, n, n), (J+1, n, m)
             self._C = system.C
             self._CA, self._CB = system.C @ system.A, system.C @ system.B
             # z' = C A x + C B u is affine in t when C A^2 = 0 and C A B = 0 (the double integrator).

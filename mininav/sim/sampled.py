@@ -15,10 +15,26 @@ At each sample ``t_k = k dt`` the controller reads the state and computes
   ``tau in [0, 2T]`` (it is the only change made to what the controller asked
   for).  ``tau`` stays monotone, since ``tau_dot_k >= 0``.
 
-How the margin depends on ``dt``
---------------------------------
-The continuous guarantees (``V <= d`` invariant, hence no collision) hold
-only for ``dt -> 0``: during a hold the state drifts away from where the
+The controller designed for ``dt`` (the default)
+-------------------------------------------------
+By default (``redesign=True``) the loop runs the controller designed for
+``dt`` (:meth:`~mininav.PathFollowingController.for_period`; Concepts,
+"Sampled data"): the DARE pair of the ZOH model for a linear plant, a safe
+level that covers the motion between samples, a governor that steps in
+discrete time at the predicted next sample, and a check of each held
+interval for the filter's answer.  On the paper scenes it keeps every promise
+(clearance > 0 at every row, ``V <= d`` at every sample once it held) at
+dt = 0.05, 0.1 and 0.2 s, and its largest safe period (``python
+examples/sampled_dt.py``, scanned from 0.05 s) is: DI explicit and DI PD
+filtered, every dt tried up to 2 s (explicit converged in 60 s up to 1.90 s);
+EU explicit and EU go-to-goal filtered 0.90 s (the held backstepping law
+goes unstable at 0.91 s).
+
+Today's loop: how the margin depends on ``dt``
+----------------------------------------------
+With ``redesign=False`` a controller designed for continuous time
+(``dt=None``) is held as it is.  Its guarantees (``V <= d`` invariant, hence
+no collision) hold only for ``dt -> 0``: during a hold the state drifts away from where the
 input was computed, and the governor advances ``tau`` on a stale ``V - d``.
 For small ``dt`` the loss of clearance grows roughly linearly in ``dt``
 (the drift ``|x(t) - x_k| = O(dt)``), and past a scene-dependent ``dt``
@@ -26,7 +42,7 @@ the loop goes unstable (the explicit laws have high gains: the LQR's
 ``|K| ~ 32`` and the backstepping's ``gain = 20``).
 
 Measured on the paper scenes over their full horizons by
-``python examples/sampled_dt.py`` (grid scan, then bisection to 2 %).  "Safe":
+``python examples/sampled_dt.py --old`` (grid scan, then bisection to 2 %).  "Safe":
 clearance > 0 at every row (rows every 0.01 s, inside the holds too) and
 the final error below 0.01 (DI) or 0.05 (EU).  "Tube": ``V <= d``
 still held after it first held (largest grid value).
@@ -44,7 +60,9 @@ EU, go-to-goal filtered (osqp)     0.0296 s         0.02 s (at 0.03 no collision
 =================================  ===============  ==============================
 
 ``tests/test_sampled.py`` checks the hold, the convergence to the continuous
-loop as ``dt -> 0``, and the trend of the margin with ``dt``.
+loop as ``dt -> 0``, and the trend of the margin with ``dt`` (today's loop);
+``tests/test_sampled_design.py`` the designed controller, with today's loop as
+its negative control.
 """
 
 from __future__ import annotations
