@@ -68,6 +68,34 @@ def _level_kind(level) -> str:
     return "none"
 
 
+def _explicit_bounds(bounds, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """``bounds`` for the explicit law (solver=None): a pair of numbers or arrays of length m, lb <= ub."""
+    try:
+        lo, hi = bounds
+    except (TypeError, ValueError):
+        raise InvalidArgumentError("bounds must be a pair (lb, ub) of arrays of length m") from None
+    out = []
+    for name, value in (("lb", lo), ("ub", hi)):
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidArgumentError(
+                f"bounds: {name} must be a number or an array of length m = {m}, got {type(value).__name__}"
+            ) from None
+        if arr.ndim == 0:
+            arr = np.full(m, float(arr))
+        if arr.shape != (m,):
+            raise InvalidArgumentError(
+                f"bounds: {name} must be a number or an array of length m = {m} (one entry per input), "
+                f"got shape {arr.shape}"
+            )
+        out.append(arr.copy())
+    lb, ub = out
+    if np.any(np.isnan(lb)) or np.any(np.isnan(ub)) or np.any(lb > ub):
+        raise InvalidArgumentError(f"bounds must satisfy lb <= ub without NaN, got lb={lb}, ub={ub}")
+    return lb, ub
+
+
 def _cap_to_box(level, certificate, lb, ub, path, system):
     """Bounds are hard limits: the level capped so that the explicit law stays in the box in the tube.
 
@@ -134,7 +162,14 @@ class PathFollowingController:
     safe_level : "exact", "sampled", "sampled-raw" or callable
         How ``d`` is computed (:func:`mininav.safety.make_safe_level`).
     alpha3, sigma, bounds, slack, rtol, time_limit, solver_options
-        Passed to :class:`MinimallyInvasiveFilter`.
+        Passed to :class:`MinimallyInvasiveFilter`.  ``bounds`` are hard
+        limits: the safe level is capped
+        (:class:`~mininav.safety.BoxCappedLevel`, the certificate's
+        ``box_level``) so that the explicit law stays in the box inside the
+        tube, which keeps the bounded QP feasible and its fallback in the box
+        (a fallback outside the tube is clipped to it).  With ``solver=None``
+        the explicit law is clipped to the box, which it never leaves inside
+        the capped tube.
     strict : bool or "nominal"
         True: raise on a solver or nominal failure instead of falling back.
         ``"nominal"``: raise on a nominal failure (it raised, or returned a
@@ -297,12 +332,18 @@ class PathFollowingController:
                 solver_options=solver_options,
                 check_certificate=report,
             )
-        elif bounds is not None or slack is not None:
-            raise InvalidArgumentError("bounds and slack need a QP: give solver= (e.g. 'osqp'), not None")
-        if self.filter is not None and self.filter.lb is not None:
+        elif slack is not None:
+            raise InvalidArgumentError("slack needs a QP: give solver= (e.g. 'osqp'), not None")
+        # Bounds are hard limits, for the QP and for the explicit law alike (solver=None clips the law,
+        # a no-op inside the capped tube).
+        self._box: tuple[np.ndarray, np.ndarray] | None = None
+        if self.filter is not None and self.filter.lb is not None and self.filter.ub is not None:
             self.level = _cap_to_box(
                 self.level, self.certificate, self.filter.lb, self.filter.ub, path, system
             )
+        elif self.filter is None and bounds is not None:
+            self._box = _explicit_bounds(bounds, system.m)
+            self.level = _cap_to_box(self.level, self.certificate, *self._box, path, system)
         self._floor = in_range("floor", floor, 0.0, 1.0, low_open=False)
         self._floor_rate = positive("floor_rate", floor_rate)
         if self._floor >= 1.0:
@@ -382,6 +423,8 @@ class PathFollowingController:
         tau_dot = self.governor.rate(V, d, tau)
         filt = self.filter
         if filt is None:
+            if self._box is not None:  # the explicit law in the box (already there inside the capped tube)
+                u_ze = np.clip(u_ze, *self._box)
             return ControlOutcome(u_ze, tau_dot, V, d, ze, None, None)
         if nu is None:
             if self.nominal is None:

@@ -284,9 +284,14 @@ BAD_INPUTS = [
     ),
     ("bounds-inverted", lambda c: _controller(bounds=(1.0, 0.0)), r"bounds must satisfy lb <= ub"),
     (
-        "bounds-without-qp",
-        lambda c: _controller(solver=None, bounds=(-1.0, 1.0)),
-        r"bounds and slack need a QP",
+        "slack-without-qp",
+        lambda c: _controller(solver=None, slack=1.0),
+        r"slack needs a QP",
+    ),
+    (
+        "bounds-inverted-explicit",
+        lambda c: _controller(solver=None, bounds=(1.0, 0.0)),
+        r"bounds must satisfy lb <= ub",
     ),
     ("slack-negative", lambda c: _controller(slack=-1.0), r"slack must be a finite number > 0"),
     ("rtol-zero", lambda c: _controller(rtol=0.0), r"rtol must be a finite number > 0"),
