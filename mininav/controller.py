@@ -394,7 +394,9 @@ class PathFollowingController:
                 raise InvalidArgumentError(
                     f"nominal(t, x) returned an overflowing input {nl}: larger than 1e15 max(1, |u_ze(x)|)"
                 )
-            return u_ze, "nominal_nonfinite", reason_text("nominal_nonfinite")
+            size = math.hypot(*nl)
+            detail = f"{reason_text('nominal_nonfinite')}: |nu| = {size:.3g} > 1e15 max(1, |u_ze(x)|)"
+            return u_ze, "nominal_nonfinite", detail
         return nu, None, None
 
     @staticmethod

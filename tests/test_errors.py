@@ -560,7 +560,7 @@ def test_step_info_records_the_fallback():
     u, _, info = ctrl.step(0.05, X0, 0.0)
     V, grad, u_ze = ctrl.certificate.evaluate(X0, ctrl.path(0.0))
     assert info.fallback and info.status == "fallback"
-    assert info.reason == "nominal returned a non-finite input"
+    assert info.reason == "nominal returned a non-finite or overflowing input"
     np.testing.assert_array_equal(u, u_ze)  # the explicit law, exactly
 
 

@@ -48,6 +48,10 @@ def test_an_overflowing_nu_falls_back_like_nan():
     filt = mn.MinimallyInvasiveFilter(DI, None, solver="osqp")
     u, info = filt.solve(X_OFF, [0.0, 0.0], [1e200, 1e200])
     assert info.status == "fallback" and info.code == "nominal_nonfinite"
+    assert (
+        info.reason
+        == "nominal returned a non-finite or overflowing input: |nu| = 1.41e+200 > 1e15 max(1, |u_ze(x)|)"
+    )
     np.testing.assert_array_equal(u, DI.default_certificate().law(X_OFF, [0.0, 0.0]))
     # below the threshold (1e15 max(1, |u_ze|)) the filter works as usual, and its answer holds the row
     u, info = filt.solve(X_OFF, [0.0, 0.0], [1e13, 1e13])
@@ -67,6 +71,8 @@ def test_an_overflowing_nominal_falls_back_and_warns():
     with pytest.warns(mn.FallbackWarning, match=r"top reasons: nominal_nonfinite \(\d+\)"):
         traj = mn.simulate(ctrl, X0, 1.0, dt=0.05)
     assert set(traj.fallback_reasons) == {"nominal_nonfinite"}
+    _, _, info = ctrl.step(0.0, X0, 0.0)
+    assert info.reason.endswith(": |nu| = 1.41e+200 > 1e15 max(1, |u_ze(x)|)")
     strict = SCENE.controller(solver="osqp", nominal=lambda t, x: np.array([1e200, 1e200]), strict="nominal")
     with pytest.raises(mn.InvalidArgumentError, match=r"nominal\(t, x\) returned an overflowing input"):
         strict.step(0.0, X0, 0.0)

@@ -377,7 +377,10 @@ class MinimallyInvasiveFilter:
         nl = nu.tolist()
         nnorm = _hypot(*nl)
         if not nnorm <= NU_OVERFLOW and not nnorm <= NU_OVERFLOW * max(1.0, _hypot(*u_ze.tolist())):
-            return self._fallback("nominal_nonfinite", u_ze)  # NaN, inf or overflowing: like NaN
+            out = self._fallback("nominal_nonfinite", u_ze)  # NaN, inf or overflowing: like NaN
+            if _isfinite(nnorm):
+                out = out._replace(reason=f"{out.reason}: |nu| = {nnorm:.3g} > 1e15 max(1, |u_ze(x)|)")
+            return out
         if self._alpha_fn is None:
             alpha = decay_sigma(self.sigma, Lf, sum(map(_mul, lg, u_ze.tolist())))
         else:

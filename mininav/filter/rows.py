@@ -16,7 +16,7 @@ __all__ = ["REASON_DETAIL", "decay_sigma", "row_rhs", "tolerance", "vacuous", "r
 #: The detail of each fallback code (:data:`mininav.info.REASONS`), with the numbers of the step.
 REASON_DETAIL: dict[str, str] = {
     "nominal_raised": "nominal raised {exc}",
-    "nominal_nonfinite": "nominal returned a non-finite input",
+    "nominal_nonfinite": "nominal returned a non-finite or overflowing input",
     "alpha3_raised": "alpha3 raised {exc}",
     "row_nonfinite": "non-finite CLF row (L_fV = {Lf:.3g}, |L_gV| = {na:.3g}, alpha3 = {alpha:.3g})",
     "row_infeasible": "L_g V = 0 and the decay alpha3 cannot be met by any input (b = {b:.3g})",
