@@ -201,3 +201,25 @@ def test_the_bounded_continuous_closed_loop_with_every_solve_failing(box_faults)
         traj = mn.simulate(ctrl, SCENE.x0, t_final=120.0)
     assert np.max(np.abs(traj.u)) <= 1.0 and traj.min_clearance > 0.0
     assert traj.fallback[:1000].all() and traj.final_error < 0.05
+
+
+def test_the_explicit_law_honours_the_bounds_too():
+    """solver=None with bounds: the tube is capped and the law clipped (a no-op inside the capped tube)."""
+    ctrl = SCENE.controller(certificate=GENTLE, solver=None, bounds=BOX)
+    assert isinstance(ctrl.level, BoxCappedLevel)
+    free = SCENE.controller(certificate=GENTLE, solver=None)
+    rng = np.random.default_rng(3)
+    inside = 0
+    for _ in range(400):  # states around s(0.7): the law is not touched inside the capped tube
+        x = np.concatenate([SCENE.path(0.7), np.zeros(2)]) + 0.05 * rng.normal(size=4)
+        V, d = ctrl.tube(x, 0.7)
+        if V <= d:
+            inside += 1
+            np.testing.assert_array_equal(ctrl.step(0.0, x, 0.7)[0], free.step(0.0, x, 0.7)[0])
+    assert inside > 20
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mn.OutsideTubeWarning)
+        traj = mn.simulate(ctrl, SCENE.x0, t_final=120.0)
+    assert np.max(np.abs(traj.u)) <= 1.0 and traj.min_clearance > 0.0 and traj.final_error < 0.05
+    u, _, _ = ctrl.step(0.0, SCENE.x0, 0.0)  # outside the tube: clipped
+    assert np.all(np.abs(u) <= 1.0)
