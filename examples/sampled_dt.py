@@ -7,6 +7,7 @@ Usage::
     python examples/sampled_dt.py --quick    # DI explicit law only, coarse bisection (CI)
     python examples/sampled_dt.py --only EU  # the extended unicycle only
     python examples/sampled_dt.py --cases    # dt = 0.05, 0.1, 0.2: designed and today's loop, side by side
+    python examples/sampled_dt.py --random 20 --only DI   # the same on 20 random scenes (60 s; EU: 300 s)
 
 By default every trial runs ``mn.simulate(ctrl, x0, t_final, dt=dt)``, which
 runs the copy of ``ctrl`` designed for ``dt`` (``ctrl.for_period(dt)``: the
@@ -127,6 +128,44 @@ def cases(only: str) -> None:
                 )
 
 
+def random_cases(seeds: int, only: str) -> None:
+    """Counts over ``seeds`` random scenes per system, dt and law, for both loops."""
+    systems = [("DI", "double_integrator", 60.0), ("EU", "extended_unicycle", 300.0)]
+    for short, system, t_final in systems:
+        if only and only not in short:
+            continue
+        scenes = [mn.scenarios.random_scene(seed, system) for seed in range(seeds)]
+        for dt in (0.05, 0.1, 0.2):
+            for kind in ("explicit", "filtered"):
+                row = []
+                for old in (False, True):
+                    hits = tube = 0
+                    errors = []
+                    for sc in scenes:
+                        opts = (
+                            dict(solver=None)
+                            if kind == "explicit"
+                            else dict(solver="osqp", nominal=sc.nominal())
+                        )
+                        ctrl = sc.controller(**opts)
+                        with warnings.catch_warnings():
+                            warnings.simplefilter("ignore")
+                            if old:
+                                tr = simulate_sampled(ctrl, sc.x0, t_final, dt=dt, redesign=False)
+                            else:
+                                tr = mn.simulate(ctrl, sc.x0, t_final, dt=dt)
+                        hits += int(tr.min_clearance <= 0.0)
+                        tube += int(any(b.promise == "tube" for b in tr.broken))
+                        errors.append(tr.final_error)
+                    row.append((hits, tube, sorted(errors)))
+                (h1, t1, e1), (h0, t0, _) = row
+                print(
+                    f"| {short} random | {dt:g} | {kind} | {seeds} | {h1} / {h0} | {t1} / {t0} "
+                    f"| {e1[len(e1) // 2]:.2g} ({e1[-1]:.2g}) |",
+                    flush=True,
+                )
+
+
 def plot(out):
     import matplotlib
 
@@ -165,7 +204,16 @@ def main(argv=None):
     )
     ap.add_argument("--out", default="sampled_dt.png", help="PNG to write")
     ap.add_argument("--cases", action="store_true", help="the table of dt = 0.05, 0.1, 0.2 (both loops)")
+    ap.add_argument("--random", type=int, default=0, help="the --cases counts on this many random scenes")
     args = ap.parse_args(argv)
+    if args.random:
+        print(
+            "| scenes | dt [s] | law | runs | collisions (designed / today) "
+            "| tube violations (designed / today) | final error, designed: median (max) |"
+        )
+        print("|---|---|---|---|---|---|---|")
+        random_cases(args.random, args.only)
+        return
     if args.cases:
         print(
             "| run | dt [s] | loop | min clearance | broken promises | final error "
