@@ -153,6 +153,11 @@ class SampledDesign:
                 lam = max(0.0, min(1.0, (-c1 + math.sqrt(max(disc, 0.0))) / (2.0 * c2)))
                 lam *= 1.0 - 1e-9 if isinstance(self.certificate, DiscreteQuadraticCertificate) else 0.9
         detail = None
+        if quad is not None and lam < 1.0:
+            detail = (
+                f"V at the next sample {sum(quad):.3g} > {cap:.3g}; only lam <= {lam:.2g} of the way "
+                "from the explicit law meets the decrease"
+            )
         for _ in range(4):
             if lam <= 1e-3:
                 break
@@ -170,7 +175,7 @@ class SampledDesign:
                 else:
                     return uc, X[-1], None
             lam *= 0.5
-        return None, None, detail or "the decrease needs the explicit law"
+        return None, None, detail or "no input between the explicit law and the filtered one passed"
 
     def finish(self, governor, level, x, tau: float, out: ControlOutcome) -> ControlOutcome:
         """The continuous step ``out`` made a step of the period: the hold check, the discrete governor."""
