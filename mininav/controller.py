@@ -452,7 +452,8 @@ class PathFollowingController:
         discrete governor; ``tau_dot = (tau_{k+1} - tau_k) / h`` is the rate to hold over the period."""
         out = PathFollowingController.control(self, t, x, tau, nu)
         assert self._design is not None
-        return self._design.finish(self.governor, self.level, x, tau, out)
+        fallback = None if self.filter is None else self.filter.fallback_input  # bounds are hard limits
+        return self._design.finish(self.governor, self.level, x, tau, out, fallback)
 
     def for_period(self, dt: float) -> PathFollowingController:
         """A copy designed for the sampling period ``dt`` [s] (zero-order hold): safe between samples.

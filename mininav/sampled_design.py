@@ -177,12 +177,20 @@ class SampledDesign:
             lam *= 0.5
         return None, None, detail or "no input between the explicit law and the filtered one passed"
 
-    def finish(self, governor, level, x, tau: float, out: ControlOutcome) -> ControlOutcome:
-        """The continuous step ``out`` made a step of the period: the hold check, the discrete governor."""
+    def finish(
+        self, governor, level, x, tau: float, out: ControlOutcome, fallback_input=None
+    ) -> ControlOutcome:
+        """The continuous step ``out`` made a step of the period: the hold check, the discrete governor.
+
+        ``fallback_input(u_ze)`` is the filter's fallback (the explicit law clipped to the bounds): the
+        hold check moves a failed input toward it, and falls back to it, so that bounds stay hard limits.
+        """
         u, ze, V, d, filt = out.u, out.z_e, out.V, out.d, out.filter
         x_next = None
         if filt is not None and not filt.fallback:
             u_ze = self.certificate.evaluate(x, ze)[2]
+            if fallback_input is not None:
+                u_ze = fallback_input(u_ze)
             held, x_next, detail = self.hold_check(x, u, ze, V, d, u_ze, self.sigma, self.floor)
             if held is not None:
                 if held is not u:  # moved toward the explicit law over the hold

@@ -396,3 +396,18 @@ def test_todays_unicycle_loop_leaves_the_tube_at_dt_0_2():
     traj = _sampled(EU, "explicit", 0.2, 20.0, old=True)
     assert traj.tube_violation() > 0.05 and not traj.success
     assert math.isfinite(traj.final_error)
+
+
+@pytest.mark.parametrize("system", ["double_integrator", "extended_unicycle"])
+def test_a_controller_designed_for_its_period_keeps_the_bounds_as_hard_limits(system):
+    """The hold check moves a failed input toward the fallback clipped to the box, never the raw law.
+
+    With bounds of 1 the raw explicit law reached |u| = 1.10 (DI) and 1.145 (EU) at dt = 0.05.
+    """
+    scene = mn.scenarios.paper(system)
+    ctrl = scene.controller(solver="osqp", nominal=scene.nominal(), bounds=([-1.0, -1.0], [1.0, 1.0]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mn.MininavWarning)
+        traj = mn.simulate(ctrl, scene.x0, 20.0, dt=0.05)
+    assert np.max(np.abs(traj.u)) <= 1.0
+    assert traj.success and traj.min_clearance > 0.0
