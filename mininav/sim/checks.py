@@ -16,6 +16,8 @@ A broken promise sets ``Trajectory.success = False`` and warns
 
 from __future__ import annotations
 
+import os
+import sys
 import warnings
 from collections import Counter
 from typing import NamedTuple
@@ -112,7 +114,19 @@ def check_promises(
     return broken
 
 
-def warn_broken(broken: list[BrokenPromise], mode: str, stacklevel: int = 3) -> None:
+_PACKAGE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def user_stacklevel() -> int:
+    """The ``stacklevel`` that points a warning at the first frame outside mininav (the user's call)."""
+    level, frame = 1, sys._getframe(1)
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(_PACKAGE + os.sep):
+        frame = frame.f_back
+        level += 1
+    return level
+
+
+def warn_broken(broken: list[BrokenPromise], mode: str, stacklevel: int | None = None) -> None:
     """One :class:`~mininav.SimulationCheckWarning` listing the broken promises."""
     if not broken:
         return
@@ -124,11 +138,13 @@ def warn_broken(broken: list[BrokenPromise], mode: str, stacklevel: int = 3) -> 
         else ""
     )
     warnings.warn(
-        f"the simulated run broke its promises ({lines}).{hint}", SimulationCheckWarning, stacklevel
+        f"the simulated run broke its promises ({lines}).{hint}",
+        SimulationCheckWarning,
+        stacklevel or user_stacklevel(),
     )
 
 
-def warn_fallbacks(reasons: Counter, stacklevel: int = 3, mode: str = "sampled") -> None:
+def warn_fallbacks(reasons: Counter, stacklevel: int | None = None, mode: str = "sampled") -> None:
     """A :class:`~mininav.FallbackWarning` with the count and the top reason codes, if any step fell back.
 
     ``mode="continuous"``: when the nominal was at fault (``"nominal_raised"``,
@@ -150,5 +166,5 @@ def warn_fallbacks(reasons: Counter, stacklevel: int = 3, mode: str = "sampled")
         f"{total} control step(s) fell back to the explicit law; top reasons: {top}. "
         f"Trajectory.fallback_reasons counts them all; StepInfo.reason has each step's detail.{hint}",
         FallbackWarning,
-        stacklevel,
+        stacklevel or user_stacklevel(),
     )
