@@ -188,6 +188,47 @@ class LinearSystem(ControlAffineSystem):
             name=name,
         )
 
+    @classmethod
+    def from_statespace(cls, ss, *, R: float | np.ndarray = 1e-3, Q=None, name: str | None = None):
+        """The linear system of a python-control ``StateSpace`` (continuous time, ``D = 0``).
+
+        Parameters
+        ----------
+        ss : control.StateSpace
+            ``xdot = A x + B u``, ``y = C x + D u``; ``y`` becomes the output ``z``
+            that follows the path.  python-control is needed only to build it.
+        R, Q, name
+            As for :class:`LinearSystem`.
+
+        Raises
+        ------
+        InvalidArgumentError
+            ``ss`` is not a state-space model, is discrete time (``ss.dt`` not
+            0 or None), or has a non-zero ``D`` (the output must not depend on u).
+        """
+        missing = [k for k in ("A", "B", "C", "D") if not hasattr(ss, k)]
+        if missing:
+            raise InvalidArgumentError(
+                f"ss must be a python-control StateSpace (control.ss(A, B, C, D)), got {type(ss).__name__}"
+            )
+        dt = getattr(ss, "dt", 0)
+        if dt is not None and dt is not True and dt != 0:
+            raise InvalidArgumentError(
+                f"ss must be continuous time (ss.dt = 0), got ss.dt = {dt!r}: mininav designs for a "
+                f"sampling period itself (PathFollowingController(..., dt=h)); give the continuous plant"
+            )
+        if dt is True:
+            raise InvalidArgumentError(
+                "ss must be continuous time (ss.dt = 0), got ss.dt = True (discrete, unspecified period)"
+            )
+        D = np.asarray(ss.D, dtype=float)
+        if D.size and np.any(D != 0):
+            raise InvalidArgumentError(
+                f"ss must have D = 0 (the output z = C x may not depend on u), got D with "
+                f"max |D| = {float(np.max(np.abs(D))):g}"
+            )
+        return cls(np.asarray(ss.A), np.asarray(ss.B), np.asarray(ss.C), R=R, Q=Q, name=name)
+
     def f(self, x):
         return self.A @ x
 

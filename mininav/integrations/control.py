@@ -1,0 +1,194 @@
+"""python-control interop: the controller as I/O systems (``pip install mininav[control]``).
+
+:func:`create_safety_iosystem` is modelled on ``control.create_statefbk_iosystem``.
+It returns
+
+* ``shield``: inputs ``[x; nu]`` (the state and the action to filter), output
+  ``u``, one state ``tau`` (the path parameter, eq. 19);
+* ``closed``: the plant with the shield and the controller's own nominal (or
+  its explicit law), no inputs, states ``[x; tau]`` and outputs ``[x; u]``.
+
+No algebraic loop.  python-control's ``interconnect`` resolves the static
+signals by iterating the blocks' outputs to a fixed point and reports
+"algebraic loop detected" when that takes more passes than there are blocks.
+The shield has direct feedthrough (``u`` depends on ``x`` and ``nu`` at the same
+instant), so the block that feeds it ``x`` must not feed through: the plant
+block here outputs its state alone (its output does not depend on ``u``).
+A nominal block may feed through from ``x`` to ``nu``; ``nu`` must then not
+depend on ``u``.
+
+Continuous shield or zero-order hold.  With ``ctrl.dt = None`` the shield is a
+continuous-time system: ``u(t)`` is recomputed at every instant the integrator
+asks, as in :func:`mininav.simulate`.  A real controller samples: with
+``ctrl.dt = h`` (``PathFollowingController(..., dt=h)`` or ``ctrl.for_period(h)``)
+the shield and the closed loop are discrete-time systems of period ``h``; ``u``
+is held over each period, the plant is its exact zero-order-hold model
+(a matrix exponential for :class:`~mininav.LinearSystem`, an ODE solve
+otherwise), and the controller designed for ``h`` keeps safety between samples.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InvalidArgumentError
+
+__all__ = ["create_safety_iosystem"]
+
+
+def _import_control():
+    try:
+        import control
+    except ImportError as exc:  # pragma: no cover - exercised without the extra
+        raise ImportError("mininav.control needs python-control: pip install 'mininav[control]'") from exc
+    return control
+
+
+class _Shield:
+    """The controller at ``(t, x, tau[, nu])``, cached: python-control asks the update and the
+    output functions at the same arguments, several times per right-hand side."""
+
+    def __init__(self, ctrl, external: bool) -> None:
+        self._control = ctrl.control
+        self._n = ctrl.system.n
+        self._external = external
+        self._key: tuple | None = None
+        self._out = None
+
+    def __call__(self, t, tau, u):
+        key = (float(t), float(tau[0]), np.asarray(u, dtype=float).tobytes())
+        if key != self._key:
+            inp = np.asarray(u, dtype=float)
+            x = np.ascontiguousarray(inp[: self._n])
+            nu = np.ascontiguousarray(inp[self._n :]) if self._external else None
+            tau_k = min(max(float(tau[0]), 0.0), np.inf)
+            self._out = self._control(float(t), x, tau_k, nu)
+            self._key = key
+        return self._out
+
+
+def _zoh_plant(system, h: float):
+    """``x_{k+1}`` from ``(x_k, u_k)`` held over ``h`` seconds: exact for a linear plant."""
+    from ..model.systems import LinearSystem
+
+    n, m = system.n, system.m
+    if isinstance(system, LinearSystem):
+        from scipy.linalg import expm
+
+        M = np.zeros((n + m, n + m))
+        M[:n, :n], M[:n, n:] = system.A, system.B
+        E = expm(M * h)
+        Ad, Bd = E[:n, :n], E[:n, n:]
+        return lambda x, u: Ad @ x + Bd @ u
+    from scipy.integrate import solve_ivp
+
+    f, g = system.f, system.g
+
+    def step(x, u):
+        sol = solve_ivp(lambda _t, y: f(y) + g(y) @ u, (0.0, h), x, rtol=1e-10, atol=1e-12)
+        return sol.y[:, -1]
+
+    return step
+
+
+def create_safety_iosystem(ctrl, *, name: str = "mininav"):
+    """The controller as python-control I/O systems: ``(shield, closed)``.
+
+    Parameters
+    ----------
+    ctrl : PathFollowingController
+        Its ``dt`` decides the time base: None gives continuous-time systems,
+        ``dt = h`` [s] discrete-time systems of period ``h`` (zero-order hold).
+    name : str
+        Prefix of the systems' names (``"<name>_shield"``, ``"<name>_closed"``).
+
+    Returns
+    -------
+    shield : control.NonlinearIOSystem
+        Inputs ``x[0..n-1]`` and ``nu[0..m-1]`` (the action to filter; with
+        ``solver=None`` there is no QP and the shield takes ``x`` alone and
+        gives the explicit law), outputs ``u[0..m-1]``, state ``tau``.  Start
+        it at ``tau = 0``.
+    closed : control.InterconnectedSystem
+        The plant, the shield and ``ctrl``'s own nominal (or its explicit
+        law): no inputs, states ``[x; tau]``, outputs ``[x; u]``.
+        ``control.input_output_response(closed, T, X0=np.r_[x0, 0.0])``
+        reproduces ``mn.simulate(ctrl, x0)`` (give tight ``solve_ivp_kwargs``,
+        e.g. ``{"method": "LSODA", "rtol": 1e-8, "atol": 1e-10}``, for a close match).
+
+    Raises
+    ------
+    InvalidArgumentError
+        ``ctrl`` is not a :class:`~mininav.PathFollowingController`.
+    ImportError
+        python-control is not installed (``pip install 'mininav[control]'``).
+    """
+    ct = _import_control()
+    if not (hasattr(ctrl, "control") and hasattr(ctrl, "system") and hasattr(ctrl, "governor")):
+        raise InvalidArgumentError(
+            f"ctrl must be a mininav.PathFollowingController, got {type(ctrl).__name__}"
+        )
+    system = ctrl.system
+    n, m = system.n, system.m
+    h = ctrl.dt
+    governor = ctrl.governor
+    xs = [f"x[{i}]" for i in range(n)]
+    us = [f"u[{i}]" for i in range(m)]
+    nus = [f"nu[{i}]" for i in range(m)] if ctrl.filter is not None else []
+
+    def blocks(external: bool, label: str):
+        call = _Shield(ctrl, external)
+        if h is None:
+
+            def update(t, tau, u, params=None):
+                return np.array([call(t, tau, u).tau_dot])
+        else:
+
+            def update(t, tau, u, params=None):
+                return np.array([governor.advance(float(tau[0]), call(t, tau, u).tau_dot, h)])
+
+        def output(t, tau, u, params=None):
+            return call(t, tau, u).u
+
+        return ct.nlsys(
+            update,
+            output,
+            inputs=xs + (nus if external else []),
+            outputs=us,
+            states=["tau"],
+            dt=0 if h is None else h,
+            name=label,
+        )
+
+    shield = blocks(True, f"{name}_shield")
+    f, g = system.f, system.g
+    if h is None:
+
+        def plant_update(t, x, u, params=None):
+            return f(x) + g(x) @ u
+    else:
+        zoh = _zoh_plant(system, h)
+
+        def plant_update(t, x, u, params=None):
+            return zoh(np.asarray(x, dtype=float), np.asarray(u, dtype=float))
+
+    plant = ct.nlsys(
+        plant_update,
+        None,  # the output is the state: no feedthrough from u, so no algebraic loop
+        inputs=us,
+        states=xs,
+        outputs=xs,
+        dt=0 if h is None else h,
+        name=f"{name}_plant",
+    )
+    own = blocks(False, f"{name}_own_shield")
+    closed = ct.interconnect(
+        [plant, own],
+        connections=[[f"{name}_own_shield.{s}", f"{name}_plant.{s}"] for s in xs]
+        + [[f"{name}_plant.{s}", f"{name}_own_shield.{s}"] for s in us],
+        inplist=[],
+        outlist=[f"{name}_plant.{s}" for s in xs] + [f"{name}_own_shield.{s}" for s in us],
+        outputs=xs + us,
+        name=f"{name}_closed",
+    )
+    return shield, closed

@@ -1,0 +1,114 @@
+"""python-control interop: LinearSystem.from_statespace and create_safety_iosystem."""
+
+import numpy as np
+import pytest
+
+import mininav as mn
+
+ct = pytest.importorskip("control")
+from mininav.control import create_safety_iosystem  # noqa: E402
+
+TIGHT = {"method": "LSODA", "rtol": 1e-8, "atol": 1e-10}
+XS = [f"x[{i}]" for i in range(4)]
+
+
+@pytest.fixture(scope="module")
+def scene():
+    sc = mn.scenarios.paper("double_integrator")
+    goal = sc.path.endpoint
+    ctrl = mn.PathFollowingController(
+        sc.system, sc.path, sc.obstacles, nominal=lambda t, x: -4 * (x[:2] - goal) - 4 * x[2:]
+    )
+    return sc, ctrl
+
+
+def test_from_statespace_matches_matrices():
+    A, B, C = [[0, 1], [-1, -0.5]], [[0], [1]], [[1, 0]]
+    sys = mn.LinearSystem.from_statespace(ct.ss(A, B, C, 0))
+    np.testing.assert_array_equal(sys.A, A)
+    np.testing.assert_array_equal(sys.B, B)
+    np.testing.assert_array_equal(sys.C, C)
+    assert (sys.n, sys.m, sys.p) == (2, 1, 1)
+
+
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (lambda: ct.ss([[0, 1], [0, 0]], [[0], [1]], [[1, 0]], 1), "ss must have D = 0"),
+        (lambda: ct.ss([[0, 1], [0, 0]], [[0], [1]], [[1, 0]], 0, 0.1), "ss must be continuous time"),
+        (lambda: ct.ss([[0, 1], [0, 0]], [[0], [1]], [[1, 0]], 0, True), "ss must be continuous time"),
+        (lambda: np.eye(2), "ss must be a python-control StateSpace"),
+    ],
+)
+def test_from_statespace_rejects(bad, match):
+    with pytest.raises(mn.InvalidArgumentError, match=match) as err:
+        mn.LinearSystem.from_statespace(bad())
+    assert isinstance(err.value, ValueError)
+
+
+def test_closed_loop_reproduces_simulate(scene):
+    sc, ctrl = scene
+    shield, closed = create_safety_iosystem(ctrl)
+    assert (closed.ninputs, closed.nstates) == (0, 5)
+    assert shield.ninputs == 6 and shield.noutputs == 2 and shield.nstates == 1
+    T = np.linspace(0.0, 20.0, 201)
+    res = ct.input_output_response(closed, T, initial_state=np.r_[sc.x0, 0.0], solve_ivp_kwargs=TIGHT)
+    traj = mn.simulate(ctrl, sc.x0, t_final=20.0)
+    ref = np.array([np.interp(T, traj.t, traj.x[:, i]) for i in range(4)])
+    np.testing.assert_allclose(res.states[:4], ref, atol=1e-3)
+    np.testing.assert_allclose(res.states[4], np.interp(T, traj.t, traj.tau), atol=1e-3)
+
+
+def test_interconnect_plant_nominal_shield_has_no_algebraic_loop(scene):
+    sc, ctrl = scene
+    goal = sc.path.endpoint
+    shield, _ = create_safety_iosystem(ctrl)
+    nominal = ct.nlsys(
+        None,
+        lambda t, x, u, params=None: -4 * (u[:2] - goal) - 4 * u[2:],
+        inputs=XS,
+        outputs=["nu[0]", "nu[1]"],
+        name="pd",
+    )
+    plant = ct.nlsys(
+        lambda t, x, u, params=None: sc.system.f(x) + sc.system.g(x) @ u,
+        None,
+        inputs=["u[0]", "u[1]"],
+        states=XS,
+        outputs=XS,
+        name="plant",
+    )
+    loop = ct.interconnect([plant, nominal, shield], inplist=[], outlist=XS)
+    T = np.linspace(0.0, 5.0, 51)
+    res = ct.input_output_response(loop, T, initial_state=np.r_[sc.x0, 0.0], solve_ivp_kwargs=TIGHT)
+    traj = mn.simulate(ctrl, sc.x0, t_final=5.0)
+    ref = np.array([np.interp(T, traj.t, traj.x[:, i]) for i in range(4)])
+    np.testing.assert_allclose(res.states[:4], ref, atol=1e-3)
+
+
+def test_designed_for_a_period_gives_discrete_systems(scene):
+    sc, ctrl = scene
+    held = ctrl.for_period(0.1)
+    shield, closed = create_safety_iosystem(held)
+    assert shield.dt == 0.1 and closed.dt == 0.1
+    T = np.arange(0.0, 10.0 + 1e-9, 0.1)
+    res = ct.input_output_response(closed, T, initial_state=np.r_[sc.x0, 0.0])
+    traj = mn.simulate(held, sc.x0, t_final=10.0, dt=0.1, sample_dt=0.1)
+    np.testing.assert_allclose(res.states[:4].T, traj.x[: len(T)], atol=1e-9)
+
+
+def test_explicit_law_shield_takes_the_state_alone(scene):
+    sc, _ = scene
+    ctrl = mn.PathFollowingController(sc.system, sc.path, sc.obstacles, solver=None)
+    shield, closed = create_safety_iosystem(ctrl)
+    assert shield.ninputs == 4
+    T = np.linspace(0.0, 5.0, 51)
+    res = ct.input_output_response(closed, T, initial_state=np.r_[sc.x0, 0.0], solve_ivp_kwargs=TIGHT)
+    traj = mn.simulate(ctrl, sc.x0, t_final=5.0)
+    ref = np.array([np.interp(T, traj.t, traj.x[:, i]) for i in range(4)])
+    np.testing.assert_allclose(res.states[:4], ref, atol=1e-3)
+
+
+def test_rejects_a_non_controller():
+    with pytest.raises(mn.InvalidArgumentError, match="ctrl must be a mininav.PathFollowingController"):
+        create_safety_iosystem(object())
