@@ -205,6 +205,12 @@ class PathFollowingController:
         class says ``certified = True``.  The shipped pairs are not checked
         (certified by their maths).  The report is kept as
         ``certificate_report``.
+    nominal_batched : bool
+        True: the nominal also takes N states at once, ``nominal(t, X)`` with
+        ``X`` (N, n) returning (N, m), and :meth:`step_batch` calls it once
+        per batch (``step`` still calls it with one state).  False (default):
+        :meth:`step_batch` calls it once per row, with a
+        :class:`~mininav.MininavWarning`.
 
     Raises
     ------
@@ -239,6 +245,7 @@ class PathFollowingController:
         floor: float = 1e-4,
         floor_rate: float = 10.0,
         check_certificate: bool = True,
+        nominal_batched: bool = False,
     ) -> None:
         # The arguments as given, for for_period() (a copy designed for another sampling period).
         self._init_args = {k: v for k, v in locals().items() if k != "self"}
@@ -312,6 +319,8 @@ class PathFollowingController:
         _enforce_certificate(report, "PathFollowingController", check=bool(check_certificate))
         self.certificate_report = report
         self.nominal = nominal
+        #: The nominal also takes N states: ``nominal(t, X)`` with X (N, n) -> (N, m) (:meth:`step_batch`).
+        self.nominal_batched = bool(nominal_batched)
         #: True: solver and nominal faults raise; "nominal": nominal faults raise, solver hiccups fall back.
         self.strict: bool | str = "nominal" if isinstance(strict, str) else bool(strict)
         self._strict_nominal = bool(self.strict)
@@ -509,6 +518,43 @@ class PathFollowingController:
         if out is None:
             return u, tau_dot, StepInfo.explicit(V, d, tau, tau_dot, ze)
         return u, tau_dot, StepInfo.from_outcome(out, self.solver, V, d, tau, tau_dot, ze, nominal)
+
+    def step_batch(self, t: float, X, Tau, Nu=None):
+        """:meth:`step` for N states at once, through the same path; one row per robot.
+
+        Parameters
+        ----------
+        t : float
+            Time [s], shared by the rows.
+        X : array (N, n)
+            The states.
+        Tau : array (N,) or float
+            The path parameters, in ``[0, 2T]``.
+        Nu : array (N, m), optional
+            External actions to filter in place of the nominal (needs a QP).
+
+        Returns
+        -------
+        U : ndarray (N, m)
+        Tau_dot : ndarray (N,)
+        info : mininav.control_batch.BatchStepInfo
+            The fields of :class:`~mininav.StepInfo` as arrays, and ``vectorized``.
+
+        Notes
+        -----
+        Row by row the answers are those of :meth:`step` (to rounding, 1e-12 in
+        the tests).  The reference, the certificate (``evaluate_batch``), the
+        safe level (``level.batch``), the governor, the floor relaxation, a
+        batched nominal (``nominal_batched=True``) and the closed-form filter
+        run as array expressions; a per-state nominal, another backend, bounds
+        or a slack loop the per-state code for that stage, and a controller
+        designed for its period (``dt=``: the hold check and the discrete
+        governor) loops :meth:`control` row by row.  ``info.vectorized`` says
+        whether everything ran vectorized.
+        """
+        from .control_batch import step_batch
+
+        return step_batch(self, t, X, Tau, Nu)
 
     def tube(self, x, tau: float) -> tuple[float, float]:
         """``(V, d)`` at the state and path parameter: the state is in the safe tube iff ``V <= d``."""

@@ -28,9 +28,10 @@ from ..errors import InvalidArgumentError, SolverError
 from ..solvers.closed_form import ClosedFormBackend
 from .rows import reason_text, row_rhs, tolerance, vacuous
 
+_NU_OVERFLOW = 1e15  # as the per-state filter: a larger nominal is treated like NaN
 _STATUS_DTYPE = np.dtype("<U9")  # "unchanged", "modified", "vacuous", "fallback"
 
-__all__ = ["BatchInfo", "filter_batch"]
+__all__ = ["BatchInfo", "filter_batch", "filter_batch_prepared", "vectorizes"]
 
 
 @dataclass(frozen=True)
@@ -146,6 +147,78 @@ def filter_batch(filt, X, Ze, Unom):
     return _closed_form(filt, Unom, V, Uze, Lf, Lg, np.asarray(alpha, dtype=float), start)
 
 
+def vectorizes(filt) -> bool:
+    """True when :func:`filter_batch_prepared` runs as array expressions (the plain closed form)."""
+    return inherits(filt.backend, ClosedFormBackend, "solve") and filt.rho is None and filt.lb is None
+
+
+def filter_batch_prepared(filt, X, Unom, V, G, Uze, relax):
+    """:func:`filter_batch` on prepared, unchecked rows: the batched twin of ``filter_prepared``.
+
+    ``V, G, Uze`` are the certificate's :meth:`~mininav.Certificate.evaluate_batch` at ``X``, and
+    ``relax`` (N,) the controller's floor relaxation per row (0 is the row of Remark 5).  The plain
+    closed form runs as array expressions; any other backend, bounds or a slack loop
+    :meth:`MinimallyInvasiveFilter.filter_prepared` over the rows (``info.vectorized`` says which).
+    Row by row the answers are those of ``filter_prepared`` with the same ``relax``.
+    """
+    start = time.perf_counter()
+    N = X.shape[0]
+    with np.errstate(over="ignore", invalid="ignore"):  # NaN, inf or overflowing rows: the loop says why
+        odd = ~(_rownorm(Unom) <= _NU_OVERFLOW * np.maximum(1.0, _rownorm(Uze)))
+    if vectorizes(filt) and not odd.any():
+        Lf, Lg = filt.system.lie_derivatives_batch(X, G)
+        try:
+            alpha = np.asarray(filt.decay_batch(V, Lf, _rowdot(Lg, Uze)), dtype=float)
+        except Exception:
+            alpha = None
+        if alpha is not None:
+            return _closed_form(filt, Unom, V, Uze, Lf, Lg, alpha, start, relax)
+    return _loop_prepared(filt, X, Unom, V, G, Uze, relax, start, N)
+
+
+def _loop_prepared(filt, X, Unom, V, G, Uze, relax, start, N):
+    """``filter_prepared`` over the rows, with the controller's relaxation per row."""
+    m = filt.m
+    U = np.empty((N, m))
+    status = np.empty(N, dtype=object)
+    active = np.zeros(N, dtype=bool)
+    fallback = np.zeros(N, dtype=bool)
+    reason = np.full(N, None, dtype=object)
+    code = np.full(N, None, dtype=object)
+    residual = np.empty(N)
+    slack = np.zeros(N)
+    iters = np.full(N, -1, dtype=np.int64)
+    st = np.empty(N)
+    for i in range(N):
+        out = filt.filter_prepared(X[i], np.array(Unom[i]), float(V[i]), G[i], Uze[i], float(relax[i]))
+        U[i] = out.u
+        status[i], active[i], fallback[i], reason[i], code[i] = (
+            out.status,
+            out.active,
+            out.fallback,
+            out.reason,
+            out.code,
+        )
+        st[i], slack[i], residual[i] = out.solve_time, out.slack, out.residual
+        if out.iterations is not None:
+            iters[i] = out.iterations
+    info = BatchInfo(
+        status=status.astype(str),
+        active=active,
+        fallback=fallback,
+        reason=reason,
+        code=code,
+        residual=residual,
+        slack=slack,
+        iterations=iters,
+        solve_time=st,
+        V=np.asarray(V, dtype=float),
+        vectorized=False,
+        wall_time=time.perf_counter() - start,
+    )
+    return U, info
+
+
 def _loop(filt, X, Ze, Unom, start):
     """The per-state filter over the rows (any backend, certificate or system)."""
     N, m = X.shape[0], filt.m
@@ -209,7 +282,7 @@ def _rownorm(A: np.ndarray) -> np.ndarray:
     return np.sqrt(_rowdot(A, A))
 
 
-def _closed_form(filt, Unom, V, Uze, Lf, Lg, alpha, start):
+def _closed_form(filt, Unom, V, Uze, Lf, Lg, alpha, start, relax=0.0):
     """The closed-form filter as array expressions: the exact half-space projection per row.
 
     Row by row this is :meth:`MinimallyInvasiveFilter.filter_prepared` with
@@ -219,7 +292,7 @@ def _closed_form(filt, Unom, V, Uze, Lf, Lg, alpha, start):
     same treatment of ``L_g V = 0`` (vacuous row, or the explicit law).
     """
     N = V.shape[0]
-    b, scale = row_rhs(alpha, Lf, 0.0)
+    b, scale = row_rhs(alpha, Lf, relax)
     na = _rownorm(Lg)
     with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
         finite_row = np.isfinite(b) & np.isfinite(na)

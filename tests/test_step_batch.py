@@ -1,0 +1,158 @@
+"""ctrl.step_batch equals ctrl.step row by row (issue 12, item 1), and the bounded batch filter."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import mininav as mn
+
+RNG_SEED = 12
+SYSTEMS = ["double_integrator", "extended_unicycle"]
+
+
+def _states(sc, N, rng):
+    n = sc.system.n
+    X = np.asarray(sc.x0, float) + rng.normal(0.0, 0.3, (N, n))
+    X[:, :2] = rng.uniform([0.0, -0.5], [5.0, 1.5], (N, 2))
+    T = sc.path.length
+    Tau = rng.uniform(0.0, 2.0 * T, N)
+    Tau[:3], Tau[3:6] = 0.0, T  # the clamped ends of the path
+    return X, Tau
+
+
+def _nominal(name, goal):
+    if name == "double_integrator":
+        return lambda t, x: -4.0 * (x[..., :2] - goal) - 4.0 * x[..., 2:4]
+    return lambda t, x: np.stack([0.5 - x[..., 3], -x[..., 4]], axis=-1)
+
+
+def _close(a, b, tol=1e-12):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    both = np.isfinite(a) & np.isfinite(b)
+    assert np.array_equal(np.isfinite(a), np.isfinite(b))
+    assert np.all(np.abs(a[both] - b[both]) <= tol * np.maximum(1.0, np.abs(b[both])))
+
+
+def _compare(ctrl, X, Tau, Nu=None, t=0.3):
+    U, Td, info = ctrl.step_batch(t, X, Tau, Nu)
+    assert U.shape == (len(X), ctrl.system.m) and Td.shape == (len(X),) and len(info) == len(X)
+    for i in range(len(X)):
+        u, td, si = ctrl.step(t, X[i], Tau[i], None if Nu is None else Nu[i])
+        _close(U[i], u)
+        _close(Td[i], td)
+        _close(info.V[i], si.V)
+        _close(info.d[i], si.d)
+        _close(info.z_e[i], si.z_e)
+        assert info.status[i] == si.status, (i, info.status[i], si.status)
+        assert info.code[i] == si.code and info.fallback[i] == si.fallback
+        assert info.active[i] == si.active
+    return info
+
+
+CASES = [
+    dict(solver=None),
+    dict(solver=None, bounds=(-3.0, 3.0)),
+    dict(solver="closed-form"),
+    dict(solver="closed-form", nominal="batched"),
+    dict(solver="closed-form", nominal="batched", floor=0.2),
+    dict(solver="osqp", nominal="batched", bounds=(-3.0, 3.0)),
+    dict(solver="clarabel", nominal="per-state"),
+    dict(solver="closed-form", safe_level="sampled", nominal="batched"),
+]
+
+
+@pytest.mark.parametrize("name", SYSTEMS)
+@pytest.mark.parametrize("case", range(len(CASES)))
+def test_step_batch_equals_step(name, case):
+    kw = dict(CASES[case])
+    if kw.get("solver") == "clarabel" and "clarabel" not in mn.available_solvers():
+        pytest.skip("clarabel is not installed")
+    sc = mn.scenarios.paper(name)
+    rng = np.random.default_rng(RNG_SEED + case)
+    X, Tau = _states(sc, 60, rng)
+    kind = kw.pop("nominal", None)
+    if kind is not None:
+        kw["nominal"] = _nominal(name, sc.path.endpoint)
+        kw["nominal_batched"] = kind == "batched"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mn.CertificateWarning)
+        ctrl = mn.PathFollowingController(sc.system, sc.path, sc.obstacles, **kw)
+    if kind == "per-state":
+        with pytest.warns(mn.MininavWarning, match="once per row"):
+            info = _compare(ctrl, X, Tau)
+        assert not info.vectorized
+    else:
+        info = _compare(ctrl, X, Tau)
+        plain = kw["solver"] is None or (kw["solver"] == "closed-form" and "bounds" not in kw)
+        assert info.vectorized == plain
+
+
+@pytest.mark.parametrize("name", SYSTEMS)
+def test_step_batch_polygons_and_external_actions(name):
+    sc = mn.scenarios.paper(name)
+    poly = mn.Polygons([[[1.5, 0.8], [2.5, 0.8], [2.0, 1.3]]]) | sc.obstacles
+    ctrl = mn.PathFollowingController(sc.system, sc.path, poly, solver="closed-form")
+    rng = np.random.default_rng(3)
+    X, Tau = _states(sc, 40, rng)
+    Nu = rng.normal(0.0, 5.0, (40, sc.system.m))
+    info = _compare(ctrl, X, Tau, Nu)
+    assert info.vectorized and (info.status == "modified").any()
+
+
+@pytest.mark.parametrize("name", SYSTEMS)
+def test_step_batch_faults(name):
+    """A nominal with NaN and overflowing rows, and one that raises: the reason codes per row."""
+    sc = mn.scenarios.paper(name)
+    base = _nominal(name, sc.path.endpoint)
+
+    def faulty(t, x):
+        u = base(t, x)
+        if u.ndim == 2:
+            u = u.copy()
+            u[::5] = np.nan
+            u[1::7] = 1e300
+            return u
+        return u
+
+    ctrl = mn.PathFollowingController(
+        sc.system, sc.path, sc.obstacles, solver="closed-form", nominal=faulty, nominal_batched=True
+    )
+    X, Tau = _states(sc, 35, np.random.default_rng(5))
+    U, _, info = ctrl.step_batch(0.0, X, Tau)
+    assert list(np.flatnonzero(info.code == "nominal_nonfinite")) == sorted(
+        set(range(0, 35, 5)) | set(range(1, 35, 7))
+    )
+    bad = info.fallback
+    _, _, uze = ctrl.certificate.evaluate_batch(X, ctrl.path(Tau))
+    np.testing.assert_allclose(U[bad], uze[bad], rtol=1e-12, atol=1e-12)
+
+    def raises(t, x):
+        raise RuntimeError("boom")
+
+    ctrl = mn.PathFollowingController(
+        sc.system, sc.path, sc.obstacles, solver="closed-form", nominal=raises, nominal_batched=True
+    )
+    info = _compare(ctrl, X, Tau)
+    assert np.all(info.code == "nominal_raised")
+
+
+def test_step_batch_designed_for_period_loops():
+    sc = mn.scenarios.paper("double_integrator")
+    ctrl = mn.PathFollowingController(sc.system, sc.path, sc.obstacles, solver="closed-form", dt=0.1)
+    X, Tau = _states(sc, 20, np.random.default_rng(7))
+    info = _compare(ctrl, X, Tau)
+    assert not info.vectorized
+
+
+def test_step_batch_bad_input():
+    sc = mn.scenarios.paper("double_integrator")
+    ctrl = mn.PathFollowingController(sc.system, sc.path, sc.obstacles, solver=None)
+    with pytest.raises(mn.MininavError, match=r"X must have shape \(N, 4\)"):
+        ctrl.step_batch(0.0, np.zeros((3, 3)), np.zeros(3))
+    with pytest.raises(ValueError, match="Tau must"):
+        ctrl.step_batch(0.0, np.zeros((3, 4)), np.zeros(2))
+    with pytest.raises(ValueError, match="Nu needs a QP"):
+        ctrl.step_batch(0.0, np.zeros((3, 4)), np.zeros(3), np.zeros((3, 2)))
