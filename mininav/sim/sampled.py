@@ -71,10 +71,10 @@ import math
 import time
 
 import numpy as np
-import scipy.linalg
 from scipy.integrate import solve_ivp
 
 from .._validation import as_vector, positive
+from ..model.discrete import zoh
 from ..model.systems import LinearSystem
 from .checks import check_promises, warn_broken, warn_fallbacks
 from .loop import ClosedLoop, designed_for
@@ -83,14 +83,8 @@ from .trajectory import Trajectory
 __all__ = ["simulate_sampled"]
 
 
-def _linear_propagators(system, h: float):
-    """``(Ad, Bd)`` with ``x(t + h) = Ad x(t) + Bd u`` for a held ``u`` (exact ZOH)."""
-    n, m = system.n, system.m
-    M = np.zeros((n + m, n + m))
-    M[:n, :n] = system.A
-    M[:n, n:] = system.B
-    E = scipy.linalg.expm(M * h)
-    return E[:n, :n], E[:n, n:]
+#: ``(Ad, Bd)`` with ``x(t + h) = Ad x(t) + Bd u`` for a held ``u`` (exact ZOH).
+_linear_propagators = zoh
 
 
 def _step_record(out) -> tuple[str, bool, float]:
