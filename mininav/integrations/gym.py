@@ -1,0 +1,502 @@
+"""Gymnasium integration: a safety shield around any environment (``pip install 'mininav[gym]'``).
+
+:class:`SafetyFilterWrapper` filters each action through the controller
+before the inner environment sees it.  A state-dependent filter needs the
+observation, which a ``gymnasium.ActionWrapper`` never sees, so this is a
+``gymnasium.Wrapper``: it caches the latest observation, holds the path
+parameter ``tau`` (reset by :meth:`~SafetyFilterWrapper.reset`) and runs the
+controller designed for the environment's period ``dt`` (the rule of
+:func:`mininav.sim.loop.designed_for`): safety holds between samples under
+the environment's zero-order hold.
+
+RL agents and other stochastic policies belong in this sampled loop: in
+continuous time (:func:`mininav.simulate`) the adaptive integrator calls the
+policy many times per step, with time going backwards.
+
+Importing this module registers :class:`PathFollowingEnv` as
+``"mininav/PathFollowing-v0"``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ..errors import InvalidArgumentError
+from ..sim.loop import ClosedLoop, designed_for
+
+__all__ = ["PathFollowingEnv", "SafetyFilterWrapper", "VectorSafetyFilterWrapper"]
+
+#: |u_safe - u_nom| above this counts as an intervention (the QP returns the nominal bit for bit when
+#: it already satisfies the CLF row, so only real changes count).
+_INTERVENED = 1e-9
+
+
+def _controller_bounds(ctrl):
+    """The controller's actuator box ``(lb, ub)``, or None."""
+    f = ctrl.filter
+    if f is not None and f.lb is not None and f.ub is not None:
+        return np.asarray(f.lb, dtype=float), np.asarray(f.ub, dtype=float)
+    return None
+
+
+def _space_bounds(space, m: int, mapped: bool):
+    """Finite Box bounds of the action space in control units, or None."""
+    if mapped or not isinstance(space, spaces.Box):
+        return None
+    if space.shape != (m,):
+        raise InvalidArgumentError(
+            f"env.action_space has shape {space.shape}, the controller's input has m = {m}: give "
+            f"action_to_control= and control_to_action= to map between them"
+        )
+    lo, hi = np.asarray(space.low, dtype=float), np.asarray(space.high, dtype=float)
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        return None
+    return lo, hi
+
+
+def shielded_controller(ctrl, dt: float, space_bounds):
+    """The controller a shield of period ``dt`` runs: designed for ``dt``, with the action space's
+    bounds when the controller has none (an error when both are given and differ)."""
+    if ctrl.filter is None:
+        raise InvalidArgumentError(
+            "ctrl needs a QP to filter the environment's actions: it was built with solver=None; "
+            "give solver= (e.g. 'osqp')"
+        )
+    designed_for(ctrl, dt)  # a controller designed for another period is an error
+    own = _controller_bounds(ctrl)
+    if space_bounds is None:
+        return designed_for(ctrl, dt)
+    if own is not None:
+        if not (np.allclose(own[0], space_bounds[0]) and np.allclose(own[1], space_bounds[1])):
+            raise InvalidArgumentError(
+                f"ctrl has bounds ({own[0].tolist()}, {own[1].tolist()}) but env.action_space has "
+                f"({space_bounds[0].tolist()}, {space_bounds[1].tolist()}): give the controller the "
+                f"action space's bounds, or none (the wrapper then takes them from the action space)"
+            )
+        return designed_for(ctrl, dt)
+    # A copy with the action space's bounds, designed for dt (one design, not two).
+    kwargs = dict(ctrl._init_args)
+    kwargs["bounds"] = (space_bounds[0], space_bounds[1])
+    kwargs["dt"] = dt
+    return type(ctrl)(**kwargs)
+
+
+class _Episode:
+    """Running counts of one episode."""
+
+    __slots__ = ("steps", "interventions", "fallbacks", "min_margin", "cost")
+
+    def __init__(self) -> None:
+        self.steps = self.interventions = self.fallbacks = 0
+        self.min_margin = math.inf
+        self.cost = 0.0
+
+    def add(self, intervened: bool, fallback: bool, margin: float, cost: float) -> None:
+        self.steps += 1
+        self.interventions += intervened
+        self.fallbacks += fallback
+        self.min_margin = min(self.min_margin, margin)
+        self.cost += cost
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "steps": self.steps,
+            "interventions": self.interventions,
+            "fallbacks": self.fallbacks,
+            "min_margin": self.min_margin,
+            "cost": self.cost,
+        }
+
+
+class SafetyFilterWrapper(gym.Wrapper):
+    """Filter every action of ``env`` through a :class:`~mininav.PathFollowingController`.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        Any environment that holds each action for ``dt`` seconds.
+    ctrl : PathFollowingController
+        With a QP (``solver`` not None).  Built with ``dt=None``, the wrapper
+        runs a copy designed for ``dt``; built with ``dt=dt``, itself; another
+        period is an error.  Without bounds of its own, it takes those of a
+        finite Box action space; when both are given and differ it raises.
+    dt : float
+        The environment's period [s].
+    obs_to_state : callable, optional
+        ``obs -> x`` (n,).  Default: the observation is the state.
+    action_to_control : callable, optional
+        ``action -> u_nom`` (m,).  Default: the action is the input.
+    control_to_action : callable, optional
+        ``u_safe -> action``.  Default: ``u_safe`` cast to the action space's dtype.
+
+    Notes
+    -----
+    :meth:`step` returns the inner environment's ``info`` with two keys added:
+
+    ``info["mininav"]``
+        ``u_nom``, ``u_safe``, ``intervened`` (``u_safe != u_nom``),
+        ``correction`` ``|u_safe - u_nom|``, ``V``, ``d``, ``margin`` ``d - V``,
+        ``tau`` (at the sample), ``status``, ``fallback`` and ``code`` (the
+        fallback's reason code, else None) of the state the action was
+        filtered at; on the step that ends an episode also ``episode``:
+        ``steps``, ``interventions``, ``fallbacks``, ``min_margin``, ``cost``.
+    ``info["cost"]``
+        Safety-Gymnasium's convention: 1.0 when the observed state the step
+        returns is outside the tube (``V > d``) or inside an obstacle, else 0.0.
+    """
+
+    def __init__(self, env, ctrl, dt, obs_to_state=None, action_to_control=None, control_to_action=None):
+        super().__init__(env)
+        if not hasattr(ctrl, "control") or not hasattr(ctrl, "governor"):
+            raise InvalidArgumentError(
+                f"ctrl must be a mininav.PathFollowingController, got {type(ctrl).__name__}"
+            )
+        if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating)) or not dt > 0:
+            raise InvalidArgumentError(f"dt must be a positive period in s, got {dt!r}")
+        for label, fn in (
+            ("obs_to_state", obs_to_state),
+            ("action_to_control", action_to_control),
+            ("control_to_action", control_to_action),
+        ):
+            if fn is not None and not callable(fn):
+                raise InvalidArgumentError(f"{label} must be callable or None, got {type(fn).__name__}")
+        self.dt = float(dt)
+        m = ctrl.system.m
+        bounds = _space_bounds(env.action_space, m, action_to_control is not None)
+        self.controller = shielded_controller(ctrl, self.dt, bounds)
+        self._loop = ClosedLoop(self.controller)
+        self._n, self._m = ctrl.system.n, m
+        self._obs_to_state = obs_to_state
+        self._action_to_control = action_to_control
+        self._control_to_action = control_to_action
+        self._dtype = getattr(env.action_space, "dtype", None)
+        self._tube = self.controller.tube
+        self._h = self.controller.system.h
+        self._distance = self.controller.obstacles.distance
+        self._x: np.ndarray | None = None
+        self._t = 0.0
+        self._episode = _Episode()
+
+    @property
+    def tau(self) -> float:
+        """The path parameter now."""
+        return self._loop.tau
+
+    def _state(self, obs) -> np.ndarray:
+        raw = obs if self._obs_to_state is None else self._obs_to_state(obs)
+        try:
+            x = np.asarray(raw, dtype=float).reshape(self._n)
+        except (TypeError, ValueError) as exc:
+            raise InvalidArgumentError(
+                f"the observation must give a state of shape ({self._n},), got {np.shape(raw)}: give "
+                f"obs_to_state= to map the observation to the state"
+            ) from exc
+        if not np.all(np.isfinite(x)):
+            raise InvalidArgumentError(f"the observation gave a non-finite state {x}")
+        return x
+
+    def reset(self, *, seed=None, options=None):
+        """Reset the inner environment and the governor (``tau = 0``, counts cleared)."""
+        obs, info = self.env.reset(seed=seed, options=options)
+        self._loop.reset()
+        self._x = self._state(obs)
+        self._t = 0.0
+        self._episode = _Episode()
+        return obs, info
+
+    def filter_action(self, action):
+        """The safe action at the cached state and ``tau``, and its ``info["mininav"]`` (no env step)."""
+        if self._x is None:
+            raise InvalidArgumentError("call reset() before step(): the shield needs the first observation")
+        raw = action if self._action_to_control is None else self._action_to_control(action)
+        try:
+            u_nom = np.asarray(raw, dtype=float).reshape(self._m)
+        except (TypeError, ValueError) as exc:
+            raise InvalidArgumentError(
+                f"action must give an input of shape ({self._m},), got {np.shape(raw)}: give "
+                f"action_to_control= to map the action to the input"
+            ) from exc
+        if not np.all(np.isfinite(u_nom)):
+            raise InvalidArgumentError(f"action must be finite, got {u_nom}")
+        tau = self._loop.tau
+        out = self._loop.act(self._t, self._x, u_nom)
+        u_safe = out.u
+        f = out.filter
+        correction = float(np.linalg.norm(u_safe - u_nom))
+        info = {
+            "u_nom": u_nom,
+            "u_safe": u_safe,
+            "intervened": correction > _INTERVENED,
+            "correction": correction,
+            "V": out.V,
+            "d": out.d,
+            "margin": out.d - out.V,
+            "tau": tau,
+            "status": f.status if f is not None else "explicit",
+            "fallback": bool(f is not None and f.fallback),
+            "code": f.code if f is not None else None,
+        }
+        if self._control_to_action is not None:
+            act = self._control_to_action(u_safe)
+        elif self._dtype is not None:
+            act = u_safe.astype(self._dtype)
+        else:
+            act = u_safe
+        return act, info
+
+    def step(self, action):
+        """Filter ``action``, step the inner environment with the safe one, advance ``tau`` by ``dt``."""
+        act, mn_info = self.filter_action(action)
+        obs, reward, terminated, truncated, info = self.env.step(act)
+        self._loop.advance(self.dt)
+        self._t += self.dt
+        x = self._state(obs)
+        self._x = x
+        V, d = self._tube(x, self._loop.tau)
+        inside = float(self._distance(self._h(x))) < 0.0
+        cost = 1.0 if (V > d or inside) else 0.0
+        self._episode.add(mn_info["intervened"], mn_info["fallback"], mn_info["margin"], cost)
+        if terminated or truncated:
+            mn_info["episode"] = self._episode.summary()
+        info = dict(info)
+        info["mininav"] = mn_info
+        info["cost"] = cost
+        return obs, reward, terminated, truncated, info
+
+
+class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
+    """Filter every sub-environment's action of a Gymnasium vector environment.
+
+    It loops the per-environment step (a batched ``ctrl.step_batch`` is being
+    built; this wrapper will move onto it when it lands).  Sub-environments
+    that Gymnasium's next-step autoreset resets at this step (their previous
+    step ended an episode) get their action through unfiltered, as the vector
+    environment ignores it, and count no intervention; their governor resets.
+
+    ``infos["mininav"]`` holds arrays with one entry per sub-environment
+    (``u_nom``, ``u_safe`` (num_envs, m); ``intervened``, ``correction``,
+    ``V``, ``d``, ``margin``, ``tau``, ``fallback``, ``reset`` (num_envs,);
+    ``status`` a list), and ``infos["cost"]`` (num_envs,).  Parameters as for
+    :class:`SafetyFilterWrapper`; ``obs_to_state`` maps one sub-environment's
+    observation.
+    """
+
+    def __init__(self, env, ctrl, dt, obs_to_state=None, action_to_control=None, control_to_action=None):
+        super().__init__(env)
+        if not hasattr(ctrl, "control") or not hasattr(ctrl, "governor"):
+            raise InvalidArgumentError(
+                f"ctrl must be a mininav.PathFollowingController, got {type(ctrl).__name__}"
+            )
+        if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating)) or not dt > 0:
+            raise InvalidArgumentError(f"dt must be a positive period in s, got {dt!r}")
+        mode = env.metadata.get("autoreset_mode", gym.vector.AutoresetMode.NEXT_STEP)
+        if str(getattr(mode, "value", mode)) != "NextStep":
+            raise InvalidArgumentError(
+                f"the vector environment's autoreset mode must be NEXT_STEP, got {mode!r}"
+            )
+        self.dt = float(dt)
+        m = ctrl.system.m
+        bounds = _space_bounds(env.single_action_space, m, action_to_control is not None)
+        self.controller = shielded_controller(ctrl, self.dt, bounds)
+        self._loops = [ClosedLoop(self.controller) for _ in range(self.num_envs)]
+        self._n, self._m = ctrl.system.n, m
+        self._obs_to_state = obs_to_state
+        self._action_to_control = action_to_control
+        self._control_to_action = control_to_action
+        self._dtype = env.single_action_space.dtype
+        self._X = np.zeros((self.num_envs, self._n))
+        self._T = np.zeros(self.num_envs)
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._ready = False
+        self._tube = self.controller.tube
+        self._h = self.controller.system.h
+        self._distance = self.controller.obstacles.distance
+
+    def _state(self, obs_i) -> np.ndarray:
+        raw = obs_i if self._obs_to_state is None else self._obs_to_state(obs_i)
+        return np.asarray(raw, dtype=float).reshape(self._n)
+
+    def _cache(self, obs, which) -> None:
+        for i in which:
+            self._X[i] = self._state(obs[i])
+
+    def reset(self, *, seed=None, options=None):
+        """Reset every sub-environment and its governor."""
+        obs, infos = self.env.reset(seed=seed, options=options)
+        for loop in self._loops:
+            loop.reset()
+        self._cache(obs, range(self.num_envs))
+        self._T[:] = 0.0
+        self._autoreset[:] = False
+        self._ready = True
+        return obs, infos
+
+    def step(self, actions):
+        """Filter each sub-environment's action, step them all, advance each ``tau`` by ``dt``."""
+        if not self._ready:
+            raise InvalidArgumentError("call reset() before step(): the shield needs the first observation")
+        N, m = self.num_envs, self._m
+        U_nom = np.zeros((N, m))
+        U_safe = np.zeros((N, m))
+        V = np.full(N, np.nan)
+        d = np.full(N, np.nan)
+        tau = np.zeros(N)
+        fallback = np.zeros(N, dtype=bool)
+        status = ["reset"] * N
+        out_actions = np.array(actions, copy=True)
+        for i in range(N):
+            raw = actions[i] if self._action_to_control is None else self._action_to_control(actions[i])
+            U_nom[i] = np.asarray(raw, dtype=float).reshape(m)
+            if self._autoreset[i]:  # this step resets sub-environment i; its action is ignored
+                U_safe[i] = U_nom[i]
+                continue
+            loop = self._loops[i]
+            tau[i] = loop.tau
+            out = loop.act(self._T[i], self._X[i], U_nom[i])
+            U_safe[i] = out.u
+            V[i], d[i] = out.V, out.d
+            f = out.filter
+            status[i] = f.status if f is not None else "explicit"
+            fallback[i] = bool(f is not None and f.fallback)
+            act = out.u if self._control_to_action is None else self._control_to_action(out.u)
+            out_actions[i] = np.asarray(act).astype(self._dtype)
+        obs, rewards, terminations, truncations, infos = self.env.step(out_actions)
+        cost = np.zeros(N)
+        for i in range(N):
+            loop = self._loops[i]
+            if self._autoreset[i]:
+                loop.reset()
+                self._T[i] = 0.0
+            else:
+                loop.advance(self.dt)
+                self._T[i] += self.dt
+            self._X[i] = self._state(obs[i])
+            Vi, di = self._tube(self._X[i], loop.tau)
+            cost[i] = 1.0 if (Vi > di or float(self._distance(self._h(self._X[i]))) < 0.0) else 0.0
+        cost[self._autoreset] = 0.0
+        reset_now = self._autoreset.copy()
+        correction = np.linalg.norm(U_safe - U_nom, axis=1)
+        correction[reset_now] = 0.0
+        infos = dict(infos)
+        infos["mininav"] = {
+            "u_nom": U_nom,
+            "u_safe": U_safe,
+            "intervened": correction > _INTERVENED,
+            "correction": correction,
+            "V": V,
+            "d": d,
+            "margin": d - V,
+            "tau": tau,
+            "status": status,
+            "fallback": fallback,
+            "reset": reset_now,
+        }
+        infos["cost"] = cost
+        self._autoreset = np.logical_or(terminations, truncations)
+        return obs, rewards, terminations, truncations, infos
+
+
+class PathFollowingEnv(gym.Env):
+    """A double integrator among circles, held for ``dt`` seconds per action (exact ZOH).
+
+    Observation: the state ``[p1, p2, v1, v2]`` (float64).  Action: the
+    acceleration, float32 in ``[-a_max, a_max]^2``.  Reward: minus the
+    distance to the goal times ``dt``; an episode terminates on a collision
+    (checked between samples too) or at the goal (within ``goal_tolerance``),
+    and is truncated after ``t_final`` seconds.
+
+    Parameters
+    ----------
+    scene : {"paper", "random"}
+        The paper's scene (eq. 21 path, 13 circles), or a seeded random one
+        (:func:`mininav.scenarios.random_scene`, seeded by ``reset(seed=)``).
+    dt : float
+        Period [s].
+    t_final : float
+        Episode length [s].
+    a_max : float
+        Acceleration bound [m/s^2].
+    render_mode : None
+        No rendering.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The current scene: build the shield's controller from its system, path and obstacles.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self, scene="paper", dt=0.05, t_final=60.0, a_max=10.0, goal_tolerance=0.05, render_mode=None
+    ):
+        from ..scenarios import paper, random_scene
+
+        if scene not in ("paper", "random"):
+            raise InvalidArgumentError(f"scene must be 'paper' or 'random', got {scene!r}")
+        if render_mode is not None:
+            raise InvalidArgumentError(f"render_mode must be None (no rendering), got {render_mode!r}")
+        self._paper, self._random = paper, random_scene
+        self.scene = scene
+        self.dt, self.t_final, self.goal_tolerance = float(dt), float(t_final), float(goal_tolerance)
+        self.render_mode = render_mode
+        self.scenario = paper("double_integrator")
+        a = float(a_max)
+        self.action_space = spaces.Box(-a, a, shape=(2,), dtype=np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(4,), dtype=np.float64)
+        from scipy.linalg import expm
+
+        A = np.zeros((4, 4))
+        A[0, 2] = A[1, 3] = 1.0
+        B = np.zeros((4, 2))
+        B[2, 0] = B[3, 1] = 1.0
+        self._sub = 5
+        M = np.zeros((6, 6))
+        M[:4, :4], M[:4, 4:] = A, B
+        E = expm(M * self.dt / self._sub)
+        self._Ad, self._Bd = E[:4, :4], E[:4, 4:]
+        self._x = self.scenario.x0.copy()
+        self._t = 0.0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        if self.scene == "random":
+            self.scenario = self._random(int(self.np_random.integers(2**31)), "double_integrator")
+        self._x = np.asarray(self.scenario.x0, dtype=float).copy()
+        self._t = 0.0
+        return self._x.copy(), self._info()
+
+    def _info(self):
+        p = self._x[:2]
+        return {
+            "clearance": float(self.scenario.obstacles.distance(p)),
+            "distance_to_goal": float(np.linalg.norm(p - self.scenario.path.endpoint)),
+        }
+
+    def step(self, action):
+        u = np.clip(np.asarray(action, dtype=float).reshape(2), self.action_space.low, self.action_space.high)
+        clearance = math.inf
+        for _ in range(self._sub):
+            self._x = self._Ad @ self._x + self._Bd @ u
+            clearance = min(clearance, float(self.scenario.obstacles.distance(self._x[:2])))
+        self._t += self.dt
+        info = self._info()
+        info["clearance"] = clearance
+        collided = clearance < 0.0
+        reached = info["distance_to_goal"] < self.goal_tolerance
+        reward = -info["distance_to_goal"] * self.dt
+        truncated = self._t >= self.t_final - 1e-9 and not (collided or reached)
+        return self._x.copy(), float(reward), bool(collided or reached), bool(truncated), info
+
+
+def _register() -> None:
+    if "mininav/PathFollowing-v0" not in gym.registry:
+        gym.register(id="mininav/PathFollowing-v0", entry_point="mininav.integrations.gym:PathFollowingEnv")
+
+
+_register()

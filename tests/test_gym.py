@@ -1,0 +1,198 @@
+"""Gymnasium integration: the shield around an environment that knows nothing of mininav."""
+
+import numpy as np
+import pytest
+
+import mininav as mn
+
+gym = pytest.importorskip("gymnasium")
+from gymnasium import spaces  # noqa: E402
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+
+from mininav.gym import PathFollowingEnv, SafetyFilterWrapper, VectorSafetyFilterWrapper  # noqa: E402
+
+CENTERS = np.array(
+    [
+        [1, 0],
+        [2, 1],
+        [3, 0],
+        [4, 1],
+        [1, 1.5],
+        [2, -0.5],
+        [3, 1.5],
+        [4, -0.5],
+        [0, 1],
+        [5, 0],
+        [6, 1],
+        [-1, -0.2],
+    ]
+    + [[5.6, 1.9]],
+    dtype=float,
+)
+RADII = np.array([0.3] * 4 + [0.2] * 4 + [0.3] * 4 + [0.25])
+START, GOAL = np.array([-0.25, 0.25]), np.array([5.0, 1.0])
+DT = 0.05
+
+
+class PointMassEnv(gym.Env):
+    """A point mass among circles, its acceleration held for 1/20 s; clearance checked 10 times a sample.
+
+    Written here, with numpy alone: it knows nothing of mininav.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, max_steps=1200):
+        self.action_space = spaces.Box(-np.inf, np.inf, shape=(2,), dtype=np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(4,), dtype=np.float64)
+        self.max_steps = max_steps
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.x = np.r_[START, 0.0, 0.0]
+        self.k = 0
+        return self.x.copy(), {"source": "point-mass"}
+
+    def clearance(self, p):
+        return float(np.min(np.linalg.norm(CENTERS - p, axis=1) - RADII))
+
+    def step(self, action):
+        a = np.asarray(action, dtype=float)
+        h = DT / 10
+        worst = np.inf
+        for _ in range(10):  # exact ZOH of the double integrator, sampled between samples
+            self.x = np.r_[self.x[:2] + h * self.x[2:] + 0.5 * h * h * a, self.x[2:] + h * a]
+            worst = min(worst, self.clearance(self.x[:2]))
+        self.k += 1
+        collided = worst < 0.0
+        return self.x.copy(), 0.0, collided, self.k >= self.max_steps, {"clearance": worst}
+
+
+def pd(obs):
+    return -4 * (obs[:2] - GOAL) - 4 * obs[2:]
+
+
+@pytest.fixture(scope="module")
+def ctrl():
+    sc = mn.scenarios.paper("double_integrator")
+    return mn.PathFollowingController(sc.system, sc.path, mn.Circles(CENTERS, RADII))
+
+
+def run(env, policy, steps):
+    obs, _ = env.reset(seed=0)
+    worst, infos = np.inf, []
+    for _ in range(steps):
+        obs, _, term, trunc, info = env.step(policy(obs))
+        worst = min(worst, info["clearance"])
+        infos.append(info)
+        if term or trunc:
+            break
+    return obs, worst, infos
+
+
+def test_the_naive_policy_collides_unshielded():
+    _, worst, _ = run(PointMassEnv(), pd, 1200)
+    assert worst < 0.0
+
+
+def test_shielded_it_never_collides_and_reaches_the_goal(ctrl):
+    env = SafetyFilterWrapper(PointMassEnv(), ctrl, dt=DT)
+    obs, worst, infos = run(env, pd, 1200)
+    assert worst > 0.0
+    assert np.linalg.norm(obs[:2] - GOAL) < 0.1
+    last = infos[-1]
+    assert "clearance" in last  # the inner info, no key removed
+    mn_info = last["mininav"]
+    keys = {"u_nom", "u_safe", "intervened", "correction", "V", "d", "margin", "tau", "status", "fallback"}
+    assert keys <= set(mn_info)
+    assert mn_info["margin"] == pytest.approx(mn_info["d"] - mn_info["V"])
+    episode = mn_info["episode"]  # the step that ends the episode (truncated at 1200)
+    assert episode["steps"] == 1200 and episode["interventions"] > 0 and episode["fallbacks"] == 0
+    assert all("episode" not in i["mininav"] for i in infos[:-1])
+    assert sum(i["mininav"]["intervened"] for i in infos) == episode["interventions"]
+    assert all(i["cost"] in (0.0, 1.0) for i in infos)
+
+
+def test_the_action_is_cast_and_reset_resets_the_governor(ctrl):
+    inner = PointMassEnv()
+    seen = []
+    original = inner.step
+
+    def spy(action):
+        seen.append(action)
+        return original(action)
+
+    inner.step = spy
+    env = SafetyFilterWrapper(inner, ctrl, dt=DT)
+    obs, _ = env.reset()
+    for _ in range(20):
+        obs, *_ = env.step(pd(obs))
+    assert seen[-1].dtype == np.float32
+    assert env.tau > 0.0
+    env.reset()
+    assert env.tau == 0.0
+
+
+def test_bounds_come_from_the_action_space_and_must_agree(ctrl):
+    inner = PointMassEnv()
+    inner.action_space = spaces.Box(-20.0, 20.0, shape=(2,), dtype=np.float32)
+    env = SafetyFilterWrapper(inner, ctrl, dt=DT)
+    np.testing.assert_array_equal(env.controller.filter.lb, [-20, -20])
+    sc = mn.scenarios.paper("double_integrator")
+    bounded = mn.PathFollowingController(
+        sc.system, sc.path, mn.Circles(CENTERS, RADII), bounds=([-30] * 2, [30] * 2)
+    )
+    with pytest.raises(mn.InvalidArgumentError, match="ctrl has bounds"):
+        SafetyFilterWrapper(inner, bounded, dt=DT)
+
+
+def test_bad_arguments_name_themselves(ctrl):
+    sc = mn.scenarios.paper("double_integrator")
+    explicit = mn.PathFollowingController(sc.system, sc.path, mn.Circles(CENTERS, RADII), solver=None)
+    with pytest.raises(mn.InvalidArgumentError, match="ctrl needs a QP"):
+        SafetyFilterWrapper(PointMassEnv(), explicit, dt=DT)
+    with pytest.raises(mn.InvalidArgumentError, match="dt = 0.05 s, but the controller was designed for"):
+        SafetyFilterWrapper(PointMassEnv(), ctrl.for_period(0.1), dt=DT)
+    with pytest.raises(mn.InvalidArgumentError, match="dt must be a positive"):
+        SafetyFilterWrapper(PointMassEnv(), ctrl, dt=0)
+    env = SafetyFilterWrapper(PointMassEnv(), ctrl, dt=DT)
+    with pytest.raises(mn.InvalidArgumentError, match="call reset"):
+        env.step(np.zeros(2))
+    env.reset()
+    with pytest.raises(mn.InvalidArgumentError, match="action must be finite"):
+        env.step(np.array([np.nan, 0.0]))
+
+
+def test_vector_shield_never_collides_and_masks_autoreset(ctrl):
+    venv = gym.vector.SyncVectorEnv(
+        [lambda: PointMassEnv(max_steps=1200), lambda: PointMassEnv(max_steps=300)]
+    )
+    env = VectorSafetyFilterWrapper(venv, ctrl, dt=DT)
+    obs, _ = env.reset(seed=0)
+    worst = np.full(2, np.inf)
+    resets = 0
+    for _ in range(1200):
+        last = obs
+        obs, _, term, trunc, infos = env.step(np.array([pd(o) for o in obs]))
+        info = infos["mininav"]
+        live = ~info["reset"]
+        worst[live] = np.minimum(worst[live], infos["clearance"][live])
+        if info["reset"].any():
+            resets += 1
+            assert not info["intervened"][info["reset"]].any() and infos["cost"][info["reset"]].max() == 0
+            assert info["tau"][info["reset"]].max() == 0.0
+        assert not term.any()
+    assert (worst > 0).all()
+    assert resets == 3  # the short episodes end at steps 300, 601, 902
+    assert np.linalg.norm(last[0][:2] - GOAL) < 0.1
+
+
+def test_path_following_env_passes_check_env():
+    import warnings
+
+    env = gym.make("mininav/PathFollowing-v0")
+    assert isinstance(env.unwrapped, PathFollowingEnv)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        check_env(env.unwrapped)
+        check_env(PathFollowingEnv(scene="random"))
