@@ -57,7 +57,7 @@ from .model import (
     default_certificate,
 )
 from .safety import QuadraticLevel, RadialLevel, SafeLevel, SampledLevel, make_safe_level
-from .sim import Trajectory, simulate
+from .sim import BatchTrajectory, Trajectory, simulate, simulate_batch
 from .solvers import available_solvers
 from .tools.sweep import sweep  # the function; its module is mininav.tools.sweep
 
@@ -105,6 +105,7 @@ __all__ = [
     "ExtraNotInstalledError",
     "MissingMethodError",
     "StepInfo",
+    "BatchTrajectory",
     "Trajectory",
     "Unicycle",
     "Union",
@@ -117,6 +118,7 @@ __all__ = [
     "plan_path",
     "scenarios",
     "simulate",
+    "simulate_batch",
     "sweep",
     "__version__",
 ]

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from .batch import BatchTrajectory, simulate_batch
 from .continuous import simulate
 from .sampled import simulate_sampled
 from .trajectory import Trajectory
 
-__all__ = ["Trajectory", "simulate", "simulate_sampled"]
+__all__ = ["BatchTrajectory", "Trajectory", "simulate", "simulate_batch", "simulate_sampled"]

@@ -1,0 +1,117 @@
+"""mn.simulate_batch equals N single sampled runs, and keeps the paper scenes collision-free (issue 12)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import mininav as mn
+
+pytestmark = pytest.mark.filterwarnings("ignore::mininav.OutsideTubeWarning")
+
+
+def _starts(sc, N, seed, spread=0.05):
+    rng = np.random.default_rng(seed)
+    X0 = np.tile(np.asarray(sc.x0, float), (N, 1))
+    X0[:, :2] += rng.normal(0.0, spread, (N, 2))
+    return X0
+
+
+def _ctrl(name, filtered):
+    sc = mn.scenarios.paper(name)
+    goal = sc.path.endpoint
+    if not filtered:
+        return sc, mn.PathFollowingController(sc.system, sc.path, sc.obstacles, solver=None)
+    if name == "double_integrator":
+
+        def nominal(t, x):
+            return -4.0 * (x[..., :2] - goal) - 4.0 * x[..., 2:4]
+    else:
+
+        def nominal(t, x):
+            return np.stack([0.5 - x[..., 3], -x[..., 4]], axis=-1)
+
+    ctrl = mn.PathFollowingController(
+        sc.system, sc.path, sc.obstacles, solver="closed-form", nominal=nominal, nominal_batched=True
+    )
+    return sc, ctrl
+
+
+@pytest.mark.parametrize("filtered", [False, True])
+@pytest.mark.parametrize("name, t_final", [("double_integrator", 8.0), ("extended_unicycle", 3.0)])
+def test_simulate_batch_equals_single_sampled_runs(name, t_final, filtered):
+    sc, ctrl = _ctrl(name, filtered)
+    X0 = _starts(sc, 3, seed=1)
+    bt = mn.simulate_batch(ctrl, X0, t_final, 0.1)
+    K = int(round(t_final / 0.1)) + 1
+    assert bt.t.shape == (K,) and bt.x.shape == (3, K, sc.system.n) and bt.u.shape == (3, K, sc.system.m)
+    for i in range(3):
+        tr = mn.simulate(ctrl, X0[i], t_final, dt=0.1)
+        np.testing.assert_allclose(bt.x_final[i], tr.x[-1], rtol=0, atol=1e-8)
+        np.testing.assert_allclose(bt.x[i, -1], tr.x[-1], rtol=0, atol=1e-8)
+        assert abs(bt.tau_final[i] - tr.tau[-1]) <= 1e-8
+        assert bt.summary.fallbacks[i] == tr.fallback_count
+    np.testing.assert_allclose(bt.summary.min_clearance, np.nanmin(bt.clearance, axis=1))
+
+
+def test_simulate_batch_records_every_kth_sample_or_only_the_summary():
+    sc, ctrl = _ctrl("double_integrator", False)
+    X0 = _starts(sc, 5, seed=2)
+    full = mn.simulate_batch(ctrl, X0, 3.0, 0.1)
+    thin = mn.simulate_batch(ctrl, X0, 3.0, 0.1, every=10)
+    summ = mn.simulate_batch(ctrl, X0, 3.0, 0.1, record="summary")
+    np.testing.assert_allclose(thin.t, [0.0, 1.0, 2.0, 3.0], atol=1e-12)
+    np.testing.assert_array_equal(thin.x, full.x[:, ::10])
+    assert summ.x is None and summ.u is None and summ.clearance is None
+    np.testing.assert_array_equal(summ.x_final, full.x_final)
+    np.testing.assert_array_equal(summ.summary.min_clearance, full.summary.min_clearance)
+
+
+def test_simulate_batch_follows_the_rule_for_sampled_runners():
+    sc = mn.scenarios.paper("double_integrator")
+    ctrl = mn.PathFollowingController(sc.system, sc.path, sc.obstacles, solver=None, dt=0.2)
+    with pytest.raises(ValueError, match="designed for dt = 0.2"):
+        mn.simulate_batch(ctrl, _starts(sc, 2, 0), 1.0, 0.1)
+    with pytest.raises(mn.MininavError, match=r"X0 must have shape \(N, 4\)"):
+        mn.simulate_batch(ctrl, np.zeros((2, 3)), 1.0, 0.2)
+    with pytest.raises(ValueError, match="record must be"):
+        mn.simulate_batch(ctrl, _starts(sc, 2, 0), 1.0, 0.2, record="some")
+
+
+def test_simulate_batch_external_batched_nominal():
+    sc, ctrl = _ctrl("double_integrator", True)
+    goal = sc.path.endpoint
+    bt = mn.simulate_batch(
+        ctrl, _starts(sc, 4, 3), 5.0, 0.1, nominal=lambda t, X: -4.0 * (X[:, :2] - goal) - 4.0 * X[:, 2:]
+    )
+    ref = mn.simulate_batch(ctrl, _starts(sc, 4, 3), 5.0, 0.1)
+    np.testing.assert_allclose(bt.x_final, ref.x_final, atol=1e-12)
+
+
+def _no_collisions(name, N, t_final, filtered):
+    sc, ctrl = _ctrl(name, filtered)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", mn.FallbackWarning)
+        bt = mn.simulate_batch(ctrl, _starts(sc, N, seed=N), t_final, 0.1, record="summary")
+    assert np.all(bt.summary.min_clearance > 0.0), bt.summary.min_clearance.min()
+    assert np.all(bt.summary.success)
+    return bt
+
+
+def test_no_collisions_in_a_batch_of_random_starts_fast():
+    bt = _no_collisions("double_integrator", 100, 20.0, filtered=False)
+    assert np.all(bt.summary.min_clearance > 0.0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("filtered", [False, True])
+def test_no_collisions_in_a_batch_of_1000_random_starts_double_integrator(filtered):
+    bt = _no_collisions("double_integrator", 1000, 60.0, filtered)
+    assert np.all(bt.summary.final_error < 0.01)
+
+
+@pytest.mark.slow
+def test_no_collisions_in_a_batch_of_1000_random_starts_extended_unicycle():
+    _no_collisions("extended_unicycle", 1000, 30.0, filtered=False)
