@@ -62,11 +62,12 @@ nav:
       - Choose and compare solvers: tutorials/solvers.md
       - Sampled-data use in a real control loop: tutorials/sampled-data.md
       - From a map to a safe arrival: tutorials/maps.md
-      - Many robots at once: tutorials/batch.md
+      - Use mininav inside your stack: tutorials/stack.md
   - Examples and figures: examples.md
   - API reference:
       - Controller and simulation: api/controller.md
       - Systems and certificates: api/systems.md
       - Geometry and safe levels: api/geometry.md
       - QP filter and solvers: api/filter.md
+      - "Integrations: Gymnasium, python-control": api/integrations.md
       - Scenes, sweeps, plotting, errors, benchmark: api/misc.md

@@ -59,6 +59,8 @@ EXAMPLE_FILES = [
     "office_map",
     "warehouse",
     "laser_scan",
+    "gym_shield",
+    "control_lqr",
 ]
 
 
