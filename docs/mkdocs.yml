@@ -62,6 +62,7 @@ nav:
       - Choose and compare solvers: tutorials/solvers.md
       - Sampled-data use in a real control loop: tutorials/sampled-data.md
       - From a map to a safe arrival: tutorials/maps.md
+      - Many robots at once: tutorials/batch.md
       - Use mininav inside your stack: tutorials/stack.md
   - Examples and figures: examples.md
   - API reference:
