@@ -370,6 +370,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--maps", action="store_true", help="measure maps instead: d per step, planning, time vs clearance"
     )
+    parser.add_argument(
+        "--batch", action="store_true", help="measure N robots at once (step_batch) against the numpy floor"
+    )
 
 
 def run_from_args(args: argparse.Namespace) -> int:
@@ -382,6 +385,10 @@ def run_from_args(args: argparse.Namespace) -> int:
         from .maps import main as maps_main
 
         return maps_main(args)
+    if getattr(args, "batch", False):
+        from .batch import main as batch_main
+
+        return batch_main(args)
     try:
         if args.workers is not None and args.workers < 1:
             raise InvalidArgumentError(f"--workers must be >= 1, got {args.workers}")
