@@ -61,6 +61,7 @@ EXAMPLE_FILES = [
     "laser_scan",
     "gym_shield",
     "control_lqr",
+    "mpc_shield",
 ]
 
 

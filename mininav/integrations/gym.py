@@ -272,8 +272,10 @@ class SafetyFilterWrapper(gym.Wrapper):
 class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
     """Filter every sub-environment's action of a Gymnasium vector environment.
 
-    It loops the per-environment step (a batched ``ctrl.step_batch`` is being
-    built; this wrapper will move onto it when it lands).  Sub-environments
+    It loops the per-environment step: the wrapper always runs a controller
+    designed for ``dt``, and ``ctrl.step_batch`` loops ``control()`` for such
+    a controller itself, so a batched call would gain nothing yet; the wrapper
+    moves onto it once it batches the sampled design.  Sub-environments
     that Gymnasium's next-step autoreset resets at this step (their previous
     step ended an episode) get their action through unfiltered, as the vector
     environment ignores it, and count no intervention; their governor resets.
