@@ -31,7 +31,7 @@ from .rows import reason_text, row_rhs, tolerance, vacuous
 _NU_OVERFLOW = 1e15  # as the per-state filter: a larger nominal is treated like NaN
 _STATUS_DTYPE = np.dtype("<U9")  # "unchanged", "modified", "vacuous", "fallback"
 
-__all__ = ["BatchInfo", "filter_batch", "filter_batch_prepared", "vectorizes"]
+__all__ = ["BatchInfo", "filter_batch", "filter_batch_prepared", "project_row_box_batch", "vectorizes"]
 
 
 @dataclass(frozen=True)
@@ -367,3 +367,61 @@ def _closed_form(filt, Unom, V, Uze, Lf, Lg, alpha, start, relax=0.0):
         wall_time=time.perf_counter() - start,
     )
     return U, info
+
+
+def project_row_box_batch(Unom, A, b, lb, ub):
+    """The exact QP of one CLF row plus a box, per row: ``argmin |u - nu|^2 s.t. a'u <= b, lb <= u <= ub``.
+
+    By the KKT conditions ``u = clip(nu - lambda a, lb, ub)`` with ``lambda >= 0``
+    the smallest multiplier with ``phi(lambda) = a' clip(nu - lambda a) <= b``.
+    ``phi`` is nonincreasing and piecewise linear, with its breaks where a
+    coordinate meets a bound (``2 m`` candidates, m small), so enumerating
+    the active sets is sorting the breaks, evaluating ``phi`` at them and
+    interpolating on the segment that crosses ``b``: exact up to rounding, in
+    array expressions over the N rows.
+
+    Parameters
+    ----------
+    Unom, A : array (N, m)
+        Nominal inputs and rows ``a = L_g V``.
+    b : array (N,)
+        Right sides.
+    lb, ub : array (m,)
+        The box, ``lb <= ub``.
+
+    Returns
+    -------
+    U : ndarray (N, m)
+        The solutions (``nan`` rows where the box and the half-space do not meet).
+    lam : ndarray (N,)
+        The multipliers of the row (0 where the clipped nominal satisfies it).
+    feasible : ndarray (N,) of bool
+    """
+    Unom = np.asarray(Unom, dtype=float)
+    A = np.asarray(A, dtype=float)
+    b = np.asarray(b, dtype=float)
+    lb = np.asarray(lb, dtype=float)
+    ub = np.asarray(ub, dtype=float)
+    N = Unom.shape[0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nz = A != 0.0
+        safe = np.where(nz, A, 1.0)
+        br = np.concatenate([(Unom - ub) / safe, (Unom - lb) / safe], axis=1)
+        br = np.where(np.concatenate([nz, nz], axis=1) & (br > 0.0), br, 0.0)
+    lams = np.sort(np.concatenate([np.zeros((N, 1)), br], axis=1), axis=1)  # (N, 2m + 1)
+    Uc = np.clip(Unom[:, None, :] - lams[:, :, None] * A[:, None, :], lb, ub)
+    phi = np.einsum("nkm,nm->nk", Uc, A)
+    ok = phi <= b[:, None]
+    feasible = ok[:, -1]
+    first = np.argmax(ok, axis=1)  # the first break where the row holds
+    rows = np.arange(N)
+    k1 = np.maximum(first - 1, 0)
+    l0, l1 = lams[rows, k1], lams[rows, first]
+    p0, p1 = phi[rows, k1], phi[rows, first]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = np.where(p0 > p1, (p0 - b) / (p0 - p1), 1.0)
+    lam = np.where(first == 0, 0.0, l0 + np.clip(frac, 0.0, 1.0) * (l1 - l0))
+    U = np.clip(Unom - lam[:, None] * A, lb, ub)
+    U[~feasible] = np.nan
+    lam[~feasible] = np.nan
+    return U, lam, feasible
