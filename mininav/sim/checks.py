@@ -20,6 +20,7 @@ import os
 import sys
 import warnings
 from collections import Counter
+from types import FrameType
 from typing import NamedTuple
 
 import numpy as np
@@ -119,7 +120,8 @@ _PACKAGE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 def user_stacklevel() -> int:
     """The ``stacklevel`` that points a warning at the first frame outside mininav (the user's call)."""
-    level, frame = 1, sys._getframe(1)
+    level = 1
+    frame: FrameType | None = sys._getframe(1)
     while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(_PACKAGE + os.sep):
         frame = frame.f_back
         level += 1
