@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.optimize as so
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import mininav as mn
@@ -60,7 +60,8 @@ def _rel(u, ref, nu):
 
 def _closed_form_case(system, solver, state):
     x, ze, nu = state
-    u_ref, _ = mn.MinimallyInvasiveFilter(system, solver="closed-form").solve(x, ze, nu)
+    u_ref, ref_info = mn.MinimallyInvasiveFilter(system, solver="closed-form").solve(x, ze, nu)
+    assert not ref_info.fallback, ref_info.reason  # a reference that fell back is no reference
     u, info = mn.MinimallyInvasiveFilter(system, solver=solver).solve(x, ze, nu)
     assert not info.fallback, info.reason
     assert _rel(u, u_ref, nu) < 1e-6
@@ -76,6 +77,9 @@ def test_matches_closed_form_double_integrator(solver, state):
 @pytest.mark.parametrize("solver", BACKENDS)
 @_HYP
 @given(state=eu_state())
+# |L_g V| = 2.2e-308: the closed form's step (a'nu - b) / |a|^2 overflowed and it fell back, while the
+# backends projected correctly to [1, 0]; the test compared them with the fallback.
+@example(state=(np.array([0.0, 0.0, 0.0, 0.0, np.finfo(float).tiny]), np.zeros(2), np.array([1.0, 4.0])))
 def test_matches_closed_form_extended_unicycle(solver, state):
     _closed_form_case(mn.ExtendedUnicycle(), solver, state)
 

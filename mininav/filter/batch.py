@@ -303,6 +303,9 @@ def _closed_form(filt, Unom, V, Uze, Lf, Lg, alpha, start, relax=0.0):
         viol = (_rowdot(Lg, Unom) - b) * inv_na
         c = np.where(good & (viol > 0.0), viol * inv_na, 0.0)
         U = Unom - c[:, None] * Lg
+        tiny = np.isinf(c)  # |L_g V| near the smallest float: project along the unit normal instead
+        if tiny.any():
+            U[tiny] = Unom[tiny] - viol[tiny, None] * (Lg[tiny] * inv_na[tiny, None])
         residual = (_rowdot(Lg, U) - b) * inv_na
         unorm = _rownorm(U)
         tol = tolerance(filt.rtol, scale, inv_na, unorm, bh, _rownorm(Unom))

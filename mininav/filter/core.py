@@ -406,7 +406,10 @@ class MinimallyInvasiveFilter:
         it: int | None
         if self._closed:  # the exact projection, inline (no bounds, no slack by construction)
             c = viol * inv_na
-            ul = [v - c * w for v, w in zip(nl, lg, strict=False)]
+            if c < _INF:
+                ul = [v - c * w for v, w in zip(nl, lg, strict=False)]
+            else:  # |L_g V| near the smallest float: project along the unit normal instead
+                ul = [v - viol * (w * inv_na) for v, w in zip(nl, lg, strict=False)]
             dt = _perf() - t0
             slack, it, ok, status = 0.0, 0, True, "solved"
         else:
