@@ -63,7 +63,7 @@ from .tools.sweep import sweep  # the function; its module is mininav.tools.swee
 
 _install_aliases()
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "Certificate",
