@@ -18,6 +18,7 @@ import numpy as np
 from ._validation import as_vector, check_tau, check_time, in_range, positive
 from .errors import CertificateWarning, InfeasibleError, InvalidArgumentError
 from .filter import MinimallyInvasiveFilter
+from .filter.core import parse_bounds
 from .filter.rows import reason_text
 from .geometry import Obstacles, Path
 from .governor import Governor
@@ -66,34 +67,6 @@ def _level_kind(level) -> str:
     if isinstance(level, QuadraticLevel):
         return "quadratic"
     return "none"
-
-
-def _explicit_bounds(bounds, m: int) -> tuple[np.ndarray, np.ndarray]:
-    """``bounds`` for the explicit law (solver=None): a pair of numbers or arrays of length m, lb <= ub."""
-    try:
-        lo, hi = bounds
-    except (TypeError, ValueError):
-        raise InvalidArgumentError("bounds must be a pair (lb, ub) of arrays of length m") from None
-    out = []
-    for name, value in (("lb", lo), ("ub", hi)):
-        try:
-            arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise InvalidArgumentError(
-                f"bounds: {name} must be a number or an array of length m = {m}, got {type(value).__name__}"
-            ) from None
-        if arr.ndim == 0:
-            arr = np.full(m, float(arr))
-        if arr.shape != (m,):
-            raise InvalidArgumentError(
-                f"bounds: {name} must be a number or an array of length m = {m} (one entry per input), "
-                f"got shape {arr.shape}"
-            )
-        out.append(arr.copy())
-    lb, ub = out
-    if np.any(np.isnan(lb)) or np.any(np.isnan(ub)) or np.any(lb > ub):
-        raise InvalidArgumentError(f"bounds must satisfy lb <= ub without NaN, got lb={lb}, ub={ub}")
-    return lb, ub
 
 
 def _cap_to_box(level, certificate, lb, ub, path, system):
@@ -351,7 +324,7 @@ class PathFollowingController:
                 self.level, self.certificate, self.filter.lb, self.filter.ub, path, system
             )
         elif self.filter is None and bounds is not None:
-            self._box = _explicit_bounds(bounds, system.m)
+            self._box = parse_bounds(bounds, system.m)
             self.level = _cap_to_box(self.level, self.certificate, *self._box, path, system)
         self._floor = in_range("floor", floor, 0.0, 1.0, low_open=False)
         self._floor_rate = positive("floor_rate", floor_rate)

@@ -52,6 +52,21 @@ _NAN = float("nan")
 NU_OVERFLOW = 1e15
 
 
+def parse_bounds(bounds, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """``bounds = (lb, ub)``: each a number (every input) or an array of length m, with ``lb <= ub``.
+
+    Returns float copies; a wrong shape, NaN or ``lb > ub`` is an :class:`InvalidArgumentError`.
+    """
+    try:
+        lo, hi = bounds
+    except (TypeError, ValueError):
+        raise InvalidArgumentError("bounds must be a pair (lb, ub) of arrays of length m") from None
+    lb, ub = _bound("lb", lo, m), _bound("ub", hi, m)
+    if np.any(np.isnan(lb)) or np.any(np.isnan(ub)) or np.any(lb > ub):
+        raise InvalidArgumentError(f"bounds must satisfy lb <= ub without NaN, got lb={lb}, ub={ub}")
+    return lb, ub
+
+
 def _bound(name: str, value, m: int) -> np.ndarray:
     """One side of ``bounds``: a number (every input) or an array of length m, as a float array."""
     try:
@@ -179,13 +194,7 @@ class MinimallyInvasiveFilter:
         self.rho = None if slack is None else positive("slack", slack)
         lb = ub = None
         if bounds is not None:
-            try:
-                lo, hi = bounds
-            except (TypeError, ValueError):
-                raise InvalidArgumentError("bounds must be a pair (lb, ub) of arrays of length m") from None
-            lb, ub = _bound("lb", lo, m), _bound("ub", hi, m)
-            if np.any(np.isnan(lb)) or np.any(np.isnan(ub)) or np.any(lb > ub):
-                raise InvalidArgumentError(f"bounds must satisfy lb <= ub without NaN, got lb={lb}, ub={ub}")
+            lb, ub = parse_bounds(bounds, m)
         self.lb, self.ub = lb, ub
         k = m + (1 if self.rho is not None else 0)
         self._k = k
