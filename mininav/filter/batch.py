@@ -220,51 +220,14 @@ def _loop_prepared(filt, X, Unom, V, G, Uze, relax, start, N):
 
 
 def _loop(filt, X, Ze, Unom, start):
-    """The per-state filter over the rows (any backend, certificate or system)."""
-    N, m = X.shape[0], filt.m
-    U = np.empty((N, m))
-    status = np.empty(N, dtype=object)
-    active = np.zeros(N, dtype=bool)
-    fallback = np.zeros(N, dtype=bool)
-    reason = np.full(N, None, dtype=object)
-    residual = np.empty(N)
-    slack = np.zeros(N)
-    iters = np.full(N, -1, dtype=np.int64)
-    st = np.empty(N)
-    Vs = np.empty(N)
-    code = np.full(N, None, dtype=object)
+    """The per-state filter over the rows (any backend, certificate or system), with no relaxation."""
+    N = X.shape[0]
     evaluate = filt.certificate.evaluate
-    for i in range(N):
-        x = X[i]
-        V, grad, u_ze = evaluate(x, Ze[i])
-        out = filt.filter_prepared(x, np.array(Unom[i]), V, grad, u_ze)
-        U[i] = out.u
-        status[i], active[i], fallback[i], reason[i], code[i] = (
-            out.status,
-            out.active,
-            out.fallback,
-            out.reason,
-            out.code,
-        )
-        st[i], slack[i], residual[i] = out.solve_time, out.slack, out.residual
-        if out.iterations is not None:
-            iters[i] = out.iterations
-        Vs[i] = V
-    info = BatchInfo(
-        status=status.astype(str),
-        active=active,
-        fallback=fallback,
-        reason=reason,
-        code=code,
-        residual=residual,
-        slack=slack,
-        iterations=iters,
-        solve_time=st,
-        V=Vs,
-        vectorized=False,
-        wall_time=time.perf_counter() - start,
-    )
-    return U, info
+    rows = [evaluate(X[i], Ze[i]) for i in range(N)]
+    V = np.array([r[0] for r in rows], dtype=float)
+    G = np.array([r[1] for r in rows], dtype=float).reshape(N, X.shape[1])
+    Uze = np.array([r[2] for r in rows], dtype=float).reshape(N, filt.m)
+    return _loop_prepared(filt, X, Unom, V, G, Uze, np.zeros(N), start, N)
 
 
 def _rowdot(A: np.ndarray, B: np.ndarray) -> np.ndarray:

@@ -86,6 +86,17 @@ def shielded_controller(ctrl, dt: float, space_bounds):
     return type(ctrl)(**kwargs)
 
 
+def _finite_vector(raw, size: int, shape_message: str, finite_message: str) -> np.ndarray:
+    """``raw`` as a float vector of length ``size``, else :class:`InvalidArgumentError` (shape or finiteness)."""
+    try:
+        v = np.asarray(raw, dtype=float).reshape(size)
+    except (TypeError, ValueError) as exc:
+        raise InvalidArgumentError(shape_message) from exc
+    if not np.all(np.isfinite(v)):
+        raise InvalidArgumentError(f"{finite_message} {v}")
+    return v
+
+
 class _Episode:
     """Running counts of one episode."""
 
@@ -189,16 +200,13 @@ class SafetyFilterWrapper(gym.Wrapper):
 
     def _state(self, obs) -> np.ndarray:
         raw = obs if self._obs_to_state is None else self._obs_to_state(obs)
-        try:
-            x = np.asarray(raw, dtype=float).reshape(self._n)
-        except (TypeError, ValueError) as exc:
-            raise InvalidArgumentError(
-                f"the observation must give a state of shape ({self._n},), got {np.shape(raw)}: give "
-                f"obs_to_state= to map the observation to the state"
-            ) from exc
-        if not np.all(np.isfinite(x)):
-            raise InvalidArgumentError(f"the observation gave a non-finite state {x}")
-        return x
+        return _finite_vector(
+            raw,
+            self._n,
+            f"the observation must give a state of shape ({self._n},), got {np.shape(raw)}: give "
+            "obs_to_state= to map the observation to the state",
+            "the observation gave a non-finite state",
+        )
 
     def reset(self, *, seed=None, options=None):
         """Reset the inner environment and the governor (``tau = 0``, counts cleared)."""
@@ -214,15 +222,13 @@ class SafetyFilterWrapper(gym.Wrapper):
         if self._x is None:
             raise InvalidArgumentError("call reset() before step(): the shield needs the first observation")
         raw = action if self._action_to_control is None else self._action_to_control(action)
-        try:
-            u_nom = np.asarray(raw, dtype=float).reshape(self._m)
-        except (TypeError, ValueError) as exc:
-            raise InvalidArgumentError(
-                f"action must give an input of shape ({self._m},), got {np.shape(raw)}: give "
-                f"action_to_control= to map the action to the input"
-            ) from exc
-        if not np.all(np.isfinite(u_nom)):
-            raise InvalidArgumentError(f"action must be finite, got {u_nom}")
+        u_nom = _finite_vector(
+            raw,
+            self._m,
+            f"action must give an input of shape ({self._m},), got {np.shape(raw)}: give "
+            "action_to_control= to map the action to the input",
+            "action must be finite, got",
+        )
         tau = self._loop.tau
         out = self._loop.act(self._t, self._x, u_nom)
         u_safe = out.u
