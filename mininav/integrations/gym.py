@@ -87,7 +87,7 @@ def shielded_controller(ctrl, dt: float, space_bounds):
 
 
 def _finite_vector(raw, size: int, shape_message: str, finite_message: str) -> np.ndarray:
-    """``raw`` as a float vector of length ``size``, else :class:`InvalidArgumentError` (shape or finiteness)."""
+    """``raw`` as a float vector of length ``size``; else an InvalidArgumentError (shape, finiteness)."""
     try:
         v = np.asarray(raw, dtype=float).reshape(size)
     except (TypeError, ValueError) as exc:
