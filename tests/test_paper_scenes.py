@@ -33,7 +33,7 @@ def di_explicit():
 def test_double_integrator_explicit_law_reproduces_NOTES(di_explicit):
     sc, ctrl, tr = di_explicit
     assert tr.success and tr.fallback_count == 0
-    assert tr.time_to_goal(0.01) == pytest.approx(20.6, abs=0.2)
+    assert tr.time_to_goal(0.01, stay=False) == pytest.approx(20.6, abs=0.2)
     assert tr.min_clearance == pytest.approx(0.361, abs=0.002)
     assert tr.time_tau_reached() == pytest.approx(16.5, abs=0.3)
     assert tr.first_in_tube() == 0.0
@@ -75,7 +75,7 @@ def test_extended_unicycle_backstepping_with_d_rot(eu_backstepping):
     assert tr.min_clearance == pytest.approx(0.231, abs=0.01)
     assert tr.time_tau_reached() < 90.0
     assert tr.tube_violation() <= 1e-7  # W <= d_rot holds once it holds
-    assert tr.time_to_goal(0.01) == pytest.approx(79.0, abs=3.0)
+    assert tr.time_to_goal(0.01, stay=False) == pytest.approx(79.0, abs=3.0)
 
 
 def test_extended_unicycle_starts_outside_the_tube_and_tau_waits(eu_backstepping):
@@ -109,7 +109,7 @@ def test_paper_law_full_run_reproduces_NOTES():
         warnings.simplefilter("ignore", mn.OutsideTubeWarning)
         tr = mn.simulate(ctrl, sc.x0, 330.0)
     assert tr.min_clearance == pytest.approx(0.286, abs=0.01)
-    assert tr.time_to_goal(0.01) == pytest.approx(309.0, abs=10.0)
+    assert tr.time_to_goal(0.01, stay=False) == pytest.approx(309.0, abs=10.0)
 
 
 def test_unfiltered_go_to_goal_collides():

@@ -70,3 +70,18 @@ def test_without_obstacles_the_filter_still_enforces_the_decay():
     tr = mn.simulate(ctrl, np.array([0.5, 0.5, 0, 0]), 30.0)
     assert np.all(np.isinf(tr.d))
     assert tr.final_error < 1e-3  # the bias alone would leave it 0.75 off
+
+
+def test_time_to_goal_is_when_the_robot_stays_in_the_ball(scene):
+    # Issue 13's figure of merit: a pass through the goal's ball that leaves it again is no arrival.
+    import dataclasses
+
+    tr = mn.simulate(scene.controller(solver=None), scene.x0, 1.0, sample_dt=0.1)
+    goal = scene.path.endpoint
+    offsets = np.array([1.0, 0.5, 0.01, 0.02, 0.3, 0.04, 0.03, 0.02, 0.01, 0.0, 0.0])
+    z = goal + offsets[:, None] * np.array([1.0, 0.0])
+    fake = dataclasses.replace(tr, z=z)
+    np.testing.assert_allclose(fake.error, offsets)
+    assert fake.time_to_goal(0.05) == pytest.approx(0.5)  # left at 0.4 s, back for good at 0.5 s
+    assert fake.time_to_goal(0.05, stay=False) == pytest.approx(0.2)
+    assert np.isnan(dataclasses.replace(tr, z=z[::-1]).time_to_goal(0.05))  # ends outside

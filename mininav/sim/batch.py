@@ -42,7 +42,8 @@ class BatchSummary:
     final_error : ndarray (N,)
         ``|z(t_final) - s*|``.
     time_to_goal : ndarray (N,)
-        The first sample time [s] with ``|z - s*| <= goal_tol``; ``nan`` if never.
+        The sample time [s] after which ``|z - s*| <= goal_tol`` holds for the rest of the run;
+        ``nan`` if the robot is outside that ball at the last sample.
     fallbacks : ndarray (N,) of int
         Controller steps where the explicit law took over.
     success : ndarray (N,) of bool
@@ -214,8 +215,10 @@ def simulate_batch(
         clear = obstacles.distance(Z) if len(obstacles) else np.full(len(idx), np.inf)
         min_clear[idx] = np.minimum(min_clear[idx], clear)
         err = np.linalg.norm(Z - endpoint, axis=1)
-        arrived = np.isnan(t_goal[idx]) & (err <= goal_tol)
+        inside = err <= goal_tol
+        arrived = np.isnan(t_goal[idx]) & inside
         t_goal[idx[arrived]] = tk
+        t_goal[idx[~inside]] = np.nan  # left the ball again: not arrived yet
         if full and slot < K and keep[slot] == k:
             rec["x"][idx, slot] = Xa
             rec["u"][idx, slot] = U

@@ -107,10 +107,23 @@ class Trajectory:
         rows = float(np.min(self.clearance)) if len(self.clearance) else float("inf")
         return min(rows, self.between_clearance)
 
-    def time_to_goal(self, tol: float = 0.01) -> float:
-        """First time with ``|z - s*| < tol`` (``nan`` if never)."""
-        idx = np.flatnonzero(self.error < tol)
-        return float(self.t[idx[0]]) if len(idx) else float("nan")
+    def time_to_goal(self, tol: float = 0.01, *, stay: bool = True) -> float:
+        """The time after which ``|z - s*| < tol`` holds for the rest of the run (``nan`` if never).
+
+        A robot that passes through the goal's ball and leaves it again has not arrived: the
+        clock restarts when it leaves, and the result is ``nan`` when the last sample is
+        outside the ball.  ``stay=False`` gives the first time inside the ball instead (the
+        convention of the reference runs in the paper's NOTES).
+        """
+        inside = self.error < tol
+        if not stay:
+            idx = np.flatnonzero(inside)
+            return float(self.t[idx[0]]) if len(idx) else float("nan")
+        outside = np.flatnonzero(~inside)
+        if not len(outside):
+            return float(self.t[0]) if len(self.t) else float("nan")
+        last = outside[-1]
+        return float(self.t[last + 1]) if last + 1 < len(self.t) else float("nan")
 
     def time_tau_reached(self, value: float | None = None) -> float:
         """First time with ``tau >= value`` (default ``T``; ``nan`` if never)."""
