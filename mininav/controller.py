@@ -220,7 +220,7 @@ class PathFollowingController:
         check_certificate: bool = True,
         nominal_batched: bool = False,
     ) -> None:
-        # The arguments as given, for for_period() (a copy designed for another sampling period).
+        # The arguments as given, for replace() and for_period() (a copy with some of them changed).
         self._init_args = {k: v for k, v in locals().items() if k != "self"}
         if not isinstance(path, Path):
             raise InvalidArgumentError(f"path must be a mininav.Path, got {type(path).__name__}")
@@ -447,8 +447,28 @@ class PathFollowingController:
         data").  Every sampled runner uses it for a controller built with
         ``dt=None``.
         """
+        return self.replace(dt=positive("dt", dt))
+
+    def replace(self, **changes) -> PathFollowingController:
+        """A new controller with the arguments this one was built with, except ``changes``.
+
+        Like :func:`dataclasses.replace`: ``ctrl.replace(bounds=(lb, ub), dt=0.05)``
+        builds ``PathFollowingController(...)`` again from the constructor's
+        arguments as they were given, with those names changed, so everything
+        derived from them (the sampled design, the bounded level, the filter) is
+        built anew and checked as at construction.  The original is not changed;
+        the objects it was given (system, path, obstacles, certificate, nominal)
+        are shared, not copied.  An unknown name raises
+        :class:`~mininav.InvalidArgumentError` naming it.
+        """
+        unknown = sorted(set(changes) - set(self._init_args))
+        if unknown:
+            raise InvalidArgumentError(
+                f"replace() got unknown argument(s) {', '.join(unknown)}; PathFollowingController "
+                f"takes {', '.join(self._init_args)}"
+            )
         kwargs = dict(self._init_args)
-        kwargs["dt"] = positive("dt", dt)
+        kwargs.update(changes)
         return PathFollowingController(**kwargs)
 
     def step(self, t: float, x, tau: float, nu=None) -> tuple[np.ndarray, float, StepInfo]:

@@ -196,3 +196,62 @@ def test_path_following_env_passes_check_env():
         warnings.simplefilter("ignore", UserWarning)
         check_env(env.unwrapped)
         check_env(PathFollowingEnv(scene="random"))
+
+
+def test_vector_shield_equals_the_single_shield_per_env(ctrl):
+    """The batched step gives, row by row, what SafetyFilterWrapper gives on each sub-environment,
+    across next-step autoresets (the episodes end at different steps)."""
+    lengths = (25, 40, 60)
+    venv = gym.vector.SyncVectorEnv([lambda k=k: PointMassEnv(max_steps=k) for k in lengths])
+    vec = VectorSafetyFilterWrapper(venv, ctrl, dt=DT)
+    singles = [SafetyFilterWrapper(PointMassEnv(max_steps=k), ctrl, dt=DT) for k in lengths]
+    obs, _ = vec.reset(seed=0)
+    own = [s.reset()[0] for s in singles]
+    rng = np.random.default_rng(3)
+    ended = [False] * len(lengths)
+    checked = resets = episodes = interventions = 0
+    for _ in range(70):
+        actions = np.array([pd(o) + rng.normal(0.0, 3.0, 2) for o in obs], dtype=np.float32)
+        obs, _, term, trunc, infos = vec.step(actions)
+        info = infos["mininav"]
+        for i, single in enumerate(singles):
+            if ended[i]:  # the vector env resets this row now; the single env is reset by hand
+                assert info["reset"][i] and not info["intervened"][i] and infos["cost"][i] == 0.0
+                own[i], _ = single.reset()
+                np.testing.assert_array_equal(obs[i], own[i])
+                ended[i] = False
+                resets += 1
+                continue
+            assert not info["reset"][i]
+            own[i], _, t_i, tr_i, inf = single.step(actions[i])
+            np.testing.assert_allclose(obs[i], own[i], rtol=0, atol=1e-12)
+            one = inf["mininav"]
+            for key in ("u_nom", "u_safe", "correction", "V", "d", "margin", "tau"):
+                np.testing.assert_allclose(info[key][i], one[key], rtol=0, atol=1e-12, err_msg=key)
+            for key in ("intervened", "status", "fallback", "code"):
+                assert info[key][i] == one[key], key
+            assert infos["cost"][i] == inf["cost"]
+            assert (t_i, tr_i) == (term[i], trunc[i])
+            if t_i or tr_i:
+                assert info["_episode"][i]
+                assert {k: info["episode"][k][i] for k in one["episode"]} == one["episode"]
+                ended[i] = True
+                episodes += 1
+            elif "_episode" in info:
+                assert not info["_episode"][i]
+            np.testing.assert_allclose(vec.tau[i], single.tau, rtol=0, atol=1e-12)
+            checked += 1
+            interventions += one["intervened"]
+    assert episodes == 4 and resets == 4  # ends at steps 25, 51 (25 each), 40 and 60; resets the step after
+    assert checked == 70 * 3 - resets
+    assert interventions > 10  # the noisy policy needed the shield
+
+
+def test_vector_shield_names_the_bad_sub_environment(ctrl):
+    venv = gym.vector.SyncVectorEnv([PointMassEnv, PointMassEnv])
+    vec = VectorSafetyFilterWrapper(venv, ctrl, dt=DT)
+    with pytest.raises(mn.InvalidArgumentError, match="call reset"):
+        vec.step(np.zeros((2, 2)))
+    vec.reset()
+    with pytest.raises(mn.InvalidArgumentError, match="sub-environment 1 must be finite"):
+        vec.step(np.array([[0.0, 0.0], [np.nan, 0.0]]))

@@ -80,10 +80,7 @@ def shielded_controller(ctrl, dt: float, space_bounds):
             )
         return designed_for(ctrl, dt)
     # A copy with the action space's bounds, designed for dt (one design, not two).
-    kwargs = dict(ctrl._init_args)
-    kwargs["bounds"] = (space_bounds[0], space_bounds[1])
-    kwargs["dt"] = dt
-    return type(ctrl)(**kwargs)
+    return ctrl.replace(bounds=(space_bounds[0], space_bounds[1]), dt=dt)
 
 
 def _finite_vector(raw, size: int, shape_message: str, finite_message: str) -> np.ndarray:
@@ -276,22 +273,32 @@ class SafetyFilterWrapper(gym.Wrapper):
 
 
 class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
-    """Filter every sub-environment's action of a Gymnasium vector environment.
+    """Filter every sub-environment's action of a Gymnasium vector environment, in one batched step.
 
-    It loops the per-environment step: the wrapper always runs a controller
-    designed for ``dt``, and ``ctrl.step_batch`` loops ``control()`` for such
-    a controller itself, so a batched call would gain nothing yet; the wrapper
-    moves onto it once it batches the sampled design.  Sub-environments
-    that Gymnasium's next-step autoreset resets at this step (their previous
-    step ended an episode) get their action through unfiltered, as the vector
-    environment ignores it, and count no intervention; their governor resets.
+    Each step filters the live sub-environments' actions at once with
+    :meth:`~mininav.PathFollowingController.step_batch` (the given actions
+    replace the nominal, so its shared time ``t`` reaches nothing), and
+    advances each ``tau`` by ``dt``; row by row the answers are those of
+    :class:`SafetyFilterWrapper` on each sub-environment.  The controller is
+    the one designed for ``dt``, for which ``step_batch`` runs the held step
+    of each row in turn (``infos["mininav"]["vectorized"]`` says whether it
+    ran as array expressions).  Sub-environments that Gymnasium's next-step
+    autoreset resets at this step (their previous step ended an episode)
+    get their action through unfiltered, as the vector environment ignores
+    it, count no intervention and no cost; their governor resets.
 
-    ``infos["mininav"]`` holds arrays with one entry per sub-environment
-    (``u_nom``, ``u_safe`` (num_envs, m); ``intervened``, ``correction``,
-    ``V``, ``d``, ``margin``, ``tau``, ``fallback``, ``reset`` (num_envs,);
-    ``status`` a list), and ``infos["cost"]`` (num_envs,).  Parameters as for
-    :class:`SafetyFilterWrapper`; ``obs_to_state`` maps one sub-environment's
-    observation.
+    ``infos["mininav"]`` holds one entry per sub-environment: ``u_nom``,
+    ``u_safe`` (num_envs, m); ``intervened``, ``correction``, ``V``, ``d``,
+    ``margin``, ``tau``, ``fallback``, ``reset`` (num_envs,); ``status``
+    (num_envs,) of str (``"reset"`` for the masked rows) and ``code``
+    (num_envs,) of object (the fallback's reason code, else None); and
+    ``vectorized`` (bool).  On a step that ends an episode of some
+    sub-environment it also holds ``episode``, a dict of (num_envs,) arrays
+    (``steps``, ``interventions``, ``fallbacks``, ``min_margin``, ``cost``)
+    valid where ``_episode`` (num_envs,) is True, Gymnasium's convention for
+    vector infos.  ``infos["cost"]`` is (num_envs,).  Parameters as for
+    :class:`SafetyFilterWrapper`; ``obs_to_state``, ``action_to_control`` and
+    ``control_to_action`` map one sub-environment's observation, action and input.
     """
 
     def __init__(self, env, ctrl, dt, obs_to_state=None, action_to_control=None, control_to_action=None):
@@ -311,99 +318,156 @@ class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
         m = ctrl.system.m
         bounds = _space_bounds(env.single_action_space, m, action_to_control is not None)
         self.controller = shielded_controller(ctrl, self.dt, bounds)
-        self._loops = [ClosedLoop(self.controller) for _ in range(self.num_envs)]
         self._n, self._m = ctrl.system.n, m
         self._obs_to_state = obs_to_state
         self._action_to_control = action_to_control
         self._control_to_action = control_to_action
         self._dtype = env.single_action_space.dtype
-        self._X = np.zeros((self.num_envs, self._n))
-        self._T = np.zeros(self.num_envs)
-        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        N = self.num_envs
+        self._X = np.zeros((N, self._n))
+        self._T = np.zeros(N)
+        self._Tau = np.zeros(N)
+        self._autoreset = np.zeros(N, dtype=bool)
+        self._episodes = [_Episode() for _ in range(N)]
         self._ready = False
-        self._tube = self.controller.tube
-        self._h = self.controller.system.h
-        self._distance = self.controller.obstacles.distance
+        c = self.controller
+        self._2T = c.governor._2T
+        self._level_batch = getattr(c.level, "batch", None)
 
-    def _state(self, obs_i) -> np.ndarray:
+    @property
+    def tau(self) -> np.ndarray:
+        """The path parameters now, one per sub-environment (a copy)."""
+        return self._Tau.copy()
+
+    def _state(self, obs_i, i: int) -> np.ndarray:
         raw = obs_i if self._obs_to_state is None else self._obs_to_state(obs_i)
-        return np.asarray(raw, dtype=float).reshape(self._n)
+        return _finite_vector(
+            raw,
+            self._n,
+            f"the observation of sub-environment {i} must give a state of shape ({self._n},), got "
+            f"{np.shape(raw)}: give obs_to_state= to map the observation to the state",
+            f"the observation of sub-environment {i} gave a non-finite state",
+        )
 
-    def _cache(self, obs, which) -> None:
-        for i in which:
-            self._X[i] = self._state(obs[i])
+    def _cache(self, obs) -> None:
+        for i in range(self.num_envs):
+            self._X[i] = self._state(obs[i], i)
+
+    def _cost(self) -> np.ndarray:
+        """1.0 per row outside the tube (V > d) or inside an obstacle, at the cached states and tau."""
+        c, X = self.controller, self._X
+        from ..control_batch import reference_batch
+
+        Ze = reference_batch(c.path, self._Tau)
+        V = np.asarray(c.certificate.evaluate_batch(X, Ze)[0], dtype=float).reshape(len(X))
+        if self._level_batch is not None:
+            D = np.asarray(self._level_batch(X, Ze), dtype=float).reshape(len(X))
+        else:
+            D = np.array([c.level(x, ze) for x, ze in zip(X, Ze, strict=True)], dtype=float)
+        inside = np.asarray(c.obstacles.distance(c.system.h_batch(X)), dtype=float).reshape(len(X)) < 0.0
+        return np.where((V > D) | inside, 1.0, 0.0)
 
     def reset(self, *, seed=None, options=None):
         """Reset every sub-environment and its governor."""
         obs, infos = self.env.reset(seed=seed, options=options)
-        for loop in self._loops:
-            loop.reset()
-        self._cache(obs, range(self.num_envs))
+        self._cache(obs)
         self._T[:] = 0.0
+        self._Tau[:] = 0.0
         self._autoreset[:] = False
+        self._episodes = [_Episode() for _ in range(self.num_envs)]
         self._ready = True
         return obs, infos
 
-    def step(self, actions):
-        """Filter each sub-environment's action, step them all, advance each ``tau`` by ``dt``."""
-        if not self._ready:
-            raise InvalidArgumentError("call reset() before step(): the shield needs the first observation")
+    def _inputs(self, actions) -> np.ndarray:
         N, m = self.num_envs, self._m
-        U_nom = np.zeros((N, m))
-        U_safe = np.zeros((N, m))
-        V = np.full(N, np.nan)
-        d = np.full(N, np.nan)
-        tau = np.zeros(N)
-        fallback = np.zeros(N, dtype=bool)
-        status = ["reset"] * N
-        out_actions = np.array(actions, copy=True)
+        U = np.zeros((N, m))
         for i in range(N):
             raw = actions[i] if self._action_to_control is None else self._action_to_control(actions[i])
-            U_nom[i] = np.asarray(raw, dtype=float).reshape(m)
-            if self._autoreset[i]:  # this step resets sub-environment i; its action is ignored
-                U_safe[i] = U_nom[i]
+            if self._autoreset[i]:  # ignored by the vector environment: no check, no filter
+                v = np.asarray(raw, dtype=float).reshape(-1)
+                U[i] = v if v.size == m else np.nan
                 continue
-            loop = self._loops[i]
-            tau[i] = loop.tau
-            out = loop.act(self._T[i], self._X[i], U_nom[i])
-            U_safe[i] = out.u
-            V[i], d[i] = out.V, out.d
-            f = out.filter
-            status[i] = f.status if f is not None else "explicit"
-            fallback[i] = bool(f is not None and f.fallback)
-            act = out.u if self._control_to_action is None else self._control_to_action(out.u)
-            out_actions[i] = np.asarray(act).astype(self._dtype)
-        obs, rewards, terminations, truncations, infos = self.env.step(out_actions)
-        cost = np.zeros(N)
-        for i in range(N):
-            loop = self._loops[i]
-            if self._autoreset[i]:
-                loop.reset()
-                self._T[i] = 0.0
-            else:
-                loop.advance(self.dt)
-                self._T[i] += self.dt
-            self._X[i] = self._state(obs[i])
-            Vi, di = self._tube(self._X[i], loop.tau)
-            cost[i] = 1.0 if (Vi > di or float(self._distance(self._h(self._X[i]))) < 0.0) else 0.0
-        cost[self._autoreset] = 0.0
+            U[i] = _finite_vector(
+                raw,
+                m,
+                f"the action of sub-environment {i} must give an input of shape ({m},), got "
+                f"{np.shape(raw)}: give action_to_control= to map the action to the input",
+                f"the action of sub-environment {i} must be finite, got",
+            )
+        return U
+
+    def step(self, actions):
+        """Filter the live sub-environments' actions in one batched step, step them all, advance ``tau``."""
+        if not self._ready:
+            raise InvalidArgumentError("call reset() before step(): the shield needs the first observation")
+        N = self.num_envs
+        U_nom = self._inputs(actions)
         reset_now = self._autoreset.copy()
+        live = np.flatnonzero(~reset_now)
+        U_safe = U_nom.copy()
+        V, d = np.full(N, np.nan), np.full(N, np.nan)
+        tau = np.where(reset_now, 0.0, self._Tau)
+        fallback = np.zeros(N, dtype=bool)
+        status = np.full(N, "reset", dtype="<U9")
+        code = np.full(N, None, dtype=object)
+        Td = np.zeros(N)
+        vectorized = True
+        out_actions = np.array(actions, copy=True)
+        if live.size:
+            U, Td_live, bi = self.controller.step_batch(
+                float(self._T[live].max()), self._X[live], self._Tau[live], U_nom[live]
+            )
+            U_safe[live], Td[live] = U, Td_live
+            V[live], d[live] = bi.V, bi.d
+            fallback[live], status[live], code[live] = bi.fallback, bi.status, bi.code
+            vectorized = bool(bi.vectorized)
+            for k, i in enumerate(live):
+                act = U[k] if self._control_to_action is None else self._control_to_action(U[k])
+                out_actions[i] = np.asarray(act).astype(self._dtype)
+        obs, rewards, terminations, truncations, infos = self.env.step(out_actions)
+        # tau after the hold: Governor.advance's operations, per row
+        held = self._Tau + Td * self.dt
+        self._Tau = np.where(reset_now, 0.0, np.clip(held, 0.0, self._2T))
+        self._T = np.where(reset_now, 0.0, self._T + self.dt)
+        self._cache(obs)
+        cost = self._cost()
+        cost[reset_now] = 0.0
         correction = np.linalg.norm(U_safe - U_nom, axis=1)
         correction[reset_now] = 0.0
+        intervened = correction > _INTERVENED
+        margin = d - V
+        ended = np.logical_or(terminations, truncations) & ~reset_now
+        for i in range(N):
+            if reset_now[i]:
+                self._episodes[i] = _Episode()
+            else:
+                self._episodes[i].add(
+                    bool(intervened[i]), bool(fallback[i]), float(margin[i]), float(cost[i])
+                )
         infos = dict(infos)
-        infos["mininav"] = {
+        mn_info: dict[str, Any] = {
             "u_nom": U_nom,
             "u_safe": U_safe,
-            "intervened": correction > _INTERVENED,
+            "intervened": intervened,
             "correction": correction,
             "V": V,
             "d": d,
-            "margin": d - V,
+            "margin": margin,
             "tau": tau,
             "status": status,
             "fallback": fallback,
+            "code": code,
             "reset": reset_now,
+            "vectorized": vectorized,
         }
+        if ended.any():
+            keys = ("steps", "interventions", "fallbacks", "min_margin", "cost")
+            episode = {k: np.zeros(N, dtype=int if k in keys[:3] else float) for k in keys}
+            for i in np.flatnonzero(ended):
+                for k, v in self._episodes[i].summary().items():
+                    episode[k][i] = v
+            mn_info["episode"], mn_info["_episode"] = episode, ended
+        infos["mininav"] = mn_info
         infos["cost"] = cost
         self._autoreset = np.logical_or(terminations, truncations)
         return obs, rewards, terminations, truncations, infos
