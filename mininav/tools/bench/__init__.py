@@ -373,6 +373,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--batch", action="store_true", help="measure N robots at once (step_batch) against the numpy floor"
     )
+    parser.add_argument(
+        "--motion",
+        action="store_true",
+        help="how the robot moves (time to goal, deadlock, clearance, max |u|) against a CLF-CBF-QP baseline",
+    )
 
 
 def run_from_args(args: argparse.Namespace) -> int:
@@ -389,6 +394,10 @@ def run_from_args(args: argparse.Namespace) -> int:
         from .batch import main as batch_main
 
         return batch_main(args)
+    if getattr(args, "motion", False):
+        from .motion import main as motion_main
+
+        return motion_main(args)
     try:
         if args.workers is not None and args.workers < 1:
             raise InvalidArgumentError(f"--workers must be >= 1, got {args.workers}")

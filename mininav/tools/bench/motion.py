@@ -1,0 +1,355 @@
+"""``mininav bench --motion``: how well the robot moves, mininav against the CLF-CBF-QP baseline.
+
+Every run is a double integrator with a zero-order hold of :data:`DT` = 5 ms
+and ``|u_i| <= 5`` (:data:`BOX`), in simulated seconds (deterministic).  Methods:
+
+* ``cbf-qp``: :class:`mininav.baselines.CBFQP` (PD to the goal, one high-order
+  barrier per circle, osqp), with the box ``|u_i| <= 5`` and, as the peer of the
+  issue ran it, ``|u_i| <= 50`` (:data:`PEER_BOX`);
+* ``explicit`` and ``filtered PD`` (``solver="osqp"`` around the same PD,
+  :func:`mininav.scenarios.pd_to_goal`), each with the scene's *default* pair
+  (the scene's certificate, or the system's default, with ``c = 10``) and the
+  *tuned* pair (:func:`mininav.tune` on the scene when it exists, else the fixed pair
+  :data:`FIXED_PAIR`; ``--quick`` always uses the fixed pair); the controller is
+  built with ``dt = 5 ms`` and run by ``mn.simulate(ctrl, x0, t_final, dt=DT)``.
+
+Columns (one row per method and scene):
+
+* ``reached``: ``|z - s*| < 0.05`` (:data:`GOAL_TOL`) from some time to the end;
+* ``t_goal``: that time (:meth:`mininav.Trajectory.time_to_goal`), NaN if not reached;
+* ``deadlock``: not reached, and stopped away from the goal: ``|v| <`` :data:`STOP_SPEED`
+  over the last :data:`STOP_WINDOW` seconds of the run;
+* ``min_clearance``: the smallest signed distance to the circles, between the samples too
+  (:func:`mininav.baselines.held_clearance`: the exact held motion at 8 points per hold);
+* ``max_u``: ``max_i |u_i|`` over the run;
+* ``tube``: mininav rows only: ``V <= d`` held at every sample after it first held.
+
+Scenes: the paper's (Fig. 1), :func:`mininav.scenarios.random_scene` for seeds 0, 1, 2
+(its own path), and random circle forests between ``(0, 0)`` and ``(6, 0)`` with the path from
+:func:`mininav.plan_path` (:func:`forest`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ... import scenarios
+from ...baselines.cbf_qp import CBFQP, held_clearance, simulate_cbf
+from ...controller import PathFollowingController
+from ...errors import InfeasibleError
+from ...geometry import Circles, Path
+from ...geometry.planning import plan_path
+from ...model.certificates import QuadraticCertificate
+from ...model.systems import DoubleIntegrator
+from ...sim.continuous import simulate
+
+__all__ = [
+    "DT",
+    "BOX",
+    "PEER_BOX",
+    "GOAL_TOL",
+    "STOP_SPEED",
+    "STOP_WINDOW",
+    "FIXED_PAIR",
+    "MotionScene",
+    "forest",
+    "motion_scenes",
+    "run_motion",
+    "format_motion",
+    "main",
+]
+
+#: The zero-order hold of every run [s].
+DT = 0.005
+#: ``|u_i| <= BOX`` for every method [m/s^2].
+BOX = 5.0
+#: The wider box of the issue's peer run of the baseline.
+PEER_BOX = 50.0
+#: Goal ball of the time to the goal [m].
+GOAL_TOL = 0.05
+#: A run deadlocks when, not reached, ``|v| < STOP_SPEED`` [m/s] over its last ``STOP_WINDOW`` [s].
+STOP_SPEED = 0.01
+STOP_WINDOW = 2.0
+#: The tuned pair when :func:`mininav.tune` is absent (and with ``--quick``):
+#: ``QuadraticCertificate.lqr(DoubleIntegrator(), Q=diag(1, 1, 0.01, 0.01), R=1e-2)``, ``c = 100``.
+FIXED_PAIR = dict(Q=(1.0, 1.0, 0.01, 0.01), R=1e-2, c=100.0)
+
+
+@dataclass(frozen=True)
+class MotionScene:
+    """A scene of the motion bench: circles, a path for mininav, the start at rest and a horizon [s]."""
+
+    name: str
+    obstacles: Circles
+    path: Path
+    x0: np.ndarray
+    t_final: float
+    certificate: Any = None
+
+
+def forest(seed: int, n: int = 14, clearance: float = 0.2, t_final: float = 60.0) -> MotionScene:
+    """A seeded random forest of ``n`` circles between ``(0, 0)`` and ``(6, 0)``, and a planned path.
+
+    Centres uniform in ``[0.6, 5.4] x [-1.5, 1.5]``, radii in ``[0.15, 0.35]``, none within 0.5 m
+    of the start or the goal nor overlapping another; the path is ``plan_path(circles, start,
+    goal, clearance)``.  Raises :class:`~mininav.errors.InfeasibleError` if no path keeps the clearance.
+    """
+    rng = np.random.default_rng(1000 + int(seed))
+    start, goal = np.zeros(2), np.array([6.0, 0.0])
+    centers: list[np.ndarray] = []
+    radii: list[float] = []
+    while len(centers) < n:
+        c = np.array([rng.uniform(0.6, 5.4), rng.uniform(-1.5, 1.5)])
+        r = float(rng.uniform(0.15, 0.35))
+        if min(np.linalg.norm(c - start), np.linalg.norm(c - goal)) < r + 0.5:
+            continue
+        if centers and np.min(np.linalg.norm(np.array(centers) - c, axis=1) - np.array(radii)) < r + 0.05:
+            continue
+        centers.append(c)
+        radii.append(r)
+    obstacles = Circles(np.array(centers), np.array(radii))
+    path = plan_path(obstacles, start, goal, clearance)
+    return MotionScene(f"forest-{seed}", obstacles, path, np.zeros(4), t_final)
+
+
+def motion_scenes(quick: bool = False) -> list[MotionScene]:
+    """The bench's scenes: paper, random_scene 0-2 and forest 0-2 (``quick``: random_scene 0, 15 s)."""
+    if quick:
+        sc = scenarios.random_scene(0)
+        return [MotionScene("random-0", sc.obstacles, sc.path, sc.x0, 15.0)]
+    p = scenarios.paper("double_integrator")
+    out = [MotionScene("paper", p.obstacles, p.path, np.asarray(p.x0, float), 60.0, p.certificate)]
+    for seed in range(3):
+        sc = scenarios.random_scene(seed)
+        out.append(MotionScene(f"random-{seed}", sc.obstacles, sc.path, sc.x0, 60.0))
+    seed = 0
+    while sum(s.name.startswith("forest") for s in out) < 3:
+        try:
+            out.append(forest(seed))
+        except InfeasibleError:  # deterministic: the same seeds are skipped every run
+            pass
+        seed += 1
+    return out
+
+
+def _fixed_pair():
+    cert = QuadraticCertificate.lqr(DoubleIntegrator(), Q=np.diag(FIXED_PAIR["Q"]), R=FIXED_PAIR["R"])
+    return cert, float(FIXED_PAIR["c"])
+
+
+def _tuned_pair(scene: MotionScene, quick: bool):
+    """``(certificate, c, how)``: :func:`mininav.tune` on the scene, or the fixed pair."""
+    import mininav
+
+    tune = getattr(mininav, "tune", None)
+    if quick or tune is None:
+        cert, c = _fixed_pair()
+        return cert, c, "fixed pair" + ("" if quick else " (mn.tune absent)")
+    box = (-BOX * np.ones(2), BOX * np.ones(2))
+    tn = tune(DoubleIntegrator(), scene.path, scene.obstacles, x0=scene.x0, bounds=box)
+    return tn.certificate, float(tn.c), "mn.tune"
+
+
+def _metrics(traj, obstacles) -> dict:
+    t_goal = traj.time_to_goal(GOAL_TOL)
+    reached = bool(np.isfinite(t_goal))
+    last = traj.t >= traj.t[-1] - STOP_WINDOW
+    speed = np.linalg.norm(traj.x[last, 2:], axis=1)
+    err = np.linalg.norm(traj.z[last] - traj.endpoint, axis=1)
+    deadlock = bool(not reached and np.max(speed) < STOP_SPEED and np.min(err) >= GOAL_TOL)
+    return dict(
+        reached=reached,
+        t_goal=float(t_goal),
+        deadlock=deadlock,
+        final_error=traj.final_error,
+        min_clearance=held_clearance(obstacles, traj.x, traj.u, DT),
+        max_u=float(np.max(np.abs(traj.u))),
+    )
+
+
+def _run_baseline(scene: MotionScene, box: float) -> dict:
+    base = CBFQP(scene.obstacles, scene.path.endpoint, bounds=(-box, box))
+    traj, diag = simulate_cbf(base, scene.x0, scene.t_final, dt=DT)
+    row = _metrics(traj, scene.obstacles)
+    row.update(tube=None, modes=diag["modes"], max_row_violation=diag["max_violation"])
+    return row
+
+
+def _run_mininav(scene: MotionScene, filtered: bool, cert, c: float) -> dict:
+    box = (-BOX * np.ones(2), BOX * np.ones(2))
+    kw: dict[str, Any] = dict(certificate=cert, bounds=box, dt=DT)
+    if c is not None:
+        kw["c"] = c
+    if filtered:
+        kw.update(solver="osqp", nominal=scenarios.pd_to_goal(scene.path.endpoint))
+    else:
+        kw["solver"] = None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ctrl = PathFollowingController(DoubleIntegrator(), scene.path, scene.obstacles, **kw)
+        traj = simulate(ctrl, scene.x0, scene.t_final, dt=DT, sample_dt=DT)
+    row = _metrics(traj, scene.obstacles)
+    row.update(
+        tube=bool(traj.tube_violation() <= 1e-9),
+        broken=[b.promise for b in traj.broken],
+        fallbacks=traj.fallback_count,
+        warnings=sorted({w.category.__name__ for w in caught}),
+    )
+    return row
+
+
+def run_motion(quick: bool = False, progress: bool = True) -> dict:
+    """Every method on every scene (the module's table), the summary, and the wall time [s]."""
+    start = time.perf_counter()
+    rows: list[dict] = []
+    tuning: dict[str, dict] = {}
+    for scene in motion_scenes(quick):
+        cases: list[tuple[str, str, Any]] = [
+            ("cbf-qp", f"box {BOX:g}", lambda s=scene: _run_baseline(s, BOX)),
+            ("cbf-qp", f"box {PEER_BOX:g}", lambda s=scene: _run_baseline(s, PEER_BOX)),
+        ]
+        t0 = time.perf_counter()
+        cert, c, how = _tuned_pair(scene, quick)
+        tuning[scene.name] = dict(
+            how=how, c=c, seconds=time.perf_counter() - t0, P=np.asarray(cert.P).tolist()
+        )
+        for filtered, label in ((False, "explicit"), (True, "filtered PD")):
+            cases.append(
+                (label, "default", lambda s=scene, f=filtered: _run_mininav(s, f, s.certificate, None))
+            )
+            cases.append((label, "tuned", lambda s=scene, f=filtered, k=cert, g=c: _run_mininav(s, f, k, g)))
+        for method, pair, fn in cases:
+            t0 = time.perf_counter()
+            row = dict(scene=scene.name, method=method, pair=pair, **fn())
+            row["wall_s"] = time.perf_counter() - t0
+            rows.append(row)
+            if progress:
+                import sys
+
+                print(f"  {scene.name:<10} {method:<12} {pair:<8} {row['wall_s']:.1f} s", file=sys.stderr)
+    return dict(
+        mininav_bench_motion=1,
+        quick=bool(quick),
+        dt=DT,
+        box=BOX,
+        goal_tol=GOAL_TOL,
+        rows=rows,
+        tuning=tuning,
+        summary=summarize(rows),
+        wall_time=time.perf_counter() - start,
+    )
+
+
+def _pick(rows, scene, method, pair):
+    for r in rows:
+        if (r["scene"], r["method"], r["pair"]) == (scene, method, pair):
+            return r
+    raise KeyError((scene, method, pair))
+
+
+def summarize(rows: list[dict]) -> dict:
+    """The issue's goals: per scene, the faster tuned mininav against the baseline; medians; deadlocks.
+
+    ``best_tuned`` is the smaller time to the goal of the tuned explicit law and the tuned
+    filtered PD (NaN if neither arrives); ``no_later`` compares it with the baseline at
+    ``|u_i| <= 5`` (True when the baseline does not arrive and mininav does).  The medians are over
+    the random scenes (not the paper's) where that baseline arrives.
+    """
+    scenes = list(dict.fromkeys(r["scene"] for r in rows))
+    per_scene = []
+    for s in scenes:
+        base = _pick(rows, s, "cbf-qp", f"box {BOX:g}")
+        peer = _pick(rows, s, "cbf-qp", f"box {PEER_BOX:g}")
+        tuned = [_pick(rows, s, m, "tuned") for m in ("explicit", "filtered PD")]
+        times = [r["t_goal"] for r in tuned if r["reached"]]
+        best = min(times) if times else float("nan")
+
+        def no_later(b, best=best):
+            return bool(np.isfinite(best) and (not b["reached"] or best <= b["t_goal"] + 1e-9))
+
+        per_scene.append(
+            dict(
+                scene=s,
+                best_tuned=best,
+                baseline=base["t_goal"],
+                peer=peer["t_goal"],
+                no_later=no_later(base),
+                no_later_than_peer=no_later(peer),
+                both_tuned_arrive=all(r["reached"] for r in tuned),
+            )
+        )
+    rand = [p for p in per_scene if p["scene"] != "paper" and np.isfinite(p["baseline"])]
+
+    def med(key):
+        return float(np.median([p[key] for p in rand])) if rand else float("nan")
+
+    bases = [r for r in rows if r["method"] == "cbf-qp" and r["pair"] == f"box {BOX:g}"]
+    return dict(
+        per_scene=per_scene,
+        random_scenes_baseline_arrives=len(rand),
+        median_t_goal_baseline=med("baseline"),
+        median_t_goal_best_tuned=med("best_tuned"),
+        baseline_deadlocks=sum(r["deadlock"] for r in bases),
+        baseline_runs=len(bases),
+    )
+
+
+def _f(v, fmt):
+    return "-" if v is None else ("nan" if isinstance(v, float) and math.isnan(v) else format(v, fmt))
+
+
+def format_motion(report: dict) -> str:
+    """The report as a markdown table and the summary lines."""
+    out = [
+        "| scene | method | pair | reached | t_goal [s] | deadlock | min clearance | max abs(u_i) | V<=d |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in report["rows"]:
+        tube = "-" if r["tube"] is None else ("held" if r["tube"] else "VIOLATED")
+        out.append(
+            f"| {r['scene']} | {r['method']} | {r['pair']} | {'yes' if r['reached'] else 'no'} | "
+            f"{_f(r['t_goal'], '.2f')} | {'yes' if r['deadlock'] else 'no'} | "
+            f"{_f(r['min_clearance'], '.3f')} | {_f(r['max_u'], '.2f')} | {tube} |"
+        )
+    s = report["summary"]
+    out += [
+        "",
+        "| scene | best tuned mininav [s] | cbf-qp box 5 [s] | no later | cbf-qp box 50 [s] | no later |",
+        "|---|---|---|---|---|---|",
+    ]
+    for p in s["per_scene"]:
+        out.append(
+            f"| {p['scene']} | {_f(p['best_tuned'], '.2f')} | {_f(p['baseline'], '.2f')} | "
+            f"{'yes' if p['no_later'] else 'no'} | {_f(p['peer'], '.2f')} | "
+            f"{'yes' if p['no_later_than_peer'] else 'no'} |"
+        )
+    out += [
+        "",
+        f"median time to goal over the {s['random_scenes_baseline_arrives']} random scenes where the "
+        f"baseline (box 5) arrives: baseline {_f(s['median_t_goal_baseline'], '.2f')} s, "
+        f"best tuned mininav {_f(s['median_t_goal_best_tuned'], '.2f')} s",
+        f"baseline deadlocks: {s['baseline_deadlocks']} of {s['baseline_runs']} scenes",
+        "tuned pairs: " + "; ".join(f"{k}: {v['how']}, c = {v['c']:g}" for k, v in report["tuning"].items()),
+        f"wall time: {report['wall_time']:.1f} s",
+    ]
+    return "\n".join(out)
+
+
+def main(args) -> int:
+    """``mininav bench --motion [--quick] [--json PATH]``: print the table (and write the JSON)."""
+    report = run_motion(
+        quick=bool(getattr(args, "quick", False)), progress=not getattr(args, "no_progress", False)
+    )
+    print(format_motion(report))
+    if getattr(args, "json", None):
+        with open(args.json, "w") as fh:
+            json.dump(report, fh, indent=1, default=float)
+        print(f"JSON report written to {args.json}")
+    return 0
