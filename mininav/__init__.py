@@ -56,6 +56,7 @@ from .model import (
     check_certificate,
     default_certificate,
 )
+from .nominals import PathNominal
 from .safety import QuadraticLevel, RadialLevel, SafeLevel, SampledLevel, make_safe_level
 from .sim import BatchTrajectory, Trajectory, simulate, simulate_batch
 from .solvers import available_solvers
@@ -92,6 +93,7 @@ __all__ = [
     "PointCloud",
     "Polygons",
     "PathFollowingController",
+    "PathNominal",
     "QuadraticCertificate",
     "QuadraticLevel",
     "QuadraticProgram",

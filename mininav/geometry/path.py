@@ -110,6 +110,31 @@ class Path:
         out[tt >= self.length] = 0.0
         return out
 
+    def project(self, z):
+        """The arc length of the path's point closest to ``z``: ``argmin_t |s(t) - z|`` on ``[0, T]``.
+
+        ``z`` is one point (p,), giving a float, or N points (N, p), giving (N,).  Each
+        segment's closest point is its clamped orthogonal projection; of equally close
+        segments the earliest wins.  Vectorized over points and segments.
+        """
+        zz = np.asarray(z, dtype=float)
+        one = zz.ndim == 1
+        Z = zz.reshape(1, -1) if one else zz
+        if Z.ndim != 2 or Z.shape[1] != self.dim:
+            raise InvalidArgumentError(
+                f"z must have shape ({self.dim},) or (N, {self.dim}), got shape {zz.shape}"
+            )
+        if not np.all(np.isfinite(Z)):
+            raise InvalidArgumentError("z must be finite")
+        a, d = self.points[:-1], self.directions  # (S, p)
+        seglen = np.diff(self.breaks)
+        rel = Z[:, None, :] - a[None]  # (N, S, p)
+        along = np.clip(np.einsum("nsp,sp->ns", rel, d), 0.0, seglen)
+        off = rel - along[..., None] * d[None]
+        k = np.argmin(np.einsum("nsp,nsp->ns", off, off), axis=1)
+        t = self.breaks[k] + along[np.arange(len(Z)), k]
+        return float(t[0]) if one else t
+
     def sample(self, spacing: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
         """Arc lengths and points every ``spacing`` (plus every vertex)."""
         n = max(2, int(math.ceil(self.length / spacing)) + 1)
