@@ -3,6 +3,18 @@
 Importing it registers ``"mininav/PathFollowing-v0"``.
 """
 
-from .integrations.gym import PathFollowingEnv, SafetyFilterWrapper, VectorSafetyFilterWrapper
+from .integrations.gym import (
+    MAP_SCENES,
+    PathFollowingEnv,
+    SafetyFilterWrapper,
+    VectorSafetyFilterWrapper,
+    map_scenario,
+)
 
-__all__ = ["PathFollowingEnv", "SafetyFilterWrapper", "VectorSafetyFilterWrapper"]
+__all__ = [
+    "MAP_SCENES",
+    "PathFollowingEnv",
+    "SafetyFilterWrapper",
+    "VectorSafetyFilterWrapper",
+    "map_scenario",
+]

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InfeasibleError, InvalidArgumentError
-from .geometry import Circles, Path
+from .geometry import Circles, Obstacles, Path
 from .model.certificates import ExtendedUnicycleCertificate
 from .model.systems import ControlAffineSystem, DoubleIntegrator, ExtendedUnicycle
 
@@ -56,7 +56,8 @@ class Scenario:
     name : str
     system : ControlAffineSystem
     path : Path
-    obstacles : Circles
+    obstacles : Obstacles
+        Circles for the paper's and the random scenes; any set for a map scene.
     x0 : ndarray
     t_final : float
         Horizon [s].
@@ -69,7 +70,7 @@ class Scenario:
     name: str
     system: object
     path: Path
-    obstacles: Circles
+    obstacles: Obstacles
     x0: np.ndarray
     t_final: float
     certificate: object = None

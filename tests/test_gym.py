@@ -255,3 +255,53 @@ def test_vector_shield_names_the_bad_sub_environment(ctrl):
     vec.reset()
     with pytest.raises(mn.InvalidArgumentError, match="sub-environment 1 must be finite"):
         vec.step(np.array([[0.0, 0.0], [np.nan, 0.0]]))
+
+
+@pytest.mark.parametrize("scene", ["warehouse", "office", "map-file"])
+def test_map_scenes_pass_check_env_and_the_shield_keeps_them_clear(scene, tmp_path):
+    import warnings
+
+    from mininav.geometry import worlds
+
+    kwargs = {}
+    if scene == "map-file":  # a ROS map_server map written to disk, read back by the env
+        pytest.importorskip("yaml")
+        pytest.importorskip("PIL")
+        yaml_path = worlds.write_office(tmp_path)
+        office = worlds.office()
+        scene, kwargs = f"map:{yaml_path}", {"start": office.start, "goal": office.goal}
+    env = gym.make("mininav/PathFollowing-v0", scene=scene, t_final=20.0, **kwargs)
+    sc = env.unwrapped.scenario
+    assert sc.path.length > 5.0 and float(sc.obstacles.distance(sc.path.endpoint)) >= 0.25
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        check_env(env.unwrapped)
+    # a PD to the goal ignores the walls: it hits one; shielded (bounds from the action space) it keeps clear
+    goal = sc.path.endpoint
+    obs, _ = env.reset(seed=0)
+    for _ in range(400):
+        obs, _, term, _, info = env.step(-4.0 * (obs[:2] - goal) - 4.0 * obs[2:])
+        if term:
+            break
+    assert info["clearance"] < 0.0
+    ctrl = mn.PathFollowingController(sc.system, sc.path, sc.obstacles)
+    shielded = SafetyFilterWrapper(env, ctrl, dt=env.unwrapped.dt)
+    obs, _ = shielded.reset(seed=0)
+    worst, start = np.inf, obs[:2].copy()
+    for _ in range(400):
+        obs, _, term, trunc, info = shielded.step(-4.0 * (obs[:2] - goal) - 4.0 * obs[2:])
+        worst = min(worst, info["clearance"])
+        assert not term  # neither a collision nor (in 20 s) the goal
+    assert worst > 0.0 and trunc
+    assert info["mininav"]["tau"] > 1.0 and np.linalg.norm(obs[:2] - start) > 1.0  # it moved along the path
+
+
+def test_map_scene_arguments_are_checked():
+    with pytest.raises(mn.InvalidArgumentError, match="give start= and goal="):
+        PathFollowingEnv(scene="map:/nonexistent.yaml")
+    with pytest.raises(mn.InvalidArgumentError, match="start= and goal= set the task of a map scene"):
+        PathFollowingEnv(scene="paper", start=[0.0, 0.0])
+    with pytest.raises(mn.InvalidArgumentError, match="scene must be"):
+        PathFollowingEnv(scene="warehous")
+    with pytest.raises(FileNotFoundError):
+        PathFollowingEnv(scene="map:/nonexistent.yaml", start=[1.0, 1.0], goal=[2.0, 2.0])

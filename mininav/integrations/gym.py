@@ -29,7 +29,13 @@ from gymnasium import spaces
 from ..errors import InvalidArgumentError
 from ..sim.loop import ClosedLoop, designed_for
 
-__all__ = ["PathFollowingEnv", "SafetyFilterWrapper", "VectorSafetyFilterWrapper"]
+__all__ = [
+    "MAP_SCENES",
+    "PathFollowingEnv",
+    "SafetyFilterWrapper",
+    "VectorSafetyFilterWrapper",
+    "map_scenario",
+]
 
 #: |u_safe - u_nom| above this counts as an intervention (the QP returns the nominal bit for bit when
 #: it already satisfies the CLF row, so only real changes count).
@@ -473,8 +479,45 @@ class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
         return obs, rewards, terminations, truncations, infos
 
 
+#: The generated maps of :mod:`mininav.geometry.worlds` that ``PathFollowingEnv`` takes by name.
+MAP_SCENES = ("warehouse", "office")
+
+
+def map_scenario(scene: str, start=None, goal=None, clearance: float = 0.25, t_final: float = 60.0):
+    """The double integrator's :class:`~mininav.scenarios.Scenario` on a map, along a planned path.
+
+    ``scene`` is ``"warehouse"`` (:func:`mininav.geometry.worlds.warehouse`,
+    polygons), ``"office"`` (:func:`mininav.geometry.worlds.office`, an
+    occupancy grid) or ``"map:<file.yaml>"``, a ROS map_server map
+    (:meth:`mininav.OccupancyGrid.from_ros`, unknown cells occupied).  The
+    path is :func:`mininav.plan_path` from ``start`` to ``goal`` (the world's
+    own by default; a map file needs both) keeping ``clearance``; the robot
+    starts at rest at ``start``.
+    """
+    from ..geometry import Obstacles, OccupancyGrid, plan_path, worlds
+    from ..model.systems import DoubleIntegrator
+    from ..scenarios import Scenario
+
+    obstacles: Obstacles
+    if scene.startswith("map:"):
+        yaml_path = scene[4:]
+        if start is None or goal is None:
+            raise InvalidArgumentError(
+                f"scene {scene!r} is a map file: give start= and goal= (the map has no task of its own)"
+            )
+        obstacles, name = OccupancyGrid.from_ros(yaml_path), yaml_path
+    else:
+        world = worlds.warehouse() if scene == "warehouse" else worlds.office()
+        obstacles, name = world.obstacles, world.name
+        start = world.start if start is None else start
+        goal = world.goal if goal is None else goal
+    path = plan_path(obstacles, start, goal, clearance)
+    x0 = np.r_[path.start, 0.0, 0.0]
+    return Scenario(name, DoubleIntegrator(), path, obstacles, x0, float(t_final))
+
+
 class PathFollowingEnv(gym.Env):
-    """A double integrator among circles, held for ``dt`` seconds per action (exact ZOH).
+    """A double integrator among obstacles, held for ``dt`` seconds per action (exact ZOH).
 
     Observation: the state ``[p1, p2, v1, v2]`` (float64).  Action: the
     acceleration, float32 in ``[-a_max, a_max]^2``.  Reward: minus the
@@ -484,15 +527,25 @@ class PathFollowingEnv(gym.Env):
 
     Parameters
     ----------
-    scene : {"paper", "random"}
-        The paper's scene (eq. 21 path, 13 circles), or a seeded random one
-        (:func:`mininav.scenarios.random_scene`, seeded by ``reset(seed=)``).
+    scene : str
+        ``"paper"``: the paper's scene (eq. 21 path, 13 circles);
+        ``"random"``: a seeded random one (:func:`mininav.scenarios.random_scene`,
+        seeded by ``reset(seed=)``); ``"warehouse"`` or ``"office"``: a
+        generated map (:mod:`mininav.geometry.worlds`) along a path planned
+        by :func:`mininav.plan_path`; ``"map:<file.yaml>"``: a ROS map_server
+        map file, with ``start`` and ``goal`` (see :func:`map_scenario`).
     dt : float
         Period [s].
     t_final : float
         Episode length [s].
     a_max : float
         Acceleration bound [m/s^2].
+    goal_tolerance : float
+        Distance to the goal that ends an episode [m].
+    start, goal : array (2,), optional
+        The task on a map scene (default: the world's own; required for a map file).
+    clearance : float
+        The clearance the planned path of a map scene keeps [m].
     render_mode : None
         No rendering.
 
@@ -505,19 +558,40 @@ class PathFollowingEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(
-        self, scene="paper", dt=0.05, t_final=60.0, a_max=10.0, goal_tolerance=0.05, render_mode=None
+        self,
+        scene="paper",
+        dt=0.05,
+        t_final=60.0,
+        a_max=10.0,
+        goal_tolerance=0.05,
+        render_mode=None,
+        *,
+        start=None,
+        goal=None,
+        clearance=0.25,
     ):
         from ..scenarios import paper, random_scene
 
-        if scene not in ("paper", "random"):
-            raise InvalidArgumentError(f"scene must be 'paper' or 'random', got {scene!r}")
+        is_map = isinstance(scene, str) and (scene in MAP_SCENES or scene.startswith("map:"))
+        if not (is_map or scene in ("paper", "random")):
+            raise InvalidArgumentError(
+                f"scene must be 'paper', 'random', {', '.join(map(repr, MAP_SCENES))} or "
+                f"'map:<file.yaml>', got {scene!r}"
+            )
+        if not is_map and (start is not None or goal is not None):
+            raise InvalidArgumentError(
+                f"start= and goal= set the task of a map scene; scene {scene!r} has its own"
+            )
         if render_mode is not None:
             raise InvalidArgumentError(f"render_mode must be None (no rendering), got {render_mode!r}")
         self._paper, self._random = paper, random_scene
         self.scene = scene
         self.dt, self.t_final, self.goal_tolerance = float(dt), float(t_final), float(goal_tolerance)
         self.render_mode = render_mode
-        self.scenario = paper("double_integrator")
+        if is_map:
+            self.scenario = map_scenario(scene, start, goal, clearance, t_final)
+        else:
+            self.scenario = paper("double_integrator")
         a = float(a_max)
         self.action_space = spaces.Box(-a, a, shape=(2,), dtype=np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(4,), dtype=np.float64)
