@@ -53,8 +53,13 @@ __all__ = ["CBFQP", "CBFOutcome", "simulate_cbf", "held_clearance", "CHECK_TOL",
 #: Largest violation of a (normalized) CBF row or of the box an answer may have.
 CHECK_TOL = 1e-6
 
-#: Weight of the slack in the relaxed QP (the cost is ``|u - nu|^2 + SLACK_WEIGHT s^2``).
-SLACK_WEIGHT = 1e6
+#: Weight of the slack in the relaxed QP (the cost is ``|u - nu|^2 + SLACK_WEIGHT s^2``).  OSQP
+#: converges on it at 1e3 (measured on a braking case: at 1e4 it hit 4000 iterations 8e-4 off, at
+#: 1e6 0.6 off), and 1e3 already makes a unit of violation cost as much as 30 m/s^2 of deviation.
+SLACK_WEIGHT = 1e3
+
+#: Settings of the relaxed QP over mininav's defaults (OSQP needed 2175 to 6475 iterations there).
+_RELAXED_OPTIONS = {"osqp": dict(max_iter=20000)}
 
 
 class CBFOutcome(NamedTuple):
@@ -157,7 +162,8 @@ class CBFQP:
         P[p, p] = SLACK_WEIGHT
         self._slb = np.append(self.lb, 0.0)
         self._sub = np.append(self.ub, np.inf)
-        self._soft = make_backend(solver, P, N, self._slb, self._sub, **opts)
+        soft_opts = {**_RELAXED_OPTIONS.get(solver, {}), **opts}
+        self._soft = make_backend(solver, P, N, self._slb, self._sub, **soft_opts)
         self._p = p
 
     def rows(self, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -199,7 +205,7 @@ class CBFQP:
             spent += time.perf_counter() - t0
             mode, status = "relaxed", res.status
             u = None
-            if res.x is not None:
+            if res.ok and res.x is not None:
                 y = np.asarray(res.x, dtype=float)
                 if (
                     np.all(np.isfinite(y))
