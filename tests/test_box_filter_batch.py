@@ -55,3 +55,37 @@ def test_matches_the_per_state_backends(name, solver):
             assert np.linalg.norm(u - U[i]) <= 1e-6 * max(1.0, np.linalg.norm(Nu[i]))
             compared += 1
     assert compared >= 150
+
+
+@pytest.mark.parametrize("solver", BACKENDS)
+@pytest.mark.parametrize("name", ["double_integrator", "extended_unicycle"])
+def test_bounded_closed_form_filter_batch_matches_the_backends(name, solver):
+    """filter_batch with solver='closed-form' and bounds runs vectorized, and each row is the QP's
+    solution by OSQP or Clarabel on the same state; rows it reports infeasible fall back there too."""
+    if solver not in mn.available_solvers():
+        pytest.skip(f"{solver} is not installed")
+    sc = mn.scenarios.paper(name)
+    system = sc.system
+    bounds = (np.array([-6.0, -np.inf]), np.array([6.0, 5.0]))
+    exact = mn.MinimallyInvasiveFilter(system, None, solver="closed-form", bounds=bounds)
+    ref = mn.MinimallyInvasiveFilter(system, None, solver=solver, bounds=bounds)
+    rng = np.random.default_rng(5)
+    N = 150
+    Ze = sc.path(rng.uniform(0.0, 7.0, N))
+    X = np.zeros((N, system.n))
+    X[:, :2] = Ze + rng.normal(0.0, 0.1, (N, 2))
+    X[:, 2:] = rng.normal(0.0, 0.1, (N, system.n - 2))
+    Nu = rng.normal(0.0, 8.0, (N, 2))
+    U, info = exact.filter_batch(X, Ze, Nu)
+    assert info.vectorized and (info.status == "modified").sum() > 50
+    assert np.all((U >= bounds[0]) & (U <= bounds[1]))
+    compared = 0
+    for i in range(N):
+        u, si = ref.solve(X[i], Ze[i], Nu[i])
+        if info.code[i] == "no_solution":
+            assert si.fallback
+        elif not si.fallback:
+            assert not info.fallback[i]
+            assert np.linalg.norm(u - U[i]) <= 1e-6 * max(1.0, np.linalg.norm(Nu[i]))
+            compared += 1
+    assert compared >= 100

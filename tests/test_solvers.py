@@ -184,11 +184,26 @@ def test_slack_makes_the_bounded_row_feasible(double_integrator):
 
 
 # -------------------------------------------------------------------- registry
-def test_closed_form_refuses_bounds(double_integrator):
-    with pytest.raises(InvalidArgumentError, match="closed-form.*no bounds.*'osqp'"):
-        mn.MinimallyInvasiveFilter(double_integrator, solver="closed-form", bounds=BOUNDS)
-    with pytest.raises(InvalidArgumentError, match="closed-form.*slack"):
-        mn.MinimallyInvasiveFilter(double_integrator, solver="closed-form", slack=1.0)
+def test_closed_form_with_bounds_and_slack_is_the_qp(double_integrator):
+    """The closed form solves one row plus a box (and the slack's delta >= 0) exactly: OSQP agrees."""
+    rng = np.random.default_rng(0)
+    for kw in (dict(bounds=BOUNDS), dict(bounds=BOUNDS, slack=10.0)):
+        exact = mn.MinimallyInvasiveFilter(double_integrator, solver="closed-form", **kw)
+        ref = mn.MinimallyInvasiveFilter(double_integrator, solver="clarabel", **kw)
+        moved = 0
+        for _ in range(40):
+            x, nu = rng.normal(0.0, 0.01, 4), rng.normal(0.0, 3.0, 2)
+            u, info = exact.solve(x, np.zeros(2), nu)
+            u_ref, info_ref = ref.solve(x, np.zeros(2), nu)
+            assert info.fallback == info_ref.fallback
+            if not info.fallback:
+                assert np.all((u >= BOUNDS[0]) & (u <= BOUNDS[1]))
+                np.testing.assert_allclose(u, u_ref, atol=1e-6 * max(1.0, np.linalg.norm(nu)))
+                np.testing.assert_allclose(
+                    info.slack, info_ref.slack, atol=1e-6 * max(1.0, np.linalg.norm(nu))
+                )
+                moved += info.status == "modified"
+        assert moved >= 20
 
 
 def test_unknown_solver_lists_installed(double_integrator):

@@ -61,6 +61,9 @@ CASES = [
     dict(solver="osqp", nominal="batched", bounds=(-3.0, 3.0)),
     dict(solver="clarabel", nominal="per-state"),
     dict(solver="closed-form", safe_level="sampled", nominal="batched"),
+    dict(solver="closed-form", nominal="batched", bounds=(-3.0, 3.0)),
+    dict(solver="closed-form", nominal="batched", bounds=([-2.0, -np.inf], [1.5, 2.5]), floor=0.2),
+    dict(solver="closed-form", nominal="batched", bounds=(-3.0, 3.0), slack=10.0),
 ]
 
 
@@ -86,7 +89,7 @@ def test_step_batch_equals_step(name, case):
         assert not info.vectorized
     else:
         info = _compare(ctrl, X, Tau)
-        plain = kw["solver"] is None or (kw["solver"] == "closed-form" and "bounds" not in kw)
+        plain = kw["solver"] is None or (kw["solver"] == "closed-form" and "slack" not in kw)
         assert info.vectorized == plain
 
 
@@ -100,6 +103,31 @@ def test_step_batch_polygons_and_external_actions(name):
     Nu = rng.normal(0.0, 5.0, (40, sc.system.m))
     info = _compare(ctrl, X, Tau, Nu)
     assert info.vectorized and (info.status == "modified").any()
+
+
+@pytest.mark.parametrize("name", SYSTEMS)
+def test_step_batch_bounded_closed_form_external_actions(name):
+    """Large external actions against a box: the row and the box active together, infeasible rows
+    (the box misses the half-space) fall back to the clipped explicit law, all equal to ``step``."""
+    sc = mn.scenarios.paper(name)
+    lb, ub = np.array([-2.0, -1.6]), np.array([2.0, 1.6])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mn.CertificateWarning)
+        ctrl = mn.PathFollowingController(
+            sc.system, sc.path, sc.obstacles, solver="closed-form", bounds=(lb, ub)
+        )
+    rng = np.random.default_rng(8)
+    X, Tau = _states(sc, 120, rng)  # far from the reference: the first 20 rows
+    X[20:, :2] = ctrl.path(Tau[20:]) + rng.normal(0.0, 0.1, (100, 2))  # near it: the other 100
+    X[20:, 2:] = np.asarray(sc.x0, float)[2:] + rng.normal(0.0, 0.1, (100, sc.system.n - 2))
+    Nu = rng.normal(0.0, 4.0, (120, sc.system.m))
+    U, _, info = ctrl.step_batch(0.0, X, Tau, Nu)
+    assert info.vectorized
+    assert np.all((U >= lb) & (U <= ub))
+    mod = info.status == "modified"
+    at_box = mod & np.any(np.isclose(U, lb) | np.isclose(U, ub), axis=1)
+    assert (info.active & at_box).sum() >= 10 and (info.code == "no_solution").sum() >= 1
+    _compare(ctrl, X, Tau, Nu)
 
 
 @pytest.mark.parametrize("name", SYSTEMS)

@@ -1,14 +1,15 @@
 """Filter N states at once: the QP of Remark 5 for many ``(x, z_e, nu)`` in one call.
 
-With the closed-form backend the half-space projection is vectorized in
-numpy over the N rows.  The certificate's ``V``, ``grad V`` and ``u_ze``
-(Assumption 2), the Lie derivatives and the decay come from the models' own
-batch methods (:meth:`Certificate.evaluate_batch`,
+With the closed-form backend the exact solution is vectorized in numpy over
+the N rows: the half-space projection, or with input bounds the one-row-plus-box
+QP by its active sets (:func:`~mininav.solvers.closed_form.project_row_box`).
+The certificate's ``V``, ``grad V`` and ``u_ze`` (Assumption 2), the Lie
+derivatives and the decay come from the models' own batch methods (:meth:`Certificate.evaluate_batch`,
 :meth:`ControlAffineSystem.lie_derivatives_batch`,
 :meth:`MinimallyInvasiveFilter.decay_batch`): array expressions for the
 shipped models, a loop of the scalar maths for a user's own.  The row and the
 check are those of the per-state filter (:mod:`mininav.filter.rows`).  Any
-other backend, bounds or a slack run the per-state filter in a loop, so the
+other backend or a slack run the per-state filter in a loop, so the
 answers are those of :meth:`MinimallyInvasiveFilter.solve` either way (to
 rounding).
 
@@ -25,7 +26,7 @@ import numpy as np
 
 from .._validation import as_float_array, inherits
 from ..errors import InvalidArgumentError, SolverError
-from ..solvers.closed_form import ClosedFormBackend
+from ..solvers.closed_form import ClosedFormBackend, project_row_box
 from .rows import reason_text, row_rhs, tolerance, vacuous
 
 _NU_OVERFLOW = 1e15  # as the per-state filter: a larger nominal is treated like NaN
@@ -135,8 +136,7 @@ def filter_batch(filt, X, Ze, Unom):
     Ze = _rows("Ze", Ze, system.p, N)
     Unom = _rows("Unom", Unom, filt.m, N)
     start = time.perf_counter()
-    # The exact projection needs the plain closed form: no bounds, no slack (it refuses them).
-    if not (inherits(filt.backend, ClosedFormBackend, "solve") and filt.rho is None and filt.lb is None):
+    if not vectorizes(filt):
         return _loop(filt, X, Ze, Unom, start)
     V, G, Uze = filt.certificate.evaluate_batch(X, Ze)
     Lf, Lg = system.lie_derivatives_batch(X, G)
@@ -148,16 +148,17 @@ def filter_batch(filt, X, Ze, Unom):
 
 
 def vectorizes(filt) -> bool:
-    """True when :func:`filter_batch_prepared` runs as array expressions (the plain closed form)."""
-    return inherits(filt.backend, ClosedFormBackend, "solve") and filt.rho is None and filt.lb is None
+    """True when :func:`filter_batch_prepared` runs as array expressions: the closed form, with or
+    without bounds, and no slack."""
+    return inherits(filt.backend, ClosedFormBackend, "solve") and filt.rho is None
 
 
 def filter_batch_prepared(filt, X, Unom, V, G, Uze, relax):
     """:func:`filter_batch` on prepared, unchecked rows: the batched twin of ``filter_prepared``.
 
     ``V, G, Uze`` are the certificate's :meth:`~mininav.Certificate.evaluate_batch` at ``X``, and
-    ``relax`` (N,) the controller's floor relaxation per row (0 is the row of Remark 5).  The plain
-    closed form runs as array expressions; any other backend, bounds or a slack loop
+    ``relax`` (N,) the controller's floor relaxation per row (0 is the row of Remark 5).  The
+    closed form (with or without bounds) runs as array expressions; any other backend or a slack loop
     :meth:`MinimallyInvasiveFilter.filter_prepared` over the rows (``info.vectorized`` says which).
     Row by row the answers are those of ``filter_prepared`` with the same ``relax``.
     """
@@ -264,23 +265,47 @@ def _closed_form(filt, Unom, V, Uze, Lf, Lg, alpha, start, relax=0.0):
         degenerate = finite_row & ((na == 0.0) | ~np.isfinite(inv_na) | ~np.isfinite(bh))
         good = finite_row & ~degenerate
         viol = (_rowdot(Lg, Unom) - b) * inv_na
-        c = np.where(good & (viol > 0.0), viol * inv_na, 0.0)
-        U = Unom - c[:, None] * Lg
-        tiny = np.isinf(c)  # |L_g V| near the smallest float: project along the unit normal instead
-        if tiny.any():
-            U[tiny] = Unom[tiny] - viol[tiny, None] * (Lg[tiny] * inv_na[tiny, None])
+        nnorm = _rownorm(Unom)
+        boxed = filt.lb is not None
+        if boxed:
+            modified = good & ~((viol <= 0.0) & _in_box(Unom, filt.lb, filt.ub))
+            U, infeasible = _solve_box(filt, Unom, Lg, inv_na, bh, viol, nnorm, modified)
+        else:
+            modified = good & (viol > 0.0)
+            infeasible = np.zeros(N, dtype=bool)
+            c = np.where(modified, viol * inv_na, 0.0)
+            U = Unom - c[:, None] * Lg
+            tiny = np.isinf(c)  # |L_g V| near the smallest float: project along the unit normal instead
+            if tiny.any():
+                U[tiny] = Unom[tiny] - viol[tiny, None] * (Lg[tiny] * inv_na[tiny, None])
         residual = (_rowdot(Lg, U) - b) * inv_na
         unorm = _rownorm(U)
-        tol = tolerance(filt.rtol, scale, inv_na, unorm, bh, _rownorm(Unom))
-    modified = good & (viol > 0.0)
-    active = modified & (residual >= -tol)
+        tol = tolerance(filt.rtol, scale, inv_na, unorm, bh, nnorm)
     status = np.where(modified, "modified", "unchanged").astype(_STATUS_DTYPE)
-    nonfinite = modified & ~(np.isfinite(residual) & np.isfinite(unorm))
-    violated = modified & ~nonfinite & ~(residual <= tol)
-    fallback = nonfinite | violated
+    nonfinite = modified & ~infeasible & ~(np.isfinite(residual) & np.isfinite(unorm))
+    violated = modified & ~infeasible & ~nonfinite & ~(residual <= tol)
+    fallback = infeasible | nonfinite | violated
     iters = np.zeros(N, dtype=np.int64)
     reason = np.full(N, None, dtype=object)
     code = np.full(N, None, dtype=object)
+    if boxed:  # the per-state checks of a backend's answer: in the box to tol, then clipped into it
+        lb, ub = filt.lb, filt.ub
+        ok = modified & ~fallback
+        out = ok & ~np.all((U >= lb - tol[:, None]) & (U <= ub + tol[:, None]), axis=1)
+        for i in np.flatnonzero(out):
+            code[i] = "bounds_violated"
+            reason[i] = reason_text("bounds_violated", u=U[i].tolist())
+        fallback |= out
+        clip = ok & ~out & ~_in_box(U, lb, ub)
+        if clip.any():
+            U[clip] = np.clip(U[clip], lb, ub)
+            with np.errstate(over="ignore", invalid="ignore"):
+                residual[clip] = (_rowdot(Lg[clip], U[clip]) - b[clip]) * inv_na[clip]
+        for i in np.flatnonzero(infeasible):
+            code[i] = "no_solution"
+            reason[i] = reason_text("no_solution", status="infeasible")
+        residual[infeasible] = np.nan
+    active = modified & ~fallback & (residual >= -tol)
     for i in np.flatnonzero(nonfinite):
         code[i] = "solution_nonfinite"
         reason[i] = reason_text("solution_nonfinite", u=U[i].tolist(), slack=0.0)
@@ -298,7 +323,7 @@ def _closed_form(filt, Unom, V, Uze, Lf, Lg, alpha, start, relax=0.0):
     if degenerate.any():  # L_g V = 0: the row holds for every input (vacuous) or for none
         vac = degenerate & vacuous(b, filt.rtol, scale)
         none = degenerate & ~vac
-        U[degenerate] = Unom[degenerate]
+        U[degenerate] = Unom[degenerate] if filt.lb is None else np.clip(Unom[degenerate], filt.lb, filt.ub)
         residual[degenerate] = -b[degenerate]
         status[vac] = "vacuous"
         fallback |= none
@@ -315,7 +340,7 @@ def _closed_form(filt, Unom, V, Uze, Lf, Lg, alpha, start, relax=0.0):
                 f"solver {filt.solver!r} failed ({reason[i]}, row {i}) and the explicit law u_ze(x) "
                 "is not finite either: there is no safe input to fall back on"
             )
-        U[fallback] = Uze[fallback]
+        U[fallback] = Uze[fallback] if filt.lb is None else np.clip(Uze[fallback], filt.lb, filt.ub)
         status[fallback] = "fallback"
         active[fallback] = False
     info = BatchInfo(
@@ -335,59 +360,32 @@ def _closed_form(filt, Unom, V, Uze, Lf, Lg, alpha, start, relax=0.0):
     return U, info
 
 
-def project_row_box_batch(Unom, A, b, lb, ub):
-    """The exact QP of one CLF row plus a box, per row: ``argmin |u - nu|^2 s.t. a'u <= b, lb <= u <= ub``.
+#: The exact one-row-plus-box QP over N rows (:func:`mininav.solvers.closed_form.project_row_box`).
+project_row_box_batch = project_row_box
 
-    By the KKT conditions ``u = clip(nu - lambda a, lb, ub)`` with ``lambda >= 0``
-    the smallest multiplier with ``phi(lambda) = a' clip(nu - lambda a) <= b``.
-    ``phi`` is nonincreasing and piecewise linear, with its breaks where a
-    coordinate meets a bound (``2 m`` candidates, m small), so enumerating
-    the active sets is sorting the breaks, evaluating ``phi`` at them and
-    interpolating on the segment that crosses ``b``: exact up to rounding, in
-    array expressions over the N rows.
 
-    Parameters
-    ----------
-    Unom, A : array (N, m)
-        Nominal inputs and rows ``a = L_g V``.
-    b : array (N,)
-        Right sides.
-    lb, ub : array (m,)
-        The box, ``lb <= ub``.
+def _in_box(U, lb, ub):
+    """``lb <= u <= ub`` per row, exactly."""
+    return np.all((U >= lb) & (U <= ub), axis=1)
 
-    Returns
-    -------
-    U : ndarray (N, m)
-        The solutions (``nan`` rows where the box and the half-space do not meet).
-    lam : ndarray (N,)
-        The multipliers of the row (0 where the clipped nominal satisfies it).
-    feasible : ndarray (N,) of bool
+
+def _solve_box(filt, Unom, Lg, inv_na, bh, viol, nnorm, rows):
+    """The closed form's box QP on ``rows``, scaled as the per-state filter scales it for a backend.
+
+    Returns ``(U, infeasible)``; other rows keep ``Unom``.
     """
-    Unom = np.asarray(Unom, dtype=float)
-    A = np.asarray(A, dtype=float)
-    b = np.asarray(b, dtype=float)
-    lb = np.asarray(lb, dtype=float)
-    ub = np.asarray(ub, dtype=float)
-    N = Unom.shape[0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        nz = A != 0.0
-        safe = np.where(nz, A, 1.0)
-        br = np.concatenate([(Unom - ub) / safe, (Unom - lb) / safe], axis=1)
-        br = np.where(np.concatenate([nz, nz], axis=1) & (br > 0.0), br, 0.0)
-    lams = np.sort(np.concatenate([np.zeros((N, 1)), br], axis=1), axis=1)  # (N, 2m + 1)
-    Uc = np.clip(Unom[:, None, :] - lams[:, :, None] * A[:, None, :], lb, ub)
-    phi = np.einsum("nkm,nm->nk", Uc, A)
-    ok = phi <= b[:, None]
-    feasible = ok[:, -1]
-    first = np.argmax(ok, axis=1)  # the first break where the row holds
-    rows = np.arange(N)
-    k1 = np.maximum(first - 1, 0)
-    l0, l1 = lams[rows, k1], lams[rows, first]
-    p0, p1 = phi[rows, k1], phi[rows, first]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        frac = np.where(p0 > p1, (p0 - b) / (p0 - p1), 1.0)
-    lam = np.where(first == 0, 0.0, l0 + np.clip(frac, 0.0, 1.0) * (l1 - l0))
-    U = np.clip(Unom - lam[:, None] * A, lb, ub)
-    U[~feasible] = np.nan
-    lam[~feasible] = np.nan
-    return U, lam, feasible
+    U = Unom.copy()
+    infeasible = np.zeros(len(U), dtype=bool)
+    if not rows.any():
+        return U, infeasible
+    abh = np.abs(bh[rows])
+    s = np.maximum(np.where(viol[rows] > 0.0, abh, np.minimum(abh, filt._box_scale)), nnorm[rows])
+    s = np.where(s == 0.0, 1.0, s)
+    inv = 1.0 / s
+    ic = inv[:, None]
+    Y, _, feasible = project_row_box(
+        Unom[rows] * ic, Lg[rows] * inv_na[rows, None], bh[rows] * inv, filt.lb * ic, filt.ub * ic
+    )
+    U[rows] = Y * s[:, None]
+    infeasible[rows] = ~feasible
+    return U, infeasible

@@ -235,9 +235,10 @@ class MinimallyInvasiveFilter:
         self._lie = system.lie_derivatives
         self._evaluate = certificate.evaluate
         self._n, self._p = system.n, system.p
-        # The exact projection runs inline when the backend is the plain closed form
-        # (a subclass that overrides solve(), e.g. to inject faults, is called as any backend).
-        self._closed = type(self.backend).solve is ClosedFormBackend.solve and self._k == m
+        # The exact projection runs inline when the backend is the plain closed form without a box
+        # (a subclass that overrides solve(), e.g. to inject faults, is called as any backend; with
+        # bounds the closed form's active-set enumeration is called as a backend, checks included).
+        self._closed = type(self.backend).solve is ClosedFormBackend.solve and self._k == m and lb is None
 
     # ------------------------------------------------------------------ rows
     def constraint(self, x, ze):

@@ -4,7 +4,8 @@ A backend whose package is missing is left out of :func:`available_solvers`;
 asking for it raises :class:`SolverNotInstalledError` naming the pip extra
 that installs it.  Names:
 
-* ``"closed-form"`` - exact half-space projection (no bounds);
+* ``"closed-form"`` - exact: the half-space projection, or with bounds (and a slack) the
+  one-row-plus-box QP by its active sets;
 * ``"osqp"`` - native persistent OSQP workspace;
 * ``"clarabel"`` - native Clarabel, updated in place;
 * ``"daqp"`` - DAQP, when installed;
