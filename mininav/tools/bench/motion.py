@@ -6,6 +6,8 @@ and ``|u_i| <= 5`` (:data:`BOX`), in simulated seconds (deterministic).  Methods
 * ``cbf-qp``: :class:`mininav.baselines.CBFQP` (PD to the goal, one high-order
   barrier per circle, osqp), with the box ``|u_i| <= 5`` and, as the peer of the
   issue ran it, ``|u_i| <= 50`` (:data:`PEER_BOX`);
+* ``filtered path``: :class:`mininav.PathNominal` (the explicit law aimed ahead along the path)
+  filtered by osqp, with the tuned pair;
 * ``explicit`` and ``filtered PD`` (``solver="osqp"`` around the same PD,
   :func:`mininav.scenarios.pd_to_goal`), each with the scene's *default* pair
   (the scene's certificate, or the system's default, with ``c = 10``) and the
@@ -48,6 +50,7 @@ from ...geometry import Circles, Path
 from ...geometry.planning import plan_path
 from ...model.certificates import QuadraticCertificate
 from ...model.systems import DoubleIntegrator
+from ...nominals import PathNominal
 from ...sim.continuous import simulate
 
 __all__ = [
@@ -61,6 +64,8 @@ __all__ = [
     "MotionScene",
     "forest",
     "motion_scenes",
+    "motion_metrics",
+    "summarize",
     "run_motion",
     "format_motion",
     "main",
@@ -157,7 +162,8 @@ def _tuned_pair(scene: MotionScene, quick: bool):
     return tn.certificate, float(tn.c), "mn.tune"
 
 
-def _metrics(traj, obstacles) -> dict:
+def motion_metrics(traj, obstacles) -> dict:
+    """The columns of one run (the module's definitions) from a double integrator's sampled trajectory."""
     t_goal = traj.time_to_goal(GOAL_TOL)
     reached = bool(np.isfinite(t_goal))
     last = traj.t >= traj.t[-1] - STOP_WINDOW
@@ -177,25 +183,29 @@ def _metrics(traj, obstacles) -> dict:
 def _run_baseline(scene: MotionScene, box: float) -> dict:
     base = CBFQP(scene.obstacles, scene.path.endpoint, bounds=(-box, box))
     traj, diag = simulate_cbf(base, scene.x0, scene.t_final, dt=DT)
-    row = _metrics(traj, scene.obstacles)
+    row = motion_metrics(traj, scene.obstacles)
     row.update(tube=None, modes=diag["modes"], max_row_violation=diag["max_violation"])
     return row
 
 
-def _run_mininav(scene: MotionScene, filtered: bool, cert, c: float) -> dict:
+def _run_mininav(scene: MotionScene, nominal: str | None, cert, c: float | None) -> dict:
+    """``nominal``: None (the explicit law), or ``"pd"`` / ``"path"`` (:class:`PathNominal`) filtered."""
     box = (-BOX * np.ones(2), BOX * np.ones(2))
     kw: dict[str, Any] = dict(certificate=cert, bounds=box, dt=DT)
     if c is not None:
         kw["c"] = c
-    if filtered:
+    if nominal == "pd":
         kw.update(solver="osqp", nominal=scenarios.pd_to_goal(scene.path.endpoint))
+    elif nominal == "path":
+        nu = PathNominal(DoubleIntegrator(), scene.path, certificate=cert, bounds=box)
+        kw.update(solver="osqp", nominal=nu)
     else:
         kw["solver"] = None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         ctrl = PathFollowingController(DoubleIntegrator(), scene.path, scene.obstacles, **kw)
         traj = simulate(ctrl, scene.x0, scene.t_final, dt=DT, sample_dt=DT)
-    row = _metrics(traj, scene.obstacles)
+    row = motion_metrics(traj, scene.obstacles)
     row.update(
         tube=bool(traj.tube_violation() <= 1e-9),
         broken=[b.promise for b in traj.broken],
@@ -220,11 +230,12 @@ def run_motion(quick: bool = False, progress: bool = True) -> dict:
         tuning[scene.name] = dict(
             how=how, c=c, seconds=time.perf_counter() - t0, P=np.asarray(cert.P).tolist()
         )
-        for filtered, label in ((False, "explicit"), (True, "filtered PD")):
+        for nominal, label in ((None, "explicit"), ("pd", "filtered PD")):
             cases.append(
-                (label, "default", lambda s=scene, f=filtered: _run_mininav(s, f, s.certificate, None))
+                (label, "default", lambda s=scene, f=nominal: _run_mininav(s, f, s.certificate, None))
             )
-            cases.append((label, "tuned", lambda s=scene, f=filtered, k=cert, g=c: _run_mininav(s, f, k, g)))
+            cases.append((label, "tuned", lambda s=scene, f=nominal, k=cert, g=c: _run_mininav(s, f, k, g)))
+        cases.append(("filtered path", "tuned", lambda s=scene, k=cert, g=c: _run_mininav(s, "path", k, g)))
         for method, pair, fn in cases:
             t0 = time.perf_counter()
             row = dict(scene=scene.name, method=method, pair=pair, **fn())
