@@ -26,9 +26,11 @@ Columns (one row per method and scene):
 * ``max_u``: ``max_i |u_i|`` over the run;
 * ``tube``: mininav rows only: ``V <= d`` held at every sample after it first held.
 
-Scenes: the paper's (Fig. 1), :func:`mininav.scenarios.random_scene` for seeds 0, 1, 2
-(its own path), and random circle forests between ``(0, 0)`` and ``(6, 0)`` with the path from
-:func:`mininav.plan_path` (:func:`forest`).
+Scenes: the paper's (Fig. 1); the baseline's known deadlock (:func:`collinear`: start, a
+circle's centre and the goal on one line); :func:`mininav.scenarios.random_scene` for seeds 0,
+1, 2 (its own path); and random circle forests between ``(0, 0)`` and ``(6, 0)`` with the path
+from :func:`mininav.plan_path` (:func:`forest`).  ``--scenes N`` asks for N of each random kind.
+The medians of the summary are over the random kinds only.
 """
 
 from __future__ import annotations
@@ -63,6 +65,7 @@ __all__ = [
     "FIXED_PAIR",
     "MotionScene",
     "forest",
+    "collinear",
     "motion_scenes",
     "motion_metrics",
     "summarize",
@@ -124,21 +127,39 @@ def forest(seed: int, n: int = 14, clearance: float = 0.2, t_final: float = 60.0
     return MotionScene(f"forest-{seed}", obstacles, path, np.zeros(4), t_final)
 
 
-def motion_scenes(quick: bool = False) -> list[MotionScene]:
-    """The bench's scenes: paper, random_scene 0-2 and forest 0-2 (``quick``: random_scene 0, 15 s)."""
+def collinear(t_final: float = 30.0) -> MotionScene:
+    """The baseline's known deadlock: start ``(0, 0)``, a circle of radius 0.5 at ``(2, 0)``, goal ``(4, 0)``.
+
+    mininav follows a path planned around the circle (``plan_path``, clearance 0.2).
+    """
+    obstacles = Circles([[2.0, 0.0]], [0.5])
+    path = plan_path(obstacles, np.zeros(2), np.array([4.0, 0.0]), 0.2)
+    return MotionScene("collinear", obstacles, path, np.zeros(4), t_final)
+
+
+def motion_scenes(quick: bool = False, n_random: int | None = None) -> list[MotionScene]:
+    """The bench's scenes: paper, collinear, ``n_random`` (default 3) of random_scene and of forest each.
+
+    ``quick``: random_scene 0 alone, over 15 s.  Forest seeds whose path is infeasible are skipped
+    (deterministically: the same ones every run).
+    """
     if quick:
         sc = scenarios.random_scene(0)
         return [MotionScene("random-0", sc.obstacles, sc.path, sc.x0, 15.0)]
+    n = 3 if n_random is None else int(n_random)
     p = scenarios.paper("double_integrator")
-    out = [MotionScene("paper", p.obstacles, p.path, np.asarray(p.x0, float), 60.0, p.certificate)]
-    for seed in range(3):
+    out = [
+        MotionScene("paper", p.obstacles, p.path, np.asarray(p.x0, float), 60.0, p.certificate),
+        collinear(),
+    ]
+    for seed in range(n):
         sc = scenarios.random_scene(seed)
         out.append(MotionScene(f"random-{seed}", sc.obstacles, sc.path, sc.x0, 60.0))
     seed = 0
-    while sum(s.name.startswith("forest") for s in out) < 3:
+    while sum(s.name.startswith("forest") for s in out) < n:
         try:
             out.append(forest(seed))
-        except InfeasibleError:  # deterministic: the same seeds are skipped every run
+        except InfeasibleError:
             pass
         seed += 1
     return out
@@ -215,12 +236,12 @@ def _run_mininav(scene: MotionScene, nominal: str | None, cert, c: float | None)
     return row
 
 
-def run_motion(quick: bool = False, progress: bool = True) -> dict:
+def run_motion(quick: bool = False, progress: bool = True, n_random: int | None = None) -> dict:
     """Every method on every scene (the module's table), the summary, and the wall time [s]."""
     start = time.perf_counter()
     rows: list[dict] = []
     tuning: dict[str, dict] = {}
-    for scene in motion_scenes(quick):
+    for scene in motion_scenes(quick, n_random):
         cases: list[tuple[str, str, Any]] = [
             ("cbf-qp", f"box {BOX:g}", lambda s=scene: _run_baseline(s, BOX)),
             ("cbf-qp", f"box {PEER_BOX:g}", lambda s=scene: _run_baseline(s, PEER_BOX)),
@@ -271,7 +292,7 @@ def summarize(rows: list[dict]) -> dict:
     ``best_tuned`` is the smaller time to the goal of the tuned explicit law and the tuned
     filtered PD (NaN if neither arrives); ``no_later`` compares it with the baseline at
     ``|u_i| <= 5`` (True when the baseline does not arrive and mininav does).  The medians are over
-    the random scenes (not the paper's) where that baseline arrives.
+    the random scenes (random_scene and forest) where that baseline arrives.
     """
     scenes = list(dict.fromkeys(r["scene"] for r in rows))
     per_scene = []
@@ -296,7 +317,9 @@ def summarize(rows: list[dict]) -> dict:
                 both_tuned_arrive=all(r["reached"] for r in tuned),
             )
         )
-    rand = [p for p in per_scene if p["scene"] != "paper" and np.isfinite(p["baseline"])]
+    rand = [
+        p for p in per_scene if p["scene"].startswith(("random", "forest")) and np.isfinite(p["baseline"])
+    ]
 
     def med(key):
         return float(np.median([p[key] for p in rand])) if rand else float("nan")
