@@ -63,6 +63,7 @@ nav:
       - Sampled-data use in a real control loop: tutorials/sampled-data.md
       - From a map to a safe arrival: tutorials/maps.md
       - Many robots at once: tutorials/batch.md
+      - "How the robot moves: mininav against a CBF-QP": tutorials/motion.md
       - Use mininav inside your stack: tutorials/stack.md
   - Examples and figures: examples.md
   - API reference:
