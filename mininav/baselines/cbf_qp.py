@@ -288,7 +288,7 @@ def simulate_cbf(baseline: CBFQP, x0, t_final: float, *, dt: float = 0.005) -> t
             x = Ad @ x + Bd @ out.u
     t = dt * np.arange(K + 1)
     Z = X[:, : system.dim]
-    clearance = baseline.obstacles.distance(Z)
+    clearance = np.asarray(baseline.obstacles.distance(Z), dtype=float)
     nan = np.full(K + 1, np.nan)
     traj = Trajectory(
         t=t,

@@ -47,7 +47,7 @@ import numpy as np
 from ... import scenarios
 from ...baselines.cbf_qp import CBFQP, held_clearance, simulate_cbf
 from ...controller import PathFollowingController
-from ...errors import InfeasibleError
+from ...errors import InfeasibleError, InvalidArgumentError
 from ...geometry import Circles, Path
 from ...geometry.planning import plan_path
 from ...model.certificates import QuadraticCertificate
@@ -137,6 +137,13 @@ def collinear(t_final: float = 30.0) -> MotionScene:
     return MotionScene("collinear", obstacles, path, np.zeros(4), t_final)
 
 
+def _circles(obstacles) -> Circles:
+    """The scene's circles (the baseline has one barrier per circle)."""
+    if not isinstance(obstacles, Circles):
+        raise InvalidArgumentError(f"the motion bench needs circles, got {type(obstacles).__name__}")
+    return obstacles
+
+
 def motion_scenes(quick: bool = False, n_random: int | None = None) -> list[MotionScene]:
     """The bench's scenes: paper, collinear, ``n_random`` (default 3) of random_scene and of forest each.
 
@@ -145,16 +152,16 @@ def motion_scenes(quick: bool = False, n_random: int | None = None) -> list[Moti
     """
     if quick:
         sc = scenarios.random_scene(0)
-        return [MotionScene("random-0", sc.obstacles, sc.path, sc.x0, 15.0)]
+        return [MotionScene("random-0", _circles(sc.obstacles), sc.path, sc.x0, 15.0)]
     n = 3 if n_random is None else int(n_random)
     p = scenarios.paper("double_integrator")
     out = [
-        MotionScene("paper", p.obstacles, p.path, np.asarray(p.x0, float), 60.0, p.certificate),
+        MotionScene("paper", _circles(p.obstacles), p.path, np.asarray(p.x0, float), 60.0, p.certificate),
         collinear(),
     ]
     for seed in range(n):
         sc = scenarios.random_scene(seed)
-        out.append(MotionScene(f"random-{seed}", sc.obstacles, sc.path, sc.x0, 60.0))
+        out.append(MotionScene(f"random-{seed}", _circles(sc.obstacles), sc.path, sc.x0, 60.0))
     seed = 0
     while sum(s.name.startswith("forest") for s in out) < n:
         try:
