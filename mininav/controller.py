@@ -32,7 +32,11 @@ from .sampled_design import SampledDesign
 __all__ = ["PathFollowingController"]
 
 _NAN = float("nan")
+_INF = math.inf
 _F64 = np.dtype(np.float64)
+_isfinite = math.isfinite
+#: ``_new(ControlOutcome, (...))`` builds the named tuple in C (~0.25 us less than ``ControlOutcome(...)``).
+_new = tuple.__new__
 #: A nominal larger than this times ``max(1, |u_ze(x)|)`` is treated like NaN (``"nominal_nonfinite"``).
 _NU_OVERFLOW = 1e15
 
@@ -420,7 +424,7 @@ class PathFollowingController:
                     out = FilterOutcome(u_fb, "fallback", False, True, detail, code, 0.0, 0.0, _NAN, None)
                     return ControlOutcome(u_fb, tau_dot, V, d, ze, nu, out)
         out = filt.filter_prepared(x, nu, V, grad, u_ze, self.floor_relaxation(V, d))
-        return ControlOutcome(out.u, tau_dot, V, d, ze, nu, out)
+        return _new(ControlOutcome, (out[0], tau_dot, V, d, ze, nu, out))
 
     def floor_relaxation(self, V: float, d: float) -> float:
         """How much the filter's CLF row is loosened at ``(V, d)``: ``floor_rate (phi d - V)`` inside
@@ -498,8 +502,10 @@ class PathFollowingController:
             its reason, ``V``, ``d``.
         """
         x = as_vector("x", x, self._n)
-        tau = check_tau(tau)
-        t = check_time(t)
+        if type(tau) is not float or not 0.0 <= tau < _INF:  # the common case, checked inline
+            tau = check_tau(tau)
+        if type(t) is not float or not _isfinite(t):
+            t = check_time(t)
         if nu is not None:
             if self.filter is None:
                 raise InvalidArgumentError(
@@ -510,7 +516,13 @@ class PathFollowingController:
         u, tau_dot, V, d, ze, nominal, out = self.control(t, x, tau, nu)
         if out is None:
             return u, tau_dot, StepInfo.explicit(V, d, tau, tau_dot, ze)
-        return u, tau_dot, StepInfo.from_outcome(out, self.solver, V, d, tau, tau_dot, ze, nominal)
+        # StepInfo.from_outcome, inline (a classmethod call and a re-packing less on the hot path).
+        _, status, active, fallback, reason, code, solve_time, slack, residual, iterations = out
+        info = StepInfo(
+            status, active, fallback, reason, code, self.solver, solve_time, slack, residual, iterations,
+            V, d, tau, tau_dot, ze, nominal,
+        )  # fmt: skip
+        return u, tau_dot, info
 
     def step_batch(self, t: float, X, Tau, Nu=None):
         """:meth:`step` for N states at once, through the same path; one row per robot.

@@ -43,6 +43,9 @@ from .rows import decay_sigma, reason_text, row_rhs, tolerance, vacuous
 __all__ = ["MinimallyInvasiveFilter"]
 
 _perf = time.perf_counter
+#: ``_new(FilterOutcome, (...))`` builds the named tuple in C: ~0.2 us, against ~0.45 us for the
+#: generated ``FilterOutcome(...)`` (a Python ``__new__``); the hot returns below use it.
+_new = tuple.__new__
 _isfinite = math.isfinite
 _hypot = math.hypot
 _INF = math.inf
@@ -411,7 +414,7 @@ class MinimallyInvasiveFilter:
         viol = (sum(map(_mul, lg, nl)) - b) * inv_na
         lbl, ubl = self._lbl, self._ubl
         if viol <= 0.0 and (lbl is None or self._in_box(nl)):
-            return FilterOutcome(nu.copy(), "unchanged", False, False, None, None, 0.0, 0.0, viol, 0)
+            return _new(FilterOutcome, (nu.copy(), "unchanged", False, False, None, None, 0.0, 0.0, viol, 0))
         t0 = _perf()
         it: int | None
         if self._closed:  # the exact projection, inline (no bounds, no slack by construction)
@@ -491,9 +494,8 @@ class MinimallyInvasiveFilter:
             residual = (sum(map(_mul, lg, ul)) - b) * inv_na - slack
         if slack < -tol:
             return self._fallback("negative_slack", u_ze, dt, residual, it, slack=slack)
-        return FilterOutcome(
-            np.array(ul), "modified", residual >= -tol, False, None, None, dt, slack, residual, it
-        )
+        fields = (np.array(ul), "modified", residual >= -tol, False, None, None, dt, slack, residual, it)
+        return _new(FilterOutcome, fields)
 
     def filter_batch(self, X, Ze, Unom):
         """Filter N states at once (rows of ``X``, ``Ze``, ``Unom``): :func:`mininav.filter.filter_batch`."""

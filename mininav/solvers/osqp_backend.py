@@ -50,6 +50,7 @@ install()
 
 #: OSQP_INFTY: OSQP's public update() clips l and u to it; the lean calls do the same.
 _INFTY = float(osqp.constant("OSQP_INFTY"))
+_new = tuple.__new__
 
 
 class _LeanCalls:
@@ -181,7 +182,8 @@ class OSQPBackend(Backend):
         call_muted(lean.solve)
         ws = lean.workspace
         info = ws.info
-        return BackendResult(ws.solution.x, info.status, info.status_val == _OK, info.iter)
+        # tuple.__new__: the named tuple built in C (~0.2 us less than BackendResult(...)).
+        return _new(BackendResult, (ws.solution.x, info.status, info.status_val == _OK, info.iter))
 
     def _solve_public(self, q, G, h, lb=None, ub=None):
         """:meth:`solve` through OSQP's public ``update()`` and ``solve()`` (any osqp >= 1.0)."""
