@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import mininav as mn
-from mininav.baselines import CBFQP, CHECK_TOL, held_clearance, simulate_cbf
+from mininav.baselines import CBFQP, CHECK_TOL, LookaheadCBFQP, held_clearance, simulate_cbf
 from mininav.errors import InvalidArgumentError
 from mininav.tools.bench.motion import STOP_SPEED, motion_metrics
 
@@ -113,3 +113,38 @@ def test_bad_obstacles_and_goal_are_named():
         CBFQP(mn.PointCloud(np.zeros((3, 2)), 0.1), [2.0, 0.0])
     with pytest.raises(InvalidArgumentError, match="goal"):
         CBFQP(mn.Circles([[1.0, 0.0]], [0.3]), [2.0, 0.0, 1.0])
+
+
+def test_lookahead_point_has_the_stated_second_derivative():
+    from scipy.integrate import solve_ivp
+
+    base = LookaheadCBFQP(mn.Circles([[2.0, 0.0]], [0.5]), [4.0, 0.0], lookahead=0.2)
+    x, u = np.array([0.3, -0.2, 0.7, 0.8, -0.6]), np.array([1.3, -2.1])
+
+    def plant(t, y):
+        return base.system.f(y) + base.system.g(y) @ u
+
+    h = 1e-3
+    ahead = solve_ivp(plant, (0.0, h), x, rtol=1e-12, atol=1e-14).y[:, -1]
+    behind = solve_ivp(plant, (0.0, -h), x, rtol=1e-12, atol=1e-14).y[:, -1]
+    z = [base.point(y) for y in (behind, x, ahead)]
+    acc = (z[2] - 2 * z[1] + z[0]) / h**2
+    G, hrow, scale = base.rows(x)
+    # the row is affine in u with the decoupling matrix: z_l'' = M u + b
+    c, s = np.cos(x[2]), np.sin(x[2])
+    M = np.array([[c, -0.2 * s], [s, 0.2 * c]])
+    b = x[3] * x[4] * np.array([-s, c]) - 0.2 * x[4] ** 2 * np.array([c, s])
+    np.testing.assert_allclose(acc, M @ u + b, atol=1e-5)
+    dp = base.point(x) - np.array([2.0, 0.0])
+    np.testing.assert_allclose(G[0] * scale[0], -2.0 * dp @ M)
+
+
+def test_lookahead_baseline_deadlocks_on_the_collinear_circle_without_collision():
+    obs = mn.Circles([[2.0, 0.0]], [0.5])
+    base = LookaheadCBFQP(obs, [4.0, 0.0], lookahead=0.2)
+    traj, diag = simulate_cbf(base, [0.0, 0.0, 0.0, 0.0, 0.0], 10.0)
+    assert traj.x[-1, 0] < 1.5 and traj.final_error > 2.0  # stopped in front of the circle
+    assert abs(traj.x[-1, 3]) < 1e-2
+    assert traj.min_clearance > 0.0  # the body, checked inside every hold
+    assert diag["max_violation"] <= CHECK_TOL
+    assert np.max(np.abs(traj.u)) <= 5.0

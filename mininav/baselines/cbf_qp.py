@@ -38,13 +38,14 @@ import time
 from typing import NamedTuple
 
 import numpy as np
+from scipy.integrate import solve_ivp
 
 from .._validation import as_vector, positive
 from ..errors import InvalidArgumentError
 from ..filter.core import parse_bounds
 from ..geometry.circles import Circles
 from ..model.discrete import zoh
-from ..model.systems import DoubleIntegrator
+from ..model.systems import DoubleIntegrator, LinearSystem
 from ..sim.trajectory import Trajectory
 from ..solvers import make_backend
 
@@ -164,7 +165,8 @@ class CBFQP:
         self._sub = np.append(self.ub, np.inf)
         soft_opts = {**_RELAXED_OPTIONS.get(solver, {}), **opts}
         self._soft = make_backend(solver, P, N, self._slb, self._sub, **soft_opts)
-        self._p = p
+        self._p = p  # inputs
+        self._n = 2 * p  # state size
 
     def rows(self, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(G, h, scale)``: the CBF rows ``G u <= h`` at ``x``, divided by ``scale_i = |2 (p - c_i)|``."""
@@ -184,9 +186,13 @@ class CBFQP:
         p = self._p
         return -self.kp * (x[:p] - self.goal) - self.kd * x[p:]
 
+    def brake(self, x) -> np.ndarray:
+        """The last resort, when both solves fail their check: ``clip(-kd v)``."""
+        return np.clip(-self.kd * x[self._p :], self.lb, self.ub)
+
     def control(self, x) -> CBFOutcome:
-        """The filtered input at the state ``x = [p, v]``, checked (the module's fallback order)."""
-        x = as_vector("x", x, 2 * self._p)
+        """The filtered input at the state ``x``, checked (the module's fallback order)."""
+        x = as_vector("x", x, self._n)
         nu = self.nominal(x)
         G, h, scale = self.rows(x)
         box_nu = np.clip(nu, self.lb, self.ub)
@@ -216,7 +222,7 @@ class CBFQP:
                     u = np.clip(y[: self._p], self.lb, self.ub)
             if u is None:
                 mode = "brake"
-                u = np.clip(-self.kd * x[self._p :], self.lb, self.ub)
+                u = self.brake(x)
         viol = G @ u - h
         return CBFOutcome(u, nu, mode, status, float(np.max(viol)), -viol * scale, spent)
 
@@ -254,8 +260,23 @@ def held_clearance(obstacles, X, U, dt: float, sub: int = 8) -> float:
     return float(min(np.min(d), np.min(obstacles.distance(X[-1:, :p]))))
 
 
+def _hold(system, x, u, dt: float, sub: int = 8):
+    """``(x(dt), z at sub points inside the hold)`` for a nonlinear plant under a held ``u`` (DOP853)."""
+
+    def plant(t, y):
+        return system.f(y) + system.g(y) @ u
+
+    s = dt * np.arange(1, sub + 1) / sub
+    sol = solve_ivp(plant, (0.0, dt), x, method="DOP853", rtol=1e-10, atol=1e-12, t_eval=s)
+    return sol.y[:, -1].copy(), system.h_batch(sol.y.T)
+
+
 def simulate_cbf(baseline: CBFQP, x0, t_final: float, *, dt: float = 0.005) -> tuple[Trajectory, dict]:
-    """The baseline in a closed loop with a zero-order hold of period ``dt`` [s] (exact ZOH of ``p'' = u``).
+    """The baseline in a closed loop with a zero-order hold of period ``dt`` [s].
+
+    The double integrator is propagated by its exact ZOH; a nonlinear plant (the extended
+    unicycle of :class:`~mininav.baselines.LookaheadCBFQP`) by DOP853 on each hold
+    (``rtol = 1e-10``), its clearance checked at 8 points inside every hold.
 
     Returns
     -------
@@ -271,7 +292,10 @@ def simulate_cbf(baseline: CBFQP, x0, t_final: float, *, dt: float = 0.005) -> t
     n = system.n
     x = as_vector("x0", x0, n).copy()
     K = max(1, int(math.ceil(t_final / dt - 1e-9)))
-    Ad, Bd = zoh(system, dt)
+    linear = isinstance(system, LinearSystem)
+    if linear:
+        Ad, Bd = zoh(system, dt)
+    between = np.inf
     X = np.empty((K + 1, n))
     U = np.empty((K + 1, system.m))
     modes: dict[str, int] = {}
@@ -285,9 +309,15 @@ def simulate_cbf(baseline: CBFQP, x0, t_final: float, *, dt: float = 0.005) -> t
             worst = max(worst, out.violation)
         spent += out.solve_time
         if k < K:
-            x = Ad @ x + Bd @ out.u
+            if linear:
+                x = Ad @ x + Bd @ out.u
+            else:
+                x, inside = _hold(system, x, out.u, dt)
+                between = min(between, float(np.min(baseline.obstacles.distance(inside))))
     t = dt * np.arange(K + 1)
-    Z = X[:, : system.dim]
+    Z = system.h_batch(X)
+    if linear:
+        between = held_clearance(baseline.obstacles, X, U, dt)
     clearance = np.asarray(baseline.obstacles.distance(Z), dtype=float)
     nan = np.full(K + 1, np.nan)
     traj = Trajectory(
@@ -309,6 +339,6 @@ def simulate_cbf(baseline: CBFQP, x0, t_final: float, *, dt: float = 0.005) -> t
         endpoint=baseline.goal.copy(),
         path_length=float("nan"),
         mode="sampled",
-        between_clearance=held_clearance(baseline.obstacles, X, U, dt),
+        between_clearance=between,
     )
     return traj, dict(modes=modes, max_violation=float(worst), solve_time=spent)
