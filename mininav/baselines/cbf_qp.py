@@ -45,7 +45,7 @@ from ..errors import InvalidArgumentError
 from ..filter.core import parse_bounds
 from ..geometry.circles import Circles
 from ..model.discrete import zoh
-from ..model.systems import DoubleIntegrator, LinearSystem
+from ..model.systems import ControlAffineSystem, DoubleIntegrator, LinearSystem
 from ..sim.trajectory import Trajectory
 from ..solvers import make_backend
 
@@ -144,7 +144,7 @@ class CBFQP:
         self.centers = np.asarray(obstacles.centers, dtype=float)
         self.radii = np.asarray(obstacles.radii, dtype=float)
         p = self.centers.shape[1]
-        self.system = DoubleIntegrator(dim=p)
+        self.system: ControlAffineSystem = DoubleIntegrator(dim=p)
         self.goal = as_vector("goal", goal, p).copy()
         self.lb, self.ub = parse_bounds(bounds, p)
         if not (np.all(np.isfinite(self.lb)) and np.all(np.isfinite(self.ub))):
