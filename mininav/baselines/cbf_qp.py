@@ -21,7 +21,9 @@ every answer is checked against its rows and box (:data:`CHECK_TOL`).  The box
 and the barrier rows can conflict (a high-order CBF with input limits is not
 always feasible).  Then the QP is solved again with one slack ``s >= 0`` that
 relaxes every CBF row (``G u - s <= h``, weight :data:`SLACK_WEIGHT`), which
-is always feasible; if that fails too, the input brakes (``u = clip(-kd v)``).
+is always feasible; the same happens when the backend's answer fails its check for another
+reason (OSQP stopping at its iteration cap).  If that fails too, the input brakes
+(``u = clip(-kd v)``).
 Each step says which of the three it used (:class:`CBFOutcome.mode`).
 
 The barrier's guarantee holds in continuous time and only while the rows are
@@ -74,7 +76,9 @@ class CBFOutcome(NamedTuple):
         The PD's input before filtering.
     mode : str
         ``"nominal"`` (every row held by the nominal: no solve), ``"qp"`` (the
-        hard QP), ``"relaxed"`` (the slack QP: the rows and the box conflicted)
+        hard QP), ``"relaxed"`` (the slack QP: the hard answer failed its check,
+        because the rows and the box conflict or the backend did not converge;
+        OSQP at its 4000-iteration cap on two nearly parallel active rows, for one)
         or ``"brake"`` (both solves failed their check).
     status : str
         The backend's status of the last solve (``"skipped"`` without one).
