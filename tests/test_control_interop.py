@@ -112,3 +112,44 @@ def test_explicit_law_shield_takes_the_state_alone(scene):
 def test_rejects_a_non_controller():
     with pytest.raises(mn.InvalidArgumentError, match="ctrl must be a mininav.PathFollowingController"):
         create_safety_iosystem(object())
+
+
+def test_closed_runs_the_controller_once_per_evaluation_a_shield_block_once_per_pass():
+    """What the module docstring says: interconnect's passes start from zero signals."""
+    sc = mn.scenarios.paper("double_integrator")
+    goal = sc.path.endpoint
+    for dt in (None, 0.1):
+        ctrl = mn.PathFollowingController(
+            sc.system, sc.path, sc.obstacles, nominal=lambda t, x: -4 * (x[:2] - goal) - 4 * x[2:], dt=dt
+        )
+        seen = []
+        control = ctrl.control
+
+        def spy(t, x, tau, nu=None, control=control, seen=seen):
+            seen.append((x.copy(), None if nu is None else nu.copy()))
+            return control(t, x, tau, nu)
+
+        ctrl.control = spy
+        shield, closed = create_safety_iosystem(ctrl)
+        x = np.r_[sc.path(0.5) + 0.02, 0.3, 0.0]
+        rhs = closed.dynamics(0.1, np.r_[x, 0.4], np.zeros(0))
+        assert len(seen) == 1 and np.array_equal(seen[0][0], x)
+        u = control(0.1, x, 0.4).u
+        np.testing.assert_array_equal(closed.output(0.1, np.r_[x, 0.4], np.zeros(0)), np.r_[x, u])
+        if dt is None:
+            np.testing.assert_allclose(rhs, np.r_[x[2:], u, ctrl.control(0.1, x, 0.4).tau_dot], atol=1e-12)
+        seen.clear()
+        plant = ct.nlsys(
+            lambda t, s, v, params=None: np.r_[s[2:], v], None, inputs=["u[0]", "u[1]"], states=XS,
+            outputs=XS, dt=0 if dt is None else dt, name="plant",
+        )  # fmt: skip
+        nominal = ct.nlsys(
+            None, lambda t, s, v, params=None: -4 * (v[:2] - goal) - 4 * v[2:], inputs=XS,
+            outputs=["nu[0]", "nu[1]"], dt=0 if dt is None else dt, name="pd",
+        )  # fmt: skip
+        loop = ct.interconnect([plant, nominal, shield], inplist=[], outlist=XS)
+        loop.dynamics(0.1, np.r_[x, 0.4], np.zeros(0))
+        assert len(seen) == 3
+        assert not seen[0][0].any() and not seen[0][1].any()  # the first pass: zero signals
+        np.testing.assert_array_equal(seen[2][0], x)
+        np.testing.assert_allclose(seen[2][1], -4 * (x[:2] - goal) - 4 * x[2:])

@@ -234,7 +234,8 @@ def test_vector_shield_equals_the_single_shield_per_env(ctrl):
             assert (t_i, tr_i) == (term[i], trunc[i])
             if t_i or tr_i:
                 assert info["_episode"][i]
-                assert {k: info["episode"][k][i] for k in one["episode"]} == one["episode"]
+                episode = {k: info["episode"][k][i] for k in one["episode"]}
+                assert episode == pytest.approx(one["episode"], rel=0, abs=1e-12)
                 ended[i] = True
                 episodes += 1
             elif "_episode" in info:
@@ -255,6 +256,12 @@ def test_vector_shield_names_the_bad_sub_environment(ctrl):
     vec.reset()
     with pytest.raises(mn.InvalidArgumentError, match="sub-environment 1 must be finite"):
         vec.step(np.array([[0.0, 0.0], [np.nan, 0.0]]))
+    seen = []
+    inner = venv.envs[0]
+    original = inner.step
+    inner.step = lambda a: seen.append(a) or original(a)
+    vec.step(np.zeros((2, 2)))  # float64 actions reach the sub-environment in its action space's dtype
+    assert seen[-1].dtype == np.float32
 
 
 @pytest.mark.parametrize("scene", ["warehouse", "office", "map-file"])

@@ -17,6 +17,16 @@ block here outputs its state alone (its output does not depend on ``u``).
 A nominal block may feed through from ``x`` to ``nu``; ``nu`` must then not
 depend on ``u``.
 
+The cost of a shield block.  Each evaluation of an interconnected system
+starts that fixed point from zero internal signals and recomputes every
+block's output once per pass, until the signals settle.  The shield caches
+its step on its arguments, but the passes give it different ones: in
+``interconnect([plant, nominal, shield])`` it runs the controller three times
+per evaluation (at ``x = 0, nu = 0``; at ``x`` with the nominal's output at
+``x = 0``; at ``x`` and the settled ``nu``), only the last of which reaches the
+plant.  ``closed`` is one system, not such an interconnect, and runs the
+controller once per evaluation (``mininav bench --integrations``).
+
 Continuous shield or zero-order hold.  With ``ctrl.dt = None`` the shield is a
 continuous-time system: ``u(t)`` is recomputed at every instant the integrator
 asks, as in :func:`mininav.simulate`.  A real controller samples: with
@@ -109,9 +119,10 @@ def create_safety_iosystem(ctrl, *, name: str = "mininav"):
         ``solver=None`` there is no QP and the shield takes ``x`` alone and
         gives the explicit law), outputs ``u[0..m-1]``, state ``tau``.  Start
         it at ``tau = 0``.
-    closed : control.InterconnectedSystem
+    closed : control.NonlinearIOSystem
         The plant, the shield and ``ctrl``'s own nominal (or its explicit
-        law): no inputs, states ``[x; tau]``, outputs ``[x; u]``.
+        law) as one system: no inputs, states ``[x; tau]``, outputs
+        ``[x; u]``; the controller runs once per evaluation.
         ``control.input_output_response(closed, T, X0=np.r_[x0, 0.0])``
         reproduces ``mn.simulate(ctrl, x0)`` (give tight ``solve_ivp_kwargs``,
         e.g. ``{"method": "LSODA", "rtol": 1e-8, "atol": 1e-10}``, for a close match).
@@ -162,33 +173,34 @@ def create_safety_iosystem(ctrl, *, name: str = "mininav"):
 
     shield = blocks(True, f"{name}_shield")
     f, g = system.f, system.g
+    own = _Shield(ctrl, False)
     if h is None:
 
-        def plant_update(t, x, u, params=None):
-            return f(x) + g(x) @ u
+        def closed_update(t, s, u, params=None):
+            x, tau = s[:n], s[n:]
+            out = own(t, tau, x)
+            return np.r_[f(x) + g(x) @ out.u, out.tau_dot]
     else:
         zoh = _zoh_plant(system, h)
 
-        def plant_update(t, x, u, params=None):
-            return zoh(np.asarray(x, dtype=float), np.asarray(u, dtype=float))
+        def closed_update(t, s, u, params=None):
+            x, tau = np.asarray(s[:n], dtype=float), s[n:]
+            out = own(t, tau, x)
+            return np.r_[zoh(x, out.u), governor.advance(float(tau[0]), out.tau_dot, h)]
 
-    plant = ct.nlsys(
-        plant_update,
-        None,  # the output is the state: no feedthrough from u, so no algebraic loop
-        inputs=us,
-        states=xs,
-        outputs=xs,
-        dt=0 if h is None else h,
-        name=f"{name}_plant",
-    )
-    own = blocks(False, f"{name}_own_shield")
-    closed = ct.interconnect(
-        [plant, own],
-        connections=[[f"{name}_own_shield.{s}", f"{name}_plant.{s}"] for s in xs]
-        + [[f"{name}_plant.{s}", f"{name}_own_shield.{s}"] for s in us],
-        inplist=[],
-        outlist=[f"{name}_plant.{s}" for s in xs] + [f"{name}_own_shield.{s}" for s in us],
+    def closed_output(t, s, u, params=None):
+        return np.r_[s[:n], own(t, s[n:], s[:n]).u]
+
+    # One system, not an interconnect of a plant block and a shield block: interconnect's fixed point
+    # starts each evaluation from zero internal signals, which would run the controller a second time,
+    # at x = 0, in every right-hand side.
+    closed = ct.nlsys(
+        closed_update,
+        closed_output,
+        inputs=[],
+        states=xs + ["tau"],
         outputs=xs + us,
+        dt=0 if h is None else h,
         name=f"{name}_closed",
     )
     return shield, closed

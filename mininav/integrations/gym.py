@@ -286,9 +286,9 @@ class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
     replace the nominal, so its shared time ``t`` reaches nothing), and
     advances each ``tau`` by ``dt``; row by row the answers are those of
     :class:`SafetyFilterWrapper` on each sub-environment.  The controller is
-    the one designed for ``dt``, for which ``step_batch`` runs the held step
-    of each row in turn (``infos["mininav"]["vectorized"]`` says whether it
-    ran as array expressions).  Sub-environments that Gymnasium's next-step
+    the one designed for ``dt``; ``infos["mininav"]["vectorized"]`` says
+    whether ``step_batch`` ran every stage as array expressions (see its
+    notes for what loops per row).  Sub-environments that Gymnasium's next-step
     autoreset resets at this step (their previous step ended an episode)
     get their action through unfiltered, as the vector environment ignores
     it, count no intervention and no cost; their governor resets.
@@ -356,7 +356,14 @@ class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
         )
 
     def _cache(self, obs) -> None:
-        for i in range(self.num_envs):
+        N, n = self.num_envs, self._n
+        if self._obs_to_state is None and isinstance(obs, np.ndarray) and obs.shape == (N, n):
+            X = np.asarray(obs, dtype=float)
+            finite = np.all(np.isfinite(X), axis=1)
+            if finite.all():
+                self._X[:] = X
+                return
+        for i in range(N):  # a mapped observation, or one to name in the error
             self._X[i] = self._state(obs[i], i)
 
     def _cost(self) -> np.ndarray:
@@ -386,6 +393,10 @@ class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
 
     def _inputs(self, actions) -> np.ndarray:
         N, m = self.num_envs, self._m
+        if self._action_to_control is None and isinstance(actions, np.ndarray) and actions.shape == (N, m):
+            U = np.array(actions, dtype=float)
+            if np.all(np.isfinite(U[~self._autoreset])):
+                return U
         U = np.zeros((N, m))
         for i in range(N):
             raw = actions[i] if self._action_to_control is None else self._action_to_control(actions[i])
@@ -427,9 +438,11 @@ class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
             V[live], d[live] = bi.V, bi.d
             fallback[live], status[live], code[live] = bi.fallback, bi.status, bi.code
             vectorized = bool(bi.vectorized)
-            for k, i in enumerate(live):
-                act = U[k] if self._control_to_action is None else self._control_to_action(U[k])
-                out_actions[i] = np.asarray(act).astype(self._dtype)
+        if self._control_to_action is None:  # the reset rows keep their own (ignored) action
+            out_actions = U_safe.astype(self._dtype)
+        else:
+            for i in live:
+                out_actions[i] = np.asarray(self._control_to_action(U_safe[i])).astype(self._dtype)
         obs, rewards, terminations, truncations, infos = self.env.step(out_actions)
         # tau after the hold: Governor.advance's operations, per row
         held = self._Tau + Td * self.dt

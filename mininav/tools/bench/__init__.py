@@ -374,6 +374,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--batch", action="store_true", help="measure N robots at once (step_batch) against the numpy floor"
     )
     parser.add_argument(
+        "--integrations",
+        action="store_true",
+        help="the Gymnasium wrappers' and the python-control shield's cost per step against ctrl.step",
+    )
+    parser.add_argument(
         "--motion",
         action="store_true",
         help="how the robot moves (time to goal, deadlock, clearance, max |u|) against a CLF-CBF-QP baseline",
@@ -394,6 +399,10 @@ def run_from_args(args: argparse.Namespace) -> int:
         from .batch import main as batch_main
 
         return batch_main(args)
+    if getattr(args, "integrations", False):
+        from .integrations import main as integrations_main
+
+        return integrations_main(args)
     if getattr(args, "motion", False):
         from .motion import main as motion_main
 
