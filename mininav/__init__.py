@@ -61,6 +61,7 @@ from .safety import QuadraticLevel, RadialLevel, SafeLevel, SampledLevel, make_s
 from .sim import BatchTrajectory, Trajectory, simulate, simulate_batch
 from .solvers import available_solvers
 from .tools.sweep import sweep  # the function; its module is mininav.tools.sweep
+from .tuning import TuneResult, tune
 
 _install_aliases()
 
@@ -109,6 +110,7 @@ __all__ = [
     "StepInfo",
     "BatchTrajectory",
     "Trajectory",
+    "TuneResult",
     "Unicycle",
     "Union",
     "UnicycleCertificate",
@@ -122,5 +124,6 @@ __all__ = [
     "simulate",
     "simulate_batch",
     "sweep",
+    "tune",
     "__version__",
 ]

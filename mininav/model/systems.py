@@ -178,10 +178,10 @@ class LinearSystem(ControlAffineSystem):
         m, p = B.shape[1], C.shape[0]
         self.R = float(np.asarray(R)) * np.eye(m) if np.ndim(R) == 0 else as_matrix("R", R, (m, m))
         self.Q = np.eye(n) if Q is None else as_matrix("Q", Q, (n, n))
-        super().__init__(
-            f=lambda x: self.A @ x,
-            g=lambda x: self.B,
-            h=lambda x: self.C @ x,
+        super().__init__(  # bound methods, not lambdas: a linear system pickles (process pools, Dask)
+            f=self.f,
+            g=self.g,
+            h=self.h,
             n=n,
             m=m,
             p=p,

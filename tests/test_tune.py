@@ -1,0 +1,175 @@
+"""mn.tune: a certified, safe, sooner pair on the user's own scene; deterministic; bad input named."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import mininav as mn
+from mininav.tuning import certificate_for, default_grid
+
+BOX = ([-5.0, -5.0], [5.0, 5.0])
+DT = 0.005
+#: A small grid around the paper scene's tuned point (the slow test runs the default grid).
+SMALL = {"r": (0.0074,), "q_v": (1e-3,), "c": (3000.0,), "sigma": (0.9,)}
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return mn.scenarios.paper("double_integrator")
+
+
+@pytest.fixture(scope="module")
+def tuned(scene):
+    return mn.tune(
+        scene.system, scene.path, scene.obstacles, x0=scene.x0, bounds=BOX, grid=SMALL, refine=0, workers=1
+    )
+
+
+def _run(ctrl, x0, t_final=30.0):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return mn.simulate(ctrl, x0, t_final, dt=DT)
+
+
+def _assert_safe_and_arrives(traj, tol=0.05):
+    assert traj.min_clearance > 0.0
+    idx = np.flatnonzero(traj.V <= traj.d)
+    assert len(idx) and np.max((traj.V - traj.d)[idx[0] :]) <= 1e-6 * max(1.0, float(np.max(traj.d)))
+    assert np.all(traj.u >= np.array(BOX[0]) - 1e-9) and np.all(traj.u <= np.array(BOX[1]) + 1e-9)
+    assert math.isfinite(traj.time_to_goal(tol))
+
+
+def test_tune_returns_a_certified_pair_whose_run_is_safe_and_arrives(scene, tuned):
+    assert set(tuned.modes) == {"explicit", "filtered"}
+    for mode, pair in tuned.modes.items():
+        # eq. (8), checked on the pair itself and on the sampled pair the controller designs from it
+        assert mn.check_certificate(pair.certificate, scene.system, scene.path, force=True).ok
+        ctrl = tuned.controller(mode)
+        assert ctrl.c == pair.c and ctrl.dt == DT
+        assert mn.check_certificate(ctrl.certificate, scene.system, scene.path, force=True).ok
+        traj = _run(ctrl, scene.x0)
+        _assert_safe_and_arrives(traj)
+        # what tune reports is what the tuned controller does
+        assert traj.time_to_goal(0.05) == pytest.approx(pair.time_to_goal, abs=1e-9)
+        assert float(np.max(np.abs(traj.u))) == pytest.approx(pair.max_abs_u)
+    assert tuned.time_to_goal == min(p.time_to_goal for p in tuned.modes.values())
+    assert tuned.certificate is tuned.modes[tuned.mode].certificate
+
+
+def test_tuned_pair_is_faster_than_the_paper_pair_on_the_same_scene(scene, tuned):
+    with pytest.warns(mn.CertificateWarning, match="crawl"):  # Q = I, R = 1e-3 (Sec. IV-B) in the box
+        paper = scene.controller(c=10.0, solver=None, bounds=BOX, dt=DT)
+    t_paper = _run(paper, scene.x0).time_to_goal(0.05)
+    assert tuned.time_to_goal < (math.inf if math.isnan(t_paper) else t_paper)
+
+
+def test_tuned_weights_build_the_named_certificate(scene):
+    cert = certificate_for(scene.system, {"r": 0.01, "q_v": 0.01})
+    np.testing.assert_allclose(cert.Q, np.diag([1.0, 1.0, 0.01, 0.01]))
+    np.testing.assert_allclose(cert.R, 0.01 * np.eye(2))
+    uni = certificate_for(mn.ExtendedUnicycle(), {"gain": 5.0, "k": 3.0})
+    assert (uni.gain, uni.k, uni.certified) == (5.0, 3.0, True)
+    assert set(default_grid(scene.system)) == {"r", "q_v", "c", "sigma"}
+
+
+def test_tune_is_deterministic_with_any_executor(scene):
+    grid = {"r": (0.0074, 0.03), "q_v": (1e-3,), "c": (3000.0,), "sigma": (0.9,)}
+    kw = dict(x0=scene.x0, bounds=BOX, grid=grid, refine=0, modes=("explicit",))
+    serial = mn.tune(scene.system, scene.path, scene.obstacles, workers=1, **kw)
+    with cf.ThreadPoolExecutor(2) as ex:
+        threaded = mn.tune(scene.system, scene.path, scene.obstacles, executor=ex, **kw)
+    assert serial.candidates == threaded.candidates
+    assert (serial.weights, serial.c, serial.time_to_goal) == (
+        threaded.weights,
+        threaded.c,
+        threaded.time_to_goal,
+    )
+    # the faster candidate of the two won
+    times = [r["time_to_goal"] for r in serial.candidates]
+    assert serial.time_to_goal == pytest.approx(np.nanmin(times))
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(x0=[0.0, 0.0]), "x0"),
+        (dict(bounds=([1.0, 1.0], [-1.0, -1.0])), "bounds|lb|ub"),
+        (dict(modes=("fast",)), "modes"),
+        (dict(modes=()), "modes"),
+        (dict(grid={"zeta": (1.0,)}), "grid"),
+        (dict(grid={"r": (-1.0,)}), r"grid\['r'\]"),
+        (dict(grid={"sigma": (1.5,)}), r"grid\['sigma'\]"),
+        (dict(grid=[1, 2]), "grid"),
+        (dict(dt=0.0), "dt"),
+        (dict(goal_tol=-1.0), "goal_tol"),
+        (dict(t_final=float("nan")), "t_final"),
+        (dict(refine=-1), "refine"),
+        (dict(refine=True), "refine"),
+        (dict(workers=0), "workers"),
+        (dict(executor="pool"), "executor"),
+        (dict(solver="nope"), "solver"),
+        (dict(nominal=3), "nominal"),
+    ],
+)
+def test_bad_arguments_raise_errors_that_name_them(scene, kwargs, match):
+    args = dict(x0=scene.x0, bounds=BOX, workers=1)
+    args.update(kwargs)
+    with pytest.raises(mn.InvalidArgumentError, match=match):
+        mn.tune(scene.system, scene.path, scene.obstacles, **args)
+
+
+def test_bad_system_path_and_obstacles_are_named(scene):
+    with pytest.raises(mn.InvalidArgumentError, match="path"):
+        mn.tune(scene.system, [[0, 0], [1, 1]], scene.obstacles, x0=scene.x0)
+    with pytest.raises(mn.InvalidArgumentError, match="obstacles"):
+        mn.tune(scene.system, scene.path, [[1, 0]], x0=scene.x0)
+    odd = mn.ControlAffineSystem(
+        f=lambda x: np.zeros(2), g=lambda x: np.eye(2), h=lambda x: x.copy(), n=2, m=2, p=2
+    )
+    with pytest.raises(mn.InvalidArgumentError, match="system"):
+        mn.tune(odd, scene.path, scene.obstacles, x0=np.zeros(2))
+
+
+def test_an_impossible_box_is_reported_with_the_reasons(scene):
+    with pytest.raises(mn.InfeasibleError, match="bounds: no candidate arrived"):
+        mn.tune(
+            scene.system,
+            scene.path,
+            scene.obstacles,
+            x0=scene.x0,
+            bounds=([-0.05, -0.05], [0.05, 0.05]),
+            grid=SMALL,
+            refine=0,
+            modes="explicit",
+            t_final=3.0,
+            workers=1,
+        )
+
+
+def test_paper_double_integrator_tuned_point_arrives_within_7_s(scene):
+    """The fast version of the slow test below: the point the default tune finds, run as-is."""
+    cert = certificate_for(scene.system, {"r": 0.007401, "q_v": 1e-3})
+    ctrl = scene.controller(
+        certificate=cert,
+        c=3000.0,
+        solver="osqp",
+        nominal=mn.scenarios.pd_to_goal(scene.path.endpoint),
+        sigma=0.9,
+        bounds=BOX,
+        dt=DT,
+    )
+    traj = _run(ctrl, scene.x0, 15.0)
+    _assert_safe_and_arrives(traj)
+    assert traj.time_to_goal(0.05) <= 7.0
+
+
+@pytest.mark.slow
+def test_paper_double_integrator_default_tune_arrives_within_7_s(scene):
+    tn = mn.tune(scene.system, scene.path, scene.obstacles, x0=scene.x0, bounds=BOX, workers=2)
+    assert tn.time_to_goal <= 7.0
+    _assert_safe_and_arrives(_run(tn.controller(), scene.x0))
