@@ -4,18 +4,20 @@ Per row it is :meth:`PathFollowingController.control`: ``z_e = s(tau)``, the
 certificate's :meth:`~mininav.Certificate.evaluate_batch`, the safe level's
 ``batch``, the governor (eq. 19) and the floor relaxation as array expressions,
 the nominal (batched, per row, or given), then the filter
-(:func:`mininav.filter.batch.filter_batch_prepared`).  What does not vectorize
-loops the per-state path and says so in ``info.vectorized``: a controller
-designed for its period (``dt=``: the hold check and the discrete governor are
-per state), and a filter other than the plain closed form (bounds, a slack,
-an iterative backend).
+(:func:`mininav.filter.batch.filter_batch_prepared`).  A controller designed
+for its period (``dt=``) adds the check of the held interval and the discrete
+governor (:func:`mininav.sampled_batch.finish_batch`), vectorized for a linear
+plant with the DARE pair.  What does not vectorize loops the per-state path and
+says so in ``info.vectorized``: a nonlinear plant designed for its period
+(``control()`` per row: its hold is an integration per robot), a per-state
+nominal, and a filter other than the closed form (a slack, an iterative backend).
 """
 
 from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -23,6 +25,8 @@ from ._validation import as_float_array, check_time
 from .errors import InvalidArgumentError, MininavWarning
 from .filter.batch import _rownorm, filter_batch_prepared
 from .filter.rows import reason_text
+from .sampled_batch import finish_batch
+from .sampled_batch import vectorizes as _finish_vectorizes
 
 __all__ = ["BatchStepInfo", "step_batch"]
 
@@ -221,8 +225,36 @@ def _nominal_rows(ctrl, t, X, Uze):
 def step_batch(ctrl, t, X, Tau, Nu=None):
     """See :meth:`PathFollowingController.step_batch`."""
     t, X, Tau, Nu = _check(ctrl, t, X, Tau, Nu)
-    if ctrl._design is not None:
+    design = ctrl._design
+    if design is None:
+        return _continuous(ctrl, t, X, Tau, Nu)[:3]
+    if not _finish_vectorizes(design):
         return _looped(ctrl, t, X, Tau, Nu)
+    U, _, info, Uze = _continuous(ctrl, t, X, Tau, Nu)
+    filt = ctrl.filter
+    checked = np.zeros(len(X), dtype=bool) if filt is None else ~info.fallback
+    box = None if filt is None or filt.lb is None else (filt.lb, filt.ub)
+    fin = finish_batch(
+        design, ctrl.governor, ctrl.level, X, Tau, U, info.V, info.d, info.z_e, Uze, checked, box
+    )
+    if filt is None:
+        return fin.U, fin.tau_dot, replace(info, tau_dot=fin.tau_dot)
+    status, active, fallback = info.status.copy(), info.active.copy(), info.fallback.copy()
+    code, reason, slack, res = info.code.copy(), info.reason.copy(), info.slack.copy(), info.residual.copy()
+    status[fin.moved], active[fin.moved] = "modified", True
+    bad = fin.failed
+    status[bad], active[bad], fallback[bad] = "fallback", False, True
+    code[bad], reason[bad], slack[bad], res[bad] = "hold_check_failed", fin.detail[bad], 0.0, np.nan
+    info = replace(
+        info, status=status, active=active, fallback=fallback, code=code, reason=reason, slack=slack,
+        residual=res, tau_dot=fin.tau_dot,
+    )  # fmt: skip
+    return fin.U, fin.tau_dot, info
+
+
+def _continuous(ctrl, t, X, Tau, Nu):
+    """The continuous-time step (``control`` without the design for a period) per row, vectorized:
+    ``(U, Tau_dot, info, U_ze)``."""
     N = X.shape[0]
     Ze = reference_batch(ctrl.path, Tau)
     V, G, Uze = ctrl.certificate.evaluate_batch(X, Ze)
@@ -238,7 +270,7 @@ def step_batch(ctrl, t, X, Tau, Nu=None):
             np.full(N, "explicit"), np.zeros(N, bool), np.zeros(N, bool), none, none.copy(),
             np.zeros(N), np.zeros(N), nan, V, D, Tau.copy(), Td, Ze, None, True,
         )  # fmt: skip
-        return U, Td, info
+        return U, Td, info, Uze
     vec = True
     codes = None
     if Nu is not None:
@@ -262,4 +294,4 @@ def step_batch(ctrl, t, X, Tau, Nu=None):
         status, active, fallback, code, reason, st, slack, res, V, D, Tau.copy(), Td, Ze, Nu,
         vec and fi.vectorized,
     )  # fmt: skip
-    return U, Td, info
+    return U, Td, info, Uze

@@ -551,10 +551,11 @@ class PathFollowingController:
         the tests).  The reference, the certificate (``evaluate_batch``), the
         safe level (``level.batch``), the governor, the floor relaxation, a
         batched nominal (``nominal_batched=True``) and the closed-form filter
-        run as array expressions; a per-state nominal, another backend, bounds
-        or a slack loop the per-state code for that stage, and a controller
-        designed for its period (``dt=``: the hold check and the discrete
-        governor) loops :meth:`control` row by row.  ``info.vectorized`` says
+        (with or without bounds) run as array expressions, and so do the hold
+        check and the discrete governor of a linear plant designed for its
+        period (``dt=``); a per-state nominal, another backend or a slack loop
+        the per-state code for that stage, and a nonlinear plant designed for
+        its period loops :meth:`control` row by row.  ``info.vectorized`` says
         whether everything ran vectorized.
         """
         from .control_batch import step_batch

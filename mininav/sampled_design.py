@@ -161,7 +161,7 @@ class SampledDesign:
         for _ in range(4):
             if lam <= 1e-3:
                 break
-            uc = u_ze + lam * du
+            uc = u if lam == 1.0 else u_ze + lam * du  # the filter's own input, when it passes
             X = self.hold.states(x, uc)
             if X is None:
                 detail = "the held interval could not be integrated"

@@ -167,10 +167,51 @@ def test_step_batch_faults(name):
     assert np.all(info.code == "nominal_raised")
 
 
-def test_step_batch_designed_for_period_loops():
+DESIGNED = [
+    dict(solver=None),
+    dict(solver=None, bounds=(-3.0, 3.0)),
+    dict(solver="closed-form"),
+    dict(solver="closed-form", nominal="batched", bounds=(-3.0, 3.0)),
+    dict(solver="closed-form", nominal="batched", floor=0.3, bounds=([-2.0, -np.inf], [1.5, 2.5])),
+    dict(solver="osqp", nominal="batched", floor=0.2),
+]
+
+
+@pytest.mark.parametrize("case", range(len(DESIGNED)))
+def test_step_batch_designed_for_period_vectorized(case):
+    """dt= on a linear plant: the hold check and the discrete governor as array expressions, equal
+    to step row by row, including rows moved toward the explicit law and rows that fail the check."""
+    from mininav.control_batch import _continuous
+
     sc = mn.scenarios.paper("double_integrator")
+    kw = dict(DESIGNED[case])
+    if kw.pop("nominal", None):
+        kw.update(nominal=_nominal("double_integrator", sc.path.endpoint), nominal_batched=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mn.CertificateWarning)
+        ctrl = mn.PathFollowingController(sc.system, sc.path, sc.obstacles, dt=0.1, **kw)
+    rng = np.random.default_rng(20 + case)
+    X, Tau = _states(sc, 80, rng)  # rows 40..79 near the reference
+    X[40:, :2] = ctrl.path(Tau[40:]) + rng.normal(0.0, 0.05, (40, 2))
+    X[40:, 2:] = rng.normal(0.0, 0.05, (40, 2))
+    info = _compare(ctrl, X, Tau)
+    assert info.vectorized == (kw["solver"] != "osqp")
+    assert (info.tau_dot > 0.0).sum() >= 10
+    if kw["solver"] is not None:
+        U0 = _continuous(ctrl, 0.3, X, Tau, None)[0]
+        U1 = ctrl.step_batch(0.3, X, Tau)[0]
+        failed = np.flatnonzero(info.code == "hold_check_failed")
+        assert len(failed) >= 1
+        for i in failed:  # the detail names the same numbers
+            assert info.reason[i] == ctrl.step(0.3, X[i], Tau[i])[2].reason
+        if "nominal" in kw:
+            assert ((~info.fallback) & np.any(U0 != U1, axis=1)).sum() >= 5  # moved by the hold check
+
+
+def test_step_batch_designed_for_period_nonlinear_loops():
+    sc = mn.scenarios.paper("extended_unicycle")
     ctrl = mn.PathFollowingController(sc.system, sc.path, sc.obstacles, solver="closed-form", dt=0.1)
-    X, Tau = _states(sc, 20, np.random.default_rng(7))
+    X, Tau = _states(sc, 6, np.random.default_rng(7))
     info = _compare(ctrl, X, Tau)
     assert not info.vectorized
 

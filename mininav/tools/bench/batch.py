@@ -9,9 +9,10 @@ under a zero-order hold of ``dt = 0.01`` s: the exact ZOH
 (:func:`mininav.model.discrete.zoh`, one matrix product) for the double
 integrator, one explicit Euler step of ``dynamics_batch`` for the unicycle
 (the bench's plant, not the simulator's DOP853).  The controller is the
-continuous-time one (``dt=None``); a controller designed for its period runs
-``control()`` per row (see ``step_batch``), and is timed in the last rows
-through :func:`mininav.simulate_batch`.
+continuous-time one (``dt=None``).  The last rows time :func:`mininav.simulate_batch`
+with the controller designed for ``dt = 0.1`` (explicit and filtered): the
+double integrator's hold check and discrete governor run as array
+expressions, the extended unicycle's hold is integrated per robot.
 
 The floor (issue 12) is a bare numpy loop that does only the unavoidable work
 of one explicit step of the double integrator: the path point, the distance to
@@ -123,12 +124,17 @@ def batch_rate(name: str, filtered: bool, N: int, seed: int = 0) -> float:
     return N * steps / (time.perf_counter() - t0)
 
 
-def designed_rate(name: str, N: int, seed: int = 0) -> float:
-    """Robot-steps/s of :func:`mininav.simulate_batch` (controller designed for dt = 0.1, per-row control)."""
+def designed_rate(name: str, N: int, seed: int = 0, filtered: bool = False) -> float:
+    """Robot-steps/s of :func:`mininav.simulate_batch` (the controller designed for dt = 0.1)."""
     from ...sim.batch import simulate_batch
 
     sc = scenarios.paper(name)
-    ctrl = PathFollowingController(sc.system, sc.path, sc.obstacles, solver=None, dt=0.1)
+    kw = (
+        {"solver": "closed-form", "nominal": _nominal(name, sc.path.endpoint), "nominal_batched": True}
+        if filtered
+        else {"solver": None}
+    )
+    ctrl = PathFollowingController(sc.system, sc.path, sc.obstacles, dt=0.1, **kw)
     X0 = _starts(sc, N, np.random.default_rng(seed))
     bt = simulate_batch(ctrl, X0, 2.0, 0.1, record="summary")
     return N * bt.steps / bt.wall_time
@@ -153,11 +159,12 @@ def run(sizes=SIZES, seed: int = 0, designed: bool = True) -> list[dict]:
                     }
                 )
     if designed:
-        for name, N in (("double_integrator", 1000), ("extended_unicycle", 100)):
-            rate = designed_rate(name, N, seed)
-            nan = float("nan")
-            rows.append({"system": name, "mode": "simulate_batch dt=0.1", "N": N, "rate": rate, "floor": nan,
-                         "ratio": nan})  # fmt: skip
+        for name, N in (("double_integrator", 1000), ("double_integrator", 4000), ("extended_unicycle", 100)):
+            for filtered in (False, True):
+                rate = designed_rate(name, N, seed, filtered)
+                mode = f"simulate_batch dt=0.1{' filt' if filtered else ''}"
+                nan = float("nan")
+                rows.append({"system": name, "mode": mode, "N": N, "rate": rate, "floor": nan, "ratio": nan})
     return rows
 
 
