@@ -177,17 +177,35 @@ def _fixed_pair():
     return cert, float(FIXED_PAIR["c"])
 
 
-def _tuned_pair(scene: MotionScene, quick: bool):
-    """``(certificate, c, how)``: :func:`mininav.tune` on the scene, or the fixed pair."""
+def _tuned_pairs(scene: MotionScene, quick: bool) -> tuple[dict, str]:
+    """``({"explicit": kw, "filtered": kw}, how)``: each mode's tuned controller options.
+
+    ``kw`` holds ``certificate`` and ``c`` (and ``sigma`` for the filtered mode when
+    :func:`mininav.tune` chose it); from :func:`mininav.tune` on the scene (with the same PD as the
+    filtered rows, its default), or the fixed pair (:data:`FIXED_PAIR`) for both modes.
+    """
     import mininav
 
     tune = getattr(mininav, "tune", None)
     if quick or tune is None:
         cert, c = _fixed_pair()
-        return cert, c, "fixed pair" + ("" if quick else " (mn.tune absent)")
+        how = "fixed pair" + ("" if quick else " (mn.tune absent)")
+        return {m: dict(certificate=cert, c=c) for m in ("explicit", "filtered")}, how
     box = (-BOX * np.ones(2), BOX * np.ones(2))
-    tn = tune(DoubleIntegrator(), scene.path, scene.obstacles, x0=scene.x0, bounds=box)
-    return tn.certificate, float(tn.c), "mn.tune"
+    tn = tune(
+        DoubleIntegrator(), scene.path, scene.obstacles, x0=scene.x0, bounds=box, dt=DT, goal_tol=GOAL_TOL
+    )
+    out = {}
+    for mode in ("explicit", "filtered"):
+        pair = tn.modes.get(mode)
+        if pair is None:  # no feasible candidate: the fastest mode's pair stands in, and the report says so
+            pair = tn.modes[tn.mode]
+        kw: dict[str, Any] = dict(certificate=pair.certificate, c=float(pair.c))
+        if mode == "filtered" and pair.sigma is not None:
+            kw["sigma"] = float(pair.sigma)
+        out[mode] = kw
+    missing = [m for m in ("explicit", "filtered") if m not in tn.modes]
+    return out, "mn.tune" + (f" (no feasible {', '.join(missing)}: {tn.mode}'s pair)" if missing else "")
 
 
 def motion_metrics(traj, obstacles) -> dict:
@@ -216,12 +234,14 @@ def _run_baseline(scene: MotionScene, box: float) -> dict:
     return row
 
 
-def _run_mininav(scene: MotionScene, nominal: str | None, cert, c: float | None) -> dict:
-    """``nominal``: None (the explicit law), or ``"pd"`` / ``"path"`` (:class:`PathNominal`) filtered."""
+def _run_mininav(scene: MotionScene, nominal: str | None, pair: dict) -> dict:
+    """``nominal``: None (the explicit law), or ``"pd"`` / ``"path"`` (:class:`PathNominal`) filtered.
+
+    ``pair``: ``certificate`` and optionally ``c`` and ``sigma`` (absent: the controller's defaults).
+    """
     box = (-BOX * np.ones(2), BOX * np.ones(2))
-    kw: dict[str, Any] = dict(certificate=cert, bounds=box, dt=DT)
-    if c is not None:
-        kw["c"] = c
+    kw: dict[str, Any] = dict(pair, bounds=box, dt=DT)
+    cert = pair["certificate"]
     if nominal == "pd":
         kw.update(solver="osqp", nominal=scenarios.pd_to_goal(scene.path.endpoint))
     elif nominal == "path":
@@ -254,16 +274,22 @@ def run_motion(quick: bool = False, progress: bool = True, n_random: int | None 
             ("cbf-qp", f"box {PEER_BOX:g}", lambda s=scene: _run_baseline(s, PEER_BOX)),
         ]
         t0 = time.perf_counter()
-        cert, c, how = _tuned_pair(scene, quick)
+        tuned, how = _tuned_pairs(scene, quick)
         tuning[scene.name] = dict(
-            how=how, c=c, seconds=time.perf_counter() - t0, P=np.asarray(cert.P).tolist()
+            how=how,
+            seconds=time.perf_counter() - t0,
+            **{
+                mode: dict(c=kw["c"], sigma=kw.get("sigma"), P=np.asarray(kw["certificate"].P).tolist())
+                for mode, kw in tuned.items()
+            },
         )
-        for nominal, label in ((None, "explicit"), ("pd", "filtered PD")):
-            cases.append(
-                (label, "default", lambda s=scene, f=nominal: _run_mininav(s, f, s.certificate, None))
-            )
-            cases.append((label, "tuned", lambda s=scene, f=nominal, k=cert, g=c: _run_mininav(s, f, k, g)))
-        cases.append(("filtered path", "tuned", lambda s=scene, k=cert, g=c: _run_mininav(s, "path", k, g)))
+        default = dict(certificate=scene.certificate)
+        for nominal, label, mode in ((None, "explicit", "explicit"), ("pd", "filtered PD", "filtered")):
+            cases.append((label, "default", lambda s=scene, f=nominal, d=default: _run_mininav(s, f, d)))
+            cases.append((label, "tuned", lambda s=scene, f=nominal, k=tuned[mode]: _run_mininav(s, f, k)))
+        cases.append(
+            ("filtered path", "tuned", lambda s=scene, k=tuned["filtered"]: _run_mininav(s, "path", k))
+        )
         for method, pair, fn in cases:
             t0 = time.perf_counter()
             row = dict(scene=scene.name, method=method, pair=pair, **fn())
@@ -377,7 +403,11 @@ def format_motion(report: dict) -> str:
         f"baseline (box 5) arrives: baseline {_f(s['median_t_goal_baseline'], '.2f')} s, "
         f"best tuned mininav {_f(s['median_t_goal_best_tuned'], '.2f')} s",
         f"baseline deadlocks: {s['baseline_deadlocks']} of {s['baseline_runs']} scenes",
-        "tuned pairs: " + "; ".join(f"{k}: {v['how']}, c = {v['c']:g}" for k, v in report["tuning"].items()),
+        "tuned pairs: "
+        + "; ".join(
+            f"{k}: {v['how']}, c = {v['explicit']['c']:g} (explicit), {v['filtered']['c']:g} (filtered)"
+            for k, v in report["tuning"].items()
+        ),
         f"wall time: {report['wall_time']:.1f} s",
     ]
     return "\n".join(out)
