@@ -43,7 +43,7 @@ class PathNominal:
     certificate : Certificate, optional
         Whose explicit law to aim; None: the system's default certified pair.
     lookahead : float
-        ``L`` [output units, m], > 0 (default 0.5).  Larger: faster along straight stretches,
+        ``L`` [output units, m], > 0 (default 1.0).  Larger: faster along straight stretches,
         wider cuts at the corners.
     bounds : (lb, ub), optional
         Actuator limits: each a number or an array of length m.  The output is saturated to the
@@ -55,7 +55,7 @@ class PathNominal:
         A bad argument; the message names it.
     """
 
-    def __init__(self, system, path, certificate=None, *, lookahead: float = 0.5, bounds=None) -> None:
+    def __init__(self, system, path, certificate=None, *, lookahead: float = 1.0, bounds=None) -> None:
         if not hasattr(system, "lie_derivatives") or not hasattr(system, "h_batch"):
             raise InvalidArgumentError(
                 f"system must be a mininav.ControlAffineSystem, got {type(system).__name__}"
