@@ -71,6 +71,7 @@ __all__ = [
     "summarize",
     "run_motion",
     "format_motion",
+    "format_scenes",
     "main",
 ]
 
@@ -372,6 +373,32 @@ def _f(v, fmt):
     return "-" if v is None else ("nan" if isinstance(v, float) and math.isnan(v) else format(v, fmt))
 
 
+def _cell(r: dict) -> str:
+    if r["reached"]:
+        return f"{r['t_goal']:.2f}"
+    return "deadlock" if r["deadlock"] else "not reached"
+
+
+def format_scenes(report: dict) -> str:
+    """One line per scene: each method's time to the goal [s] (or deadlock / not reached), and the goal.
+
+    ``no later``: the faster of the tuned explicit law and the tuned filtered PD arrives no later than
+    the baseline at ``|u_i| <= 5`` (and at ``|u_i| <= 50``).
+    """
+    cols = [(m, p) for m, p in dict.fromkeys((r["method"], r["pair"]) for r in report["rows"])]
+    head = " | ".join(f"{m}, {p}" for m, p in cols)
+    out = [f"| scene | {head} | no later (box 5 / 50) |", "|---" * (len(cols) + 2) + "|"]
+    per = {p["scene"]: p for p in report["summary"]["per_scene"]}
+    for scene in per:
+        cells = " | ".join(_cell(_pick(report["rows"], scene, m, p)) for m, p in cols)
+        g = per[scene]
+        out.append(
+            f"| {scene} | {cells} | {'yes' if g['no_later'] else 'no'} / "
+            f"{'yes' if g['no_later_than_peer'] else 'no'} |"
+        )
+    return "\n".join(out)
+
+
 def format_motion(report: dict) -> str:
     """The report as a markdown table and the summary lines."""
     out = [
@@ -386,17 +413,7 @@ def format_motion(report: dict) -> str:
             f"{_f(r['min_clearance'], '.3f')} | {_f(r['max_u'], '.2f')} | {tube} |"
         )
     s = report["summary"]
-    out += [
-        "",
-        "| scene | best tuned mininav [s] | cbf-qp box 5 [s] | no later | cbf-qp box 50 [s] | no later |",
-        "|---|---|---|---|---|---|",
-    ]
-    for p in s["per_scene"]:
-        out.append(
-            f"| {p['scene']} | {_f(p['best_tuned'], '.2f')} | {_f(p['baseline'], '.2f')} | "
-            f"{'yes' if p['no_later'] else 'no'} | {_f(p['peer'], '.2f')} | "
-            f"{'yes' if p['no_later_than_peer'] else 'no'} |"
-        )
+    out += ["", format_scenes(report)]
     out += [
         "",
         f"median time to goal over the {s['random_scenes_baseline_arrives']} random scenes where the "
