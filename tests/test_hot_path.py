@@ -1,0 +1,45 @@
+"""The hot path's scalar shortcuts give the numbers of the array expressions they replace, bit for bit.
+
+Each shortcut (Python floats on the planar case, inline checks) is held to
+the plain numpy expression on many random inputs, signs of zero and
+non-finite entries included, and the slow path it defers to is exercised.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mininav.scenarios import pd_to_goal
+
+
+def _identical(a, b):
+    a, b = np.asarray(a), np.asarray(b)
+    return (
+        a.dtype == b.dtype
+        and a.shape == b.shape
+        and np.array_equal(a, b, equal_nan=True)
+        and np.array_equal(np.signbit(a), np.signbit(b))
+    )
+
+
+@pytest.mark.parametrize("kp, kd", [(4.0, 4.0), (3, 2), (np.float64(1.7), 0.3)])
+def test_planar_pd_to_goal_equals_its_array_expression(kp, kd):
+    rng = np.random.default_rng(1)
+    goal = np.array([5.0, 1.0])
+    nu = pd_to_goal(goal, kp, kd)
+    states = [rng.standard_normal(4) * 10 ** rng.uniform(-8, 3) for _ in range(3000)]
+    states += [np.array([5.0, 1.0, 0.0, -0.0]), np.array([np.nan, 1.0, np.inf, -np.inf])]
+    for x in states:
+        assert _identical(nu(0.0, x), -kp * (x[:2] - goal) - kd * x[2:])
+
+
+def test_pd_to_goal_takes_other_inputs_through_the_array_expression():
+    goal = np.array([5.0, 1.0])
+    nu = pd_to_goal(goal)
+    for x in ([1.0, 2.0, 3.0, 4.0], np.arange(4), np.arange(4, dtype=np.float32)):
+        xa = np.asarray(x)
+        assert _identical(nu(0.0, xa), -4.0 * (xa[:2] - goal) - 4.0 * xa[2:])
+    assert _identical(pd_to_goal([1.0, 2.0, 3.0])(0.0, np.ones(6)), -4.0 * (np.ones(3) - [1, 2, 3]) - 4.0)
+    gains = np.array([1.0, 2.0])  # per-axis gains: the array expression
+    assert _identical(pd_to_goal(goal, gains, 1.0)(0.0, np.ones(4)), -gains * (1.0 - goal) - 1.0)
