@@ -89,6 +89,22 @@ def test_batched_form_equals_the_per_state_form(name, bounds):
         assert np.abs(U).max() > 3.0  # the box of the other case does bite
 
 
+@pytest.mark.parametrize("scene_name", ["double_integrator", "extended_unicycle"])
+def test_serves_step_batch_as_a_batched_nominal(scene_name):
+    scene = mn.scenarios.paper(scene_name)
+    nominal = mn.PathNominal(scene.system, scene.path)
+    ctrl = scene.controller(solver="closed-form", nominal=nominal, nominal_batched=True)
+    rng = np.random.default_rng(2)
+    X = np.array(scene.x0) + 0.05 * rng.normal(size=(16, scene.system.n))
+    Tau = rng.uniform(0.0, 1.0, size=16)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", mn.MininavWarning)  # no per-row loop warning: it is batched
+        U, _, info = ctrl.step_batch(0.0, X, Tau)
+    np.testing.assert_allclose(info.nominal, nominal(0.0, X), rtol=0, atol=1e-12)
+    rows = np.array([ctrl.step(0.0, x, tau)[0] for x, tau in zip(X, Tau, strict=True)])
+    np.testing.assert_allclose(U, rows, rtol=1e-9, atol=1e-9)
+
+
 def test_aims_at_the_carrot_with_the_certificates_law():
     system = mn.DoubleIntegrator()
     cert = system.default_certificate()
