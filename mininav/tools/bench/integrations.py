@@ -18,7 +18,8 @@ interleaved block by block:
   continuous shield and the discrete one (``ctrl.dt`` set); and one
   right-hand side of ``closed`` against ``ctrl.control``.
 
-Times are medians over blocks of calls [us per step]; no test asserts them.
+Times are medians over blocks of 50 calls [us per step], and ``ratio`` is the
+integration's time over the reference's in the same run; no test asserts them.
 """
 
 from __future__ import annotations
@@ -324,7 +325,7 @@ def _user_loop(ct, sc, shield, goal, dt):
     return ct.interconnect([plant, nominal, shield], inplist=[], outlist=xs)
 
 
-def run(calls: int = 200, blocks: int = 9, sizes=(8, 64)) -> list[dict]:
+def run(calls: int = 50, blocks: int = 61, sizes=(8, 64)) -> list[dict]:
     """The rows of the table (times in us per step; per sub-environment / row for N > 1)."""
     sc, x, nu = _scene()
     rows = []
@@ -342,14 +343,15 @@ def run(calls: int = 200, blocks: int = 9, sizes=(8, 64)) -> list[dict]:
 def format_rows(rows: list[dict]) -> str:
     """The table: the integration's time, the reference's, the environment's, the overhead."""
     out = [
-        f"{'integration':<36} {'N':>4} {'us/step':>9} {'reference':<34} {'us/step':>9} "
-        f"{'env us':>7} {'overhead us':>11} {'runs':>4}  status"
+        f"{'integration':<46} {'N':>4} {'us/step':>9} {'reference':<34} {'us/step':>9} "
+        f"{'env us':>7} {'overhead us':>11} {'ratio':>6} {'runs':>4}  status"
     ]
     for r in rows:
         out.append(
-            f"{r['integration']:<36} {r['N']:>4d} {r['integration_us']:>9.1f} {r['reference']:<34} "
+            f"{r['integration']:<46} {r['N']:>4d} {r['integration_us']:>9.1f} {r['reference']:<34} "
             f"{r['reference_us']:>9.1f} {r['env_us']:>7.1f} {r['overhead_us']:>11.1f} "
-            f"{r.get('controller_runs', 1):>4d}  {r['status']}"
+            f"{r['integration_us'] / r['reference_us']:>6.2f} {r.get('controller_runs', 1):>4d}  "
+            f"{r['status']}"
         )
     return "\n".join(out)
 
@@ -357,7 +359,7 @@ def format_rows(rows: list[dict]) -> str:
 def main(args) -> int:
     """``mininav bench --integrations`` (``--quick``: fewer blocks; ``--json PATH``: the rows)."""
     quick = bool(getattr(args, "quick", False))
-    rows = run(calls=100 if quick else 200, blocks=5 if quick else 15)
+    rows = run(calls=50, blocks=9 if quick else 61)
     print(format_rows(rows))
     path = getattr(args, "json", None)
     if path:
