@@ -43,3 +43,27 @@ def test_pd_to_goal_takes_other_inputs_through_the_array_expression():
     assert _identical(pd_to_goal([1.0, 2.0, 3.0])(0.0, np.ones(6)), -4.0 * (np.ones(3) - [1, 2, 3]) - 4.0)
     gains = np.array([1.0, 2.0])  # per-axis gains: the array expression
     assert _identical(pd_to_goal(goal, gains, 1.0)(0.0, np.ones(4)), -gains * (1.0 - goal) - 1.0)
+
+
+@pytest.mark.parametrize("solver", ["closed-form", "osqp"])
+def test_the_filters_unrolled_planar_sums_equal_the_generic_ones(solver, double_integrator):
+    import mininav as mn
+
+    rng = np.random.default_rng(5)
+    unrolled = mn.MinimallyInvasiveFilter(double_integrator, solver=solver)
+    generic = mn.MinimallyInvasiveFilter(double_integrator, solver=solver)
+    assert unrolled._two
+    generic._two = False  # the sum(map(mul, ...)) path of any m
+    cert = double_integrator.default_certificate()
+    statuses = set()
+    for k in range(400):
+        x, ze = rng.uniform(-3, 3, 4), rng.uniform(-3, 3, 2)
+        nu = 10.0 * rng.standard_normal(2) if k % 7 else np.array([0.0, -0.0])
+        V, grad, u_ze = cert.evaluate(x, ze)
+        relax = 0.0 if k % 3 else 0.1
+        a = unrolled.filter_prepared(x, nu, V, grad, u_ze, relax)
+        b = generic.filter_prepared(x, nu, V, grad, u_ze, relax)
+        assert _identical(a.u, b.u)
+        assert a[1:6] == b[1:6] and a[7:] == b[7:]  # all but the solve time
+        statuses.add(a.status)
+    assert {"unchanged", "modified"} <= statuses

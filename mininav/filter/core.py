@@ -242,6 +242,7 @@ class MinimallyInvasiveFilter:
         # (a subclass that overrides solve(), e.g. to inject faults, is called as any backend; with
         # bounds the closed form's active-set enumeration is called as a backend, checks included).
         self._closed = type(self.backend).solve is ClosedFormBackend.solve and self._k == m and lb is None
+        self._two = m == 2
 
     # ------------------------------------------------------------------ rows
     def constraint(self, x, ze):
@@ -388,6 +389,12 @@ class MinimallyInvasiveFilter:
         Lf = float(Lf)  # a numpy scalar would make every operation below slower (and warn)
         lg = Lg.tolist()
         nl = nu.tolist()
+        # m = 2 (the shipped systems): the sums of products below written out, with the additions of
+        # sum(map(mul, a, b)) in its order, ((0.0 + a0 b0) + a1 b1): the same numbers, bit for bit.
+        two = self._two
+        if two:
+            lg0, lg1 = lg[0], lg[1]
+            nl0, nl1 = nl
         nnorm = _hypot(*nl)
         if not nnorm <= NU_OVERFLOW and not nnorm <= NU_OVERFLOW * max(1.0, _hypot(*u_ze.tolist())):
             out = self._fallback("nominal_nonfinite", u_ze)  # NaN, inf or overflowing: like NaN
@@ -395,7 +402,9 @@ class MinimallyInvasiveFilter:
                 out = out._replace(reason=f"{out.reason}: |nu| = {nnorm:.3g} > 1e15 max(1, |u_ze(x)|)")
             return out
         if self._alpha_fn is None:
-            alpha = decay_sigma(self.sigma, Lf, sum(map(_mul, lg, u_ze.tolist())))
+            uz = u_ze.tolist()
+            lg_uze = 0.0 + lg0 * uz[0] + lg1 * uz[1] if two else sum(map(_mul, lg, uz))
+            alpha = decay_sigma(self.sigma, Lf, lg_uze)
         else:
             try:
                 alpha = float(self._alpha_fn(V))
@@ -411,7 +420,7 @@ class MinimallyInvasiveFilter:
         bh = b * inv_na  # the normalized row is a'u <= bh with a = L_gV / |L_gV|
         if not (inv_na < _INF and _isfinite(bh)):  # |L_g V| so small that the row overflows
             return self._degenerate(nl, b, scale, u_ze)
-        viol = (sum(map(_mul, lg, nl)) - b) * inv_na
+        viol = ((0.0 + lg0 * nl0 + lg1 * nl1 if two else sum(map(_mul, lg, nl))) - b) * inv_na
         lbl, ubl = self._lbl, self._ubl
         if viol <= 0.0 and (lbl is None or self._in_box(nl)):
             return _new(FilterOutcome, (nu.copy(), "unchanged", False, False, None, None, 0.0, 0.0, viol, 0))
@@ -419,7 +428,9 @@ class MinimallyInvasiveFilter:
         it: int | None
         if self._closed:  # the exact projection, inline (no bounds, no slack by construction)
             c = viol * inv_na
-            if c < _INF:
+            if c < _INF and two:
+                ul = [nl0 - c * lg0, nl1 - c * lg1]
+            elif c < _INF:
                 ul = [v - c * w for v, w in zip(nl, lg, strict=False)]
             else:  # |L_g V| near the smallest float: project along the unit normal instead
                 ul = [v - viol * (w * inv_na) for v, w in zip(nl, lg, strict=False)]
@@ -473,7 +484,7 @@ class MinimallyInvasiveFilter:
             except (TypeError, ValueError):
                 return self._fallback("misshapen", u_ze, dt, _NAN, it, y=y, k=self._k)
         # A NaN anywhere in u or the slack makes the residual NaN; an infinity makes |u| infinite.
-        residual = (sum(map(_mul, lg, ul)) - b) * inv_na - slack
+        residual = ((0.0 + lg0 * ul[0] + lg1 * ul[1] if two else sum(map(_mul, lg, ul))) - b) * inv_na - slack
         unorm = _hypot(*ul)
         tol = tolerance(self.rtol, scale, inv_na, unorm, bh, nnorm)
         if not (_isfinite(residual) and _isfinite(unorm)):
