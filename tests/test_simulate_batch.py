@@ -53,7 +53,10 @@ def test_simulate_batch_equals_single_sampled_runs(name, t_final, filtered):
         np.testing.assert_allclose(bt.x[i, -1], tr.x[-1], rtol=0, atol=1e-8)
         assert abs(bt.tau_final[i] - tr.tau[-1]) <= 1e-8
         assert bt.summary.fallbacks[i] == tr.fallback_count
-    np.testing.assert_allclose(bt.summary.min_clearance, np.nanmin(bt.clearance, axis=1))
+        # the clearance between samples too, on the single loop's grid (sample_dt = 0.01)
+        assert abs(bt.summary.min_clearance[i] - np.min(tr.clearance)) <= 1e-8
+    assert np.all(bt.summary.min_clearance <= np.nanmin(bt.clearance, axis=1))
+    assert bt.broken == {} and bt.summary.success.all()
 
 
 def test_simulate_batch_records_every_kth_sample_or_only_the_summary():
@@ -115,3 +118,53 @@ def test_no_collisions_in_a_batch_of_1000_random_starts_double_integrator(filter
 @pytest.mark.slow
 def test_no_collisions_in_a_batch_of_1000_random_starts_extended_unicycle():
     _no_collisions("extended_unicycle", 1000, 30.0, filtered=False)
+
+
+def test_simulate_batch_sees_collisions_between_samples():
+    """Three robots cross obstacles between samples (clear at every sample): the batch reports them,
+    as the single loop does (same time, same worst clearance), in one aggregated warning; with
+    sample_dt=None (the samples only) it cannot see them."""
+    sc = mn.scenarios.paper("double_integrator")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mn.CertificateWarning)
+        ctrl = mn.PathFollowingController(
+            sc.system, sc.path, sc.obstacles, solver=None, dt=0.1, bounds=(-1, 1)
+        )
+    X0 = np.tile(np.asarray(sc.x0, float), (6, 1))
+    X0[:3] = [[0.55, 0.0, 10.0, 0.0], [0.55, 0.05, 10.0, 0.0], [0.55, -0.05, 10.0, 0.0]]  # 1 m per sample
+    with pytest.warns(mn.SimulationCheckWarning, match=r"3 of 6 robots broke their promises \(clearance: 3"):
+        bt = mn.simulate_batch(ctrl, X0, 0.6, 0.1)
+    assert np.all(bt.clearance > 0.1)  # clear at every sample
+    assert bt.broken == {"clearance": 3}
+    assert bt.summary.success.tolist() == [False] * 3 + [True] * 3
+    assert np.all(bt.summary.min_clearance[:3] < -0.2) and np.all(np.isnan(bt.summary.collision_time[3:]))
+    with pytest.warns(mn.SimulationCheckWarning):
+        for i in range(6):
+            tr = mn.simulate(ctrl, X0[i], 0.6, dt=0.1)
+            assert [b.promise for b in tr.broken] == (["clearance"] if i < 3 else [])
+            assert abs(bt.summary.min_clearance[i] - np.min(tr.clearance)) <= 1e-9
+            if i < 3:
+                assert abs(bt.summary.collision_time[i] - tr.broken[0].time) <= 1e-9
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", mn.SimulationCheckWarning)
+        blind = mn.simulate_batch(ctrl, X0, 0.6, 0.1, sample_dt=None)
+    assert blind.broken == {} and blind.summary.success.all()
+
+
+def test_simulate_batch_counts_fallbacks_in_one_warning():
+    sc = mn.scenarios.paper("double_integrator")
+    goal = sc.path.endpoint
+
+    def nominal(t, x):  # NaN for every third robot
+        u = -4.0 * (x[..., :2] - goal) - 4.0 * x[..., 2:4]
+        u[::3] = np.nan
+        return u
+
+    ctrl = mn.PathFollowingController(
+        sc.system, sc.path, sc.obstacles, solver="closed-form", nominal=nominal, nominal_batched=True
+    )
+    with pytest.warns(mn.FallbackWarning, match=r"of 3 of 7 robots fell back.*nominal_nonfinite") as rec:
+        bt = mn.simulate_batch(ctrl, _starts(sc, 7, 2), 1.0, 0.1)
+    assert len([w for w in rec if issubclass(w.category, mn.FallbackWarning)]) == 1
+    assert bt.summary.fallbacks.tolist() == [11, 0, 0, 11, 0, 0, 11]
+    assert bt.fallback_reasons == {"nominal_nonfinite": 33}

@@ -11,20 +11,32 @@ integrated robot by robot with the single loop's integrator
 agree.  The controller is the one designed for ``dt``
 (:func:`mininav.sim.loop.designed_for`), with the same guarantee between
 samples as the single loop.
+
+The run is judged as the single loop judges its own (:mod:`mininav.sim.checks`):
+the clearance at the samples *and between them*, on a grid of ``sample_dt``
+(a linear plant's exact discretization at the sub-steps, a nonlinear plant's
+integrator output there), the tube (once ``V <= d`` at a sample, at every
+later sample) and ``tau`` never decreasing.  The robots that broke a promise
+are named in the summary, and one :class:`~mininav.SimulationCheckWarning`
+says how many robots broke which promise; one
+:class:`~mininav.FallbackWarning` counts the steps that fell back, by reason.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+import warnings
+from collections import Counter
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from .._validation import as_float_array, positive
-from ..errors import InvalidArgumentError
+from ..errors import FallbackWarning, InvalidArgumentError, SimulationCheckWarning
 from ..model.systems import LinearSystem
+from .checks import TUBE_RTOL, user_stacklevel
 from .loop import designed_for
 from .sampled import _linear_propagators
 
@@ -38,7 +50,8 @@ class BatchSummary:
     Attributes
     ----------
     min_clearance : ndarray (N,)
-        The smallest signed distance from ``z`` to the obstacles at the samples (negative: collision).
+        The smallest signed distance from ``z`` to the obstacles at the samples and on the
+        ``sample_dt`` grid between them (negative: collision).
     final_error : ndarray (N,)
         ``|z(t_final) - s*|``.
     time_to_goal : ndarray (N,)
@@ -47,7 +60,14 @@ class BatchSummary:
     fallbacks : ndarray (N,) of int
         Controller steps where the explicit law took over.
     success : ndarray (N,) of bool
-        The robot reached ``t_final`` without diverging and never collided at a sample.
+        The robot reached ``t_final`` without diverging and broke no promise.
+    collision_time : ndarray (N,)
+        The first time [s] the clearance was negative (at a sample or between samples); ``nan``: never.
+    tube_exit_time : ndarray (N,)
+        The first sample time at which ``V > d (1 + TUBE_RTOL)`` after ``V <= d`` held at an
+        earlier (or the same) sample; ``nan``: never.
+    tau_decreased : ndarray (N,) of bool
+        ``tau`` decreased from one sample to the next (eq. 19 keeps it monotone).
     """
 
     min_clearance: np.ndarray
@@ -55,6 +75,9 @@ class BatchSummary:
     time_to_goal: np.ndarray
     fallbacks: np.ndarray
     success: np.ndarray
+    collision_time: np.ndarray
+    tube_exit_time: np.ndarray
+    tau_decreased: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -80,6 +103,10 @@ class BatchTrajectory:
         Controller steps taken (samples, ``t_final`` included).
     vectorized : bool
         Every controller step ran as array expressions (see ``step_batch``).
+    fallback_reasons : dict
+        Controller steps that fell back to the explicit law, by reason code (all robots).
+    broken : dict
+        How many robots broke each promise (``"clearance"``, ``"tube"``, ``"tau"``); empty: none.
     """
 
     t: np.ndarray
@@ -96,6 +123,8 @@ class BatchTrajectory:
     wall_time: float
     steps: int
     vectorized: bool
+    fallback_reasons: dict = field(default_factory=dict)
+    broken: dict = field(default_factory=dict)
 
     def __len__(self) -> int:
         return int(self.x_final.shape[0])
@@ -112,6 +141,7 @@ def simulate_batch(
     record: str = "all",
     every: int = 1,
     goal_tol: float = 0.01,
+    sample_dt: float | None = 0.01,
     rtol: float = 1e-10,
     atol: float = 1e-12,
     divergence: float = 1e6,
@@ -139,6 +169,11 @@ def simulate_batch(
         Keep every ``every``-th sample (the last, at ``t_final``, always).
     goal_tol : float
         The distance to ``s*`` that counts as arrived, for ``summary.time_to_goal``.
+    sample_dt : float or None
+        Largest spacing [s] of the clearance check between samples, as in the single loop: each
+        hold is cut into ``ceil(dt / sample_dt)`` steps (a collision can happen mid-hold).  For a
+        linear plant each sub-step is one more matrix product over the batch and one distance
+        query; for a nonlinear one, the integrator's output at those times.  None: the samples only.
     rtol, atol : float
         Tolerances of the between-sample integration of a nonlinear plant (those of the single loop).
     divergence : float
@@ -148,6 +183,14 @@ def simulate_batch(
     Returns
     -------
     BatchTrajectory
+
+    Warns
+    -----
+    SimulationCheckWarning
+        Once, when robots broke a promise: how many robots broke which, and the first of each.
+    FallbackWarning
+        Once, when controller steps fell back to the explicit law: how many, of how many robots,
+        and the top reason codes.
     """
     dt = positive("dt", dt)
     t_final = positive("t_final", t_final)
@@ -172,6 +215,7 @@ def simulate_batch(
     Tau[:] = tau0
     Tau = np.array([ctrl.governor.check(float(v), "tau0") for v in Tau]) if N else Tau
     goal_tol = positive("goal_tol", goal_tol)
+    sub = 1 if sample_dt is None else max(1, int(math.ceil(dt / positive("sample_dt", sample_dt) - 1e-9)))
     n_holds = max(1, int(math.ceil(t_final / dt - 1e-9)))
     keep = [k for k in range(n_holds) if k % every == 0] + [n_holds]
     K = len(keep)
@@ -192,6 +236,16 @@ def simulate_batch(
     min_clear = np.full(N, np.inf)
     t_goal = np.full(N, np.nan)
     n_fb = np.zeros(N, dtype=np.int64)
+    reasons: Counter = Counter()
+    t_hit = np.full(N, np.nan)  # first negative clearance
+    entered = np.zeros(N, dtype=bool)  # V <= d held at a sample
+    t_exit = np.full(N, np.nan)
+    tau_drop = np.zeros(N, dtype=bool)
+    cached = np.full(N, np.nan)  # the clearance at the next sample, when a hold computed it
+    affine_speed = isinstance(system, LinearSystem) and bool(
+        np.allclose(system.C @ system.A @ system.A, 0.0) and np.allclose(system.C @ system.A @ system.B, 0.0)
+    )
+    instant_end = abs(t_final / dt - round(t_final / dt)) <= 1e-9  # t_final is a sampling instant
     alive = np.ones(N, dtype=bool)
     vectorized = True
     linear = isinstance(system, LinearSystem)
@@ -211,9 +265,21 @@ def simulate_batch(
         steps += 1
         vectorized = vectorized and info.vectorized
         n_fb[idx] += info.fallback
+        if info.fallback.any():
+            reasons.update(c for c in info.code[info.fallback] if c is not None)
         Z = system.h_batch(Xa)
-        clear = obstacles.distance(Z) if len(obstacles) else np.full(len(idx), np.inf)
-        min_clear[idx] = np.minimum(min_clear[idx], clear)
+        if not len(obstacles):
+            clear = np.full(len(idx), np.inf)
+        elif k > 0 and not np.isnan(cached[idx]).any():
+            clear = cached[idx]  # computed at the end of the last hold, from the same states
+        else:
+            clear = obstacles.distance(Z)
+        _clearance_seen(idx, clear, tk, min_clear, t_hit)
+        if k < n_holds or instant_end:  # the tube is promised at the sampling instants
+            V, D = info.V, info.d
+            entered[idx] |= V <= D
+            left = entered[idx] & (V - D * (1.0 + TUBE_RTOL) > 0.0) & np.isnan(t_exit[idx])
+            t_exit[idx[left]] = tk
         err = np.linalg.norm(Z - endpoint, axis=1)
         inside = err <= goal_tol
         arrived = np.isnan(t_goal[idx]) & inside
@@ -236,37 +302,78 @@ def simulate_batch(
         if big.any():
             alive[idx[big]] = False
             ok = ~big
-            idx, Xa, U, Td = idx[ok], Xa[ok], U[ok], Td[ok]
+            idx, Xa, U, Td, clear = idx[ok], Xa[ok], U[ok], Td[ok], clear[ok]
+        inner = tk + h_k * np.arange(1, sub) / sub  # the check's times inside the hold
         if linear:
             key = round(h_k, 15)
             if key not in props:
                 props[key] = _linear_propagators(system, h_k)
             Ad, Bd = props[key]
             Xn = Xa @ Ad.T + U @ Bd.T
+            if sub > 1 and len(obstacles):
+                # Only the robots whose clearance could dip below their record inside the hold need
+                # the grid: with |z'| convex in t (z' affine: C A^2 = 0, C A B = 0), the clearance
+                # over the hold is at least (c_k + c_{k+1} - L h) / 2, L the larger end speed.
+                nxt = np.asarray(obstacles.distance(system.h_batch(Xn)), dtype=float)
+                cached[idx] = nxt
+                need = np.ones(len(idx), dtype=bool)
+                if affine_speed:
+                    CA, CB = system.C @ system.A, system.C @ system.B
+                    BUz = U @ CB.T
+                    L = np.maximum(
+                        np.linalg.norm(Xa @ CA.T + BUz, axis=1), np.linalg.norm(Xn @ CA.T + BUz, axis=1)
+                    )
+                    need = 0.5 * (clear + nxt - L * h_k) < min_clear[idx]
+                if need.any():
+                    key_s = round(h_k / sub, 15)
+                    if key_s not in props:
+                        props[key_s] = _linear_propagators(system, h_k / sub)
+                    As, Bs = props[key_s]
+                    sel = idx[need]
+                    Xs, BU = Xa[need], U[need] @ Bs.T
+                    for tj in inner:  # the single loop's rows: x_{j+1} = A_s x_j + B_s u
+                        Xs = Xs @ As.T + BU
+                        _clearance_seen(sel, obstacles.distance(system.h_batch(Xs)), tj, min_clear, t_hit)
         else:
             Xn = np.empty_like(Xa)
+            Zi = np.empty((len(idx), len(inner), system.p))
             for j in range(len(idx)):
                 uj = U[j]
 
                 def plant(t, y, uj=uj):
                     return f(y) + g(y) @ uj
 
-                sol = solve_ivp(plant, (tk, tk + h_k), Xa[j], method="DOP853", rtol=rtol, atol=atol)
-                Xn[j] = sol.y[:, -1] if sol.success else np.nan
+                sol = solve_ivp(
+                    plant, (tk, tk + h_k), Xa[j], method="DOP853", rtol=rtol, atol=atol,
+                    t_eval=np.append(inner, tk + h_k),
+                )  # fmt: skip
+                ok = sol.success and sol.y.shape[1] == len(inner) + 1
+                Xn[j] = sol.y[:, -1] if ok else np.nan
+                Zi[j] = system.h_batch(sol.y[:, :-1].T) if ok else np.nan
+            if len(inner) and len(obstacles):
+                for c in range(len(inner)):
+                    fine = obstacles.distance(Zi[:, c])
+                    _clearance_seen(idx, np.where(np.isnan(fine), np.inf, fine), inner[c], min_clear, t_hit)
         bad = ~np.all(np.isfinite(Xn), axis=1)
         if bad.any():
             alive[idx[bad]] = False
         good = ~bad
         X[idx[good]] = Xn[good]
-        Tau[idx[good]] = np.clip(Tau[idx[good]] + Td[good] * h_k, 0.0, 2.0 * ctrl.path.length)
+        new_tau = np.clip(Tau[idx[good]] + Td[good] * h_k, 0.0, 2.0 * ctrl.path.length)
+        tau_drop[idx[good]] |= new_tau < Tau[idx[good]] - 1e-12 * np.maximum(1.0, np.abs(Tau[idx[good]]))
+        Tau[idx[good]] = new_tau
     final_err = np.linalg.norm(system.h_batch(X) - endpoint, axis=1)
     summary = BatchSummary(
         min_clearance=min_clear,
         final_error=final_err,
         time_to_goal=t_goal,
         fallbacks=n_fb,
-        success=alive & (min_clear > 0.0),
+        success=alive & np.isnan(t_hit) & np.isnan(t_exit) & ~tau_drop,
+        collision_time=t_hit,
+        tube_exit_time=t_exit,
+        tau_decreased=tau_drop,
     )
+    broken = _warn(summary, min_clear, reasons, n_fb, N)
     t = np.array([k * dt if k < n_holds else t_final for k in keep])
     return BatchTrajectory(
         t=t,
@@ -283,4 +390,60 @@ def simulate_batch(
         wall_time=time.perf_counter() - start,
         steps=steps,
         vectorized=vectorized,
+        fallback_reasons=dict(reasons),
+        broken=broken,
     )
+
+
+def _clearance_seen(idx, clear, t, min_clear, t_hit) -> None:
+    """Fold one check of the clearance (rows ``idx`` at time ``t``) into the per-robot records."""
+    min_clear[idx] = np.minimum(min_clear[idx], clear)
+    hit = (clear < 0.0) & np.isnan(t_hit[idx])
+    t_hit[idx[hit]] = t
+
+
+def _warn(summary: BatchSummary, min_clear, reasons: Counter, n_fb, N: int) -> dict:
+    """The aggregated warnings of a batch run; returns ``{promise: robots}``."""
+    parts, broken = [], {}
+    hit = np.flatnonzero(~np.isnan(summary.collision_time))
+    if len(hit):
+        first = hit[np.argmin(summary.collision_time[hit])]
+        broken["clearance"] = len(hit)
+        parts.append(
+            f"clearance: {len(hit)} robot(s) inside an obstacle (first robot {first} at "
+            f"t = {summary.collision_time[first]:.6g} s; worst clearance {float(np.min(min_clear[hit])):.3g})"
+        )
+    out = np.flatnonzero(~np.isnan(summary.tube_exit_time))
+    if len(out):
+        first = out[np.argmin(summary.tube_exit_time[out])]
+        broken["tube"] = len(out)
+        parts.append(
+            f"tube: {len(out)} robot(s) left the safe tube after entering it (first robot {first} at "
+            f"t = {summary.tube_exit_time[first]:.6g} s)"
+        )
+    drop = np.flatnonzero(summary.tau_decreased)
+    if len(drop):
+        broken["tau"] = len(drop)
+        parts.append(
+            f"tau: decreased for {len(drop)} robot(s) (first robot {drop[0]}); eq. (19) keeps it monotone"
+        )
+    if parts:
+        robots = int(np.count_nonzero(~np.isnan(summary.collision_time) | ~np.isnan(summary.tube_exit_time)
+                                      | summary.tau_decreased))  # fmt: skip
+        warnings.warn(
+            f"simulate_batch: {robots} of {N} robots broke their promises ({'; '.join(parts)}); "
+            "summary.collision_time, tube_exit_time and tau_decreased name them",
+            SimulationCheckWarning,
+            user_stacklevel(),
+        )
+    total = sum(reasons.values())
+    if total:
+        top = ", ".join(f"{code} ({n})" for code, n in reasons.most_common(3))
+        warnings.warn(
+            f"simulate_batch: {total} control step(s) of {int(np.count_nonzero(n_fb))} of {N} robots fell "
+            f"back to the explicit law; top reasons: {top}. BatchTrajectory.fallback_reasons counts them "
+            "all, summary.fallbacks per robot",
+            FallbackWarning,
+            user_stacklevel(),
+        )
+    return broken
