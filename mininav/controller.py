@@ -352,8 +352,7 @@ class PathFollowingController:
                 raise
             return u_ze, "nominal_raised", reason_text("nominal_raised", exc=f"{type(exc).__name__}: {exc}")
         if type(raw) is np.ndarray and raw.dtype is _F64 and raw.shape == self._shape_u:
-            rl = raw.tolist()
-            if all(map(math.isfinite, rl)) and self._small(rl, u_ze):
+            if math.hypot(*raw.tolist()) <= _NU_OVERFLOW:  # finite and small (NaN and inf fail it)
                 return raw, None, None
             nu = raw
         else:

@@ -81,7 +81,7 @@ class Path:
 
     def __call__(self, t):
         """``s(t)``: the point at arc length ``t`` (clamped: ``s(t) = s*`` for ``t >= T``)."""
-        if isinstance(t, (float, int)) and not isinstance(t, bool):
+        if type(t) is float or (isinstance(t, (float, int)) and not isinstance(t, bool)):
             if t >= self.length:
                 return self.endpoint.copy()
             if t <= 0.0:
