@@ -120,6 +120,9 @@ def test_targets_cover_the_issue():
         "filter_batch",
         "exact d, double_integrator",
         "exact d, extended_unicycle",
+        "ctrl.step / raw OSQP, osqp",
+        "ctrl.step / raw OSQP, closed-form",
+        "MinimallyInvasiveFilter.solve / raw OSQP, closed-form",
     ):
         assert key in labels
     for t in report["targets"]:

@@ -109,7 +109,25 @@ def _targets(results: list[dict], extra: dict) -> list[dict]:
         return None if r is None or r.get(key) is None else r[key]["median_us"]
 
     di = "double_integrator"
+    raw_osqp = med(case(di, "osqp"), "raw")
+
+    def to_raw(value):  # a latency as a multiple of the bare native OSQP call on the same stream
+        return None if value is None or not raw_osqp else value / raw_osqp
+
     rows = [
+        ("ctrl.step / raw OSQP, osqp (paper DI)", to_raw(med(case(di, "osqp"), "step")), 1.4, "<="),
+        (
+            "ctrl.step / raw OSQP, closed-form (paper DI)",
+            to_raw(med(case(di, "closed-form"), "step")),
+            0.5,
+            "<=",
+        ),
+        (
+            "MinimallyInvasiveFilter.solve / raw OSQP, closed-form (paper DI)",
+            to_raw(med(case(di, "closed-form"), "solve_public")),
+            0.35,
+            "<=",
+        ),
         (
             "controller step solving a QP, closed-form (paper DI) [us]",
             med(case(di, "closed-form"), "step"),

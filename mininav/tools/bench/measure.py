@@ -85,7 +85,9 @@ def bench_case(case, *, qps: int, reps: int, stream_t: dict, sim_t: dict, sim_sc
 
     Returns plain summaries (``solve``, ``raw``, ``step`` - over the samples
     whose QP reaches the solver - and ``step_all``: latency stats in
-    [us]; ``ratio``; ``max_violation``; ``max_deviation``; ``failures``;
+    [us]; with the closed form also ``solve_public``, the public
+    :meth:`~mininav.MinimallyInvasiveFilter.solve` on those samples;
+    ``ratio``; ``max_violation``; ``max_deviation``; ``failures``;
     ``fallbacks``; ``sim``) and the latency samples [s] under ``samples``.
     """
     stream = record_stream(case.scene, case.system, stream_t[case.system], qps)
@@ -102,6 +104,15 @@ def bench_case(case, *, qps: int, reps: int, stream_t: dict, sim_t: dict, sim_sc
     out_samples["step_all"] = step_t.tolist()
     if case.backend is not None:
         out.update(_filter_measures(ctrl, stream, reps, out_samples))
+    if case.backend == "closed-form":  # the public MinimallyInvasiveFilter.solve(x, ze, nu), as users call it
+        calls = [
+            (x, ctrl.path(tau), args[1])
+            for _, x, tau, args, _, st in stream
+            if st not in ("unchanged", "vacuous")
+        ]
+        public = time_calls(ctrl.filter.solve, calls, reps)
+        out["solve_public"] = stats(public)
+        out_samples["solve_public"] = public.tolist()
     if case.scene in sim_scenes:
         out["sim"] = _simulate(case, sim_t[case.system])
     out["samples"] = out_samples
