@@ -67,3 +67,24 @@ def test_the_filters_unrolled_planar_sums_equal_the_generic_ones(solver, double_
         assert a[1:6] == b[1:6] and a[7:] == b[7:]  # all but the solve time
         statuses.add(a.status)
     assert {"unchanged", "modified"} <= statuses
+
+
+@pytest.mark.parametrize("n", [8, 13, 32])
+def test_the_bucket_grid_of_a_few_circles_gives_the_loops_distance(n):
+    from mininav.geometry import Circles
+    from mininav.scenarios import paper_obstacles
+
+    rng = np.random.default_rng(n)
+    obs = paper_obstacles() if n == 13 else Circles(rng.uniform(-3, 3, (n, 2)), rng.uniform(0.05, 0.6, n))
+    assert obs._buckets is not None and obs._small is not None
+    loop = Circles(obs.centers, obs.radii)
+    loop._buckets = None  # the plain loop over every circle
+    lo, hi = obs.centers.min(axis=0) - 3.0, obs.centers.max(axis=0) + 3.0  # inside and outside the grid
+    points = rng.uniform(lo, hi, (20000, 2))
+    inside = 0
+    for z in points:
+        d = obs.distance(z)
+        assert d == loop.distance(z)
+        inside += d < 0.0
+    assert inside > 0
+    assert np.array_equal(obs.distance(points), loop.distance(points))  # the vectorized query as before

@@ -51,8 +51,10 @@ class Circles(Obstacles):
             if self.dim == 2 and 0 < len(self.radii) <= 32
             else None
         )
-        # Many planar circles: a bucket grid, each bucket with the circles that can be nearest in it.
-        self._buckets = self._build_buckets() if self.dim == 2 and len(self.radii) > 32 else None
+        # From 8 planar circles on: a bucket grid, each bucket with the circles that can be nearest in
+        # it (the paper's 13 circles: 2.5 per bucket, 0.7 us a query instead of 1.2 us; outside the
+        # grid the loop above answers, with the same arithmetic).
+        self._buckets = self._build_buckets() if self.dim == 2 and len(self.radii) >= 8 else None
 
     def _build_buckets(self):
         """Per bucket of a uniform grid over the discs (grown by two buckets), the discs whose signed
@@ -91,16 +93,6 @@ class Circles(Obstacles):
         ``z`` of shape ``(p,)`` gives a float; shape ``(N, p)`` gives ``(N,)``.
         With no circles the distance is ``inf``.
         """
-        if self._small is not None and type(z) is np.ndarray and z.shape == (2,):
-            z0, z1 = z.tolist()
-            best = math.inf
-            hypot = math.hypot
-            for cx, cy, r in self._small:
-                v = hypot(cx - z0, cy - z1) - r
-                if v < best:
-                    best = v
-            if best < math.inf:  # else z is not finite: the checks below say so
-                return best
         if self._buckets is not None and type(z) is np.ndarray and z.shape == (2,):
             z0, z1 = z.tolist()
             x0, y0, size, nx, ny = self._grid
@@ -116,6 +108,16 @@ class Circles(Obstacles):
                             if v < best:
                                 best = v
                         return best
+        if self._small is not None and type(z) is np.ndarray and z.shape == (2,):
+            z0, z1 = z.tolist()
+            best = math.inf
+            hypot = math.hypot
+            for cx, cy, r in self._small:
+                v = hypot(cx - z0, cy - z1) - r
+                if v < best:
+                    best = v
+            if best < math.inf:  # else z is not finite: the checks below say so
+                return best
         z = np.asarray(z, dtype=float)
         if z.shape[-1] != self.dim:
             raise InvalidArgumentError(f"z must have {self.dim} coordinates per point, got shape {z.shape}")
