@@ -22,8 +22,12 @@ def _starts(sc, N, seed, spread=0.05):
 def _ctrl(name, filtered):
     sc = mn.scenarios.paper(name)
     goal = sc.path.endpoint
+    # The scene's own pair (the paper's): under the DI's tuned default weights the sampled loop
+    # amplifies a 1e-15 change of x0 to ~5e-2 by t = 8 s (its discrete governor rides the accept
+    # test), so no two computations that differ by rounding agree to 1e-8 there.
+    cert = sc.certificate
     if not filtered:
-        return sc, mn.PathFollowingController(sc.system, sc.path, sc.obstacles, solver=None)
+        return sc, mn.PathFollowingController(sc.system, sc.path, sc.obstacles, cert, solver=None)
     if name == "double_integrator":
 
         def nominal(t, x):
@@ -34,7 +38,7 @@ def _ctrl(name, filtered):
             return np.stack([0.5 - x[..., 3], -x[..., 4]], axis=-1)
 
     ctrl = mn.PathFollowingController(
-        sc.system, sc.path, sc.obstacles, solver="closed-form", nominal=nominal, nominal_batched=True
+        sc.system, sc.path, sc.obstacles, cert, solver="closed-form", nominal=nominal, nominal_batched=True
     )
     return sc, ctrl
 
@@ -168,3 +172,33 @@ def test_simulate_batch_counts_fallbacks_in_one_warning():
     assert len([w for w in rec if issubclass(w.category, mn.FallbackWarning)]) == 1
     assert bt.summary.fallbacks.tolist() == [11, 0, 0, 11, 0, 0, 11]
     assert bt.fallback_reasons == {"nominal_nonfinite": 33}
+
+
+def test_simulate_batch_several_scenes():
+    """One controller per robot (three scenes, interleaved): each scene's robots run as one batch and
+    land in their rows, equal to that scene's own batch bit for bit; warnings are aggregated once."""
+    scenes = [mn.scenarios.paper("double_integrator")] + [mn.scenarios.random_scene(s) for s in (1, 2)]
+    ctrls = [
+        mn.PathFollowingController(sc.system, sc.path, sc.obstacles, sc.certificate, solver=None, dt=0.1)
+        for sc in scenes
+    ]
+    which = np.array([0, 1, 2, 2, 1, 0, 0, 2])
+    X0 = np.array([np.asarray(scenes[j].x0, float) for j in which])
+    X0[:, :2] += np.random.default_rng(3).normal(0.0, 0.02, (len(which), 2))
+    bt = mn.simulate_batch([ctrls[j] for j in which], X0, 2.0, 0.1)
+    assert bt.x.shape == (8, 21, 4) and bt.vectorized
+    for j, ctrl in enumerate(ctrls):
+        rows = np.flatnonzero(which == j)
+        alone = mn.simulate_batch(ctrl, X0[rows], 2.0, 0.1)
+        np.testing.assert_array_equal(bt.x[rows], alone.x)
+        np.testing.assert_array_equal(bt.summary.min_clearance[rows], alone.summary.min_clearance)
+        np.testing.assert_array_equal(bt.tau_final[rows], alone.tau_final)
+    assert bt.summary.success.all()
+    # a collision in one scene: one warning for the whole batch, naming the robot's row
+    X0[6] = [0.55, 0.0, 10.0, 0.0]  # scene 0, crosses circles between samples
+    with pytest.warns(mn.SimulationCheckWarning, match=r"1 of 8 robots .*first robot 6") as rec:
+        bad = mn.simulate_batch([ctrls[j] for j in which], X0, 0.6, 0.1)
+    assert len([w for w in rec if issubclass(w.category, mn.SimulationCheckWarning)]) == 1
+    assert bad.broken == {"clearance": 1} and not bad.summary.success[6]
+    with pytest.raises(mn.InvalidArgumentError, match="one row per controller"):
+        mn.simulate_batch(ctrls, X0, 1.0, 0.1)

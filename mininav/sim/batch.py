@@ -150,16 +150,22 @@ def simulate_batch(
 
     Parameters
     ----------
-    controller : PathFollowingController
+    controller : PathFollowingController, or a sequence of N of them
         Run designed for ``dt`` (:func:`~mininav.sim.loop.designed_for`: as given if its ``dt``
         matches, a copy for the period if it was built with ``dt=None``; another ``dt`` raises).
+        A sequence gives each robot its own controller (its own scene: path, obstacles, ...,
+        for domain randomization); the robots that share a controller object are simulated as
+        one batch, group after group, and the result has the rows in the order of ``X0``.  Each
+        group costs the per-call overhead of a batch, so groups of hundreds of robots keep the
+        speed of one scene; a controller built with ``dt=None`` is designed once per group.
     X0 : array (N, n)
         Initial states, one per robot.
     t_final, dt : float
         Horizon and sampling period [s]; the last hold is shortened to end at ``t_final``.
     nominal : callable, optional
         ``nominal(t, X) -> (N, m)``: a batched policy whose actions the controller filters at every
-        sample (``Nu`` of ``step_batch``; needs a QP).  None: the controller's own nominal.
+        sample (``Nu`` of ``step_batch``; needs a QP).  None: the controller's own nominal.  With
+        several controllers it is called once per group, with that group's rows.
     tau0 : float or array (N,)
         Initial path parameters.
     record : {"all", "summary"}
@@ -192,6 +198,20 @@ def simulate_batch(
         Once, when controller steps fell back to the explicit law: how many, of how many robots,
         and the top reason codes.
     """
+    options = dict(
+        record=record, every=every, goal_tol=goal_tol, sample_dt=sample_dt, rtol=rtol, atol=atol,
+        divergence=divergence,
+    )  # fmt: skip
+    if isinstance(controller, (list, tuple)):
+        return _scenes(list(controller), X0, t_final, dt, nominal, tau0, options)
+    return _simulate(controller, X0, t_final, dt, nominal, tau0=tau0, warn=True, **options)
+
+
+def _simulate(
+    controller, X0, t_final, dt, nominal, *, tau0, record, every, goal_tol, sample_dt, rtol, atol, divergence,
+    warn,
+) -> BatchTrajectory:  # fmt: skip
+    """:func:`simulate_batch` for one controller (one scene); ``warn=False`` leaves the warnings out."""
     dt = positive("dt", dt)
     t_final = positive("t_final", t_final)
     ctrl = designed_for(controller, dt)
@@ -373,7 +393,7 @@ def simulate_batch(
         tube_exit_time=t_exit,
         tau_decreased=tau_drop,
     )
-    broken = _warn(summary, min_clear, reasons, n_fb, N)
+    broken = _warn(summary, reasons, N, warn)
     t = np.array([k * dt if k < n_holds else t_final for k in keep])
     return BatchTrajectory(
         t=t,
@@ -402,8 +422,9 @@ def _clearance_seen(idx, clear, t, min_clear, t_hit) -> None:
     t_hit[idx[hit]] = t
 
 
-def _warn(summary: BatchSummary, min_clear, reasons: Counter, n_fb, N: int) -> dict:
-    """The aggregated warnings of a batch run; returns ``{promise: robots}``."""
+def _warn(summary: BatchSummary, reasons: Counter, N: int, warn: bool = True) -> dict:
+    """The aggregated warnings of a batch run (when ``warn``); returns ``{promise: robots}``."""
+    min_clear, n_fb = summary.min_clearance, summary.fallbacks
     parts, broken = [], {}
     hit = np.flatnonzero(~np.isnan(summary.collision_time))
     if len(hit):
@@ -427,7 +448,7 @@ def _warn(summary: BatchSummary, min_clear, reasons: Counter, n_fb, N: int) -> d
         parts.append(
             f"tau: decreased for {len(drop)} robot(s) (first robot {drop[0]}); eq. (19) keeps it monotone"
         )
-    if parts:
+    if parts and warn:
         robots = int(np.count_nonzero(~np.isnan(summary.collision_time) | ~np.isnan(summary.tube_exit_time)
                                       | summary.tau_decreased))  # fmt: skip
         warnings.warn(
@@ -437,7 +458,7 @@ def _warn(summary: BatchSummary, min_clear, reasons: Counter, n_fb, N: int) -> d
             user_stacklevel(),
         )
     total = sum(reasons.values())
-    if total:
+    if total and warn:
         top = ", ".join(f"{code} ({n})" for code, n in reasons.most_common(3))
         warnings.warn(
             f"simulate_batch: {total} control step(s) of {int(np.count_nonzero(n_fb))} of {N} robots fell "
@@ -447,3 +468,63 @@ def _warn(summary: BatchSummary, min_clear, reasons: Counter, n_fb, N: int) -> d
             user_stacklevel(),
         )
     return broken
+
+
+def _scenes(ctrls: list, X0, t_final, dt, nominal, tau0, options) -> BatchTrajectory:
+    """:func:`simulate_batch` with one controller per robot: a batch per controller, rows merged."""
+    X = np.array(as_float_array("X0", X0), dtype=float)
+    if X.ndim != 2 or len(ctrls) != X.shape[0]:
+        raise InvalidArgumentError(
+            f"with a sequence of controllers, X0 must have one row per controller: got {len(ctrls)} "
+            f"controllers and X0 of shape {X.shape}"
+        )
+    N = X.shape[0]
+    if not N:
+        raise InvalidArgumentError("the sequence of controllers is empty")
+    system = ctrls[0].system
+    for i, c in enumerate(ctrls):
+        if not hasattr(c, "step_batch"):
+            raise InvalidArgumentError(f"controller {i} is not a PathFollowingController: {c!r}")
+        if (c.system.n, c.system.m) != (system.n, system.m):
+            raise InvalidArgumentError(
+                f"controller {i} is for a system with (n, m) = {(c.system.n, c.system.m)}, controller 0 "
+                f"for {(system.n, system.m)}: one batch holds one kind of robot"
+            )
+    Tau0 = np.empty(N)
+    Tau0[:] = tau0
+    groups: dict[int, list[int]] = {}
+    for i, c in enumerate(ctrls):
+        groups.setdefault(id(c), []).append(i)
+    start = time.perf_counter()
+    parts = []
+    for rows in groups.values():
+        r = np.array(rows)
+        bt = _simulate(ctrls[rows[0]], X[r], t_final, dt, nominal, tau0=Tau0[r], warn=False, **options)
+        parts.append((r, bt))
+    first = parts[0][1]
+
+    def merged(name, source):
+        values = [getattr(source(bt), name) for _, bt in parts]
+        if values[0] is None:
+            return None
+        out = np.empty((N,) + values[0].shape[1:], dtype=values[0].dtype)
+        for (r, _), v in zip(parts, values, strict=True):
+            out[r] = v
+        return out
+
+    summary = BatchSummary(**{f: merged(f, lambda bt: bt.summary) for f in BatchSummary.__dataclass_fields__})
+    reasons: Counter = Counter()
+    for _, bt in parts:
+        reasons.update(bt.fallback_reasons)
+    broken = _warn(summary, reasons, N)
+    fields = ("x", "u", "tau", "V", "d", "clearance", "fallback", "x_final", "tau_final")
+    return BatchTrajectory(
+        t=first.t,
+        **{f: merged(f, lambda bt: bt) for f in fields},
+        summary=summary,
+        wall_time=time.perf_counter() - start,
+        steps=max(bt.steps for _, bt in parts),
+        vectorized=all(bt.vectorized for _, bt in parts),
+        fallback_reasons=dict(reasons),
+        broken=broken,
+    )
