@@ -135,7 +135,7 @@ def test_closed_runs_the_controller_once_per_evaluation_a_shield_block_once_per_
         rhs = closed.dynamics(0.1, np.r_[x, 0.4], np.zeros(0))
         assert len(seen) == 1 and np.array_equal(seen[0][0], x)
         u = control(0.1, x, 0.4).u
-        np.testing.assert_array_equal(closed.output(0.1, np.r_[x, 0.4], np.zeros(0)), np.r_[x, u])
+        np.testing.assert_allclose(closed.output(0.1, np.r_[x, 0.4], np.zeros(0)), np.r_[x, u], atol=1e-12)
         if dt is None:
             np.testing.assert_allclose(rhs, np.r_[x[2:], u, ctrl.control(0.1, x, 0.4).tau_dot], atol=1e-12)
         seen.clear()

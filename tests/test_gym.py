@@ -198,36 +198,89 @@ def test_path_following_env_passes_check_env():
         check_env(PathFollowingEnv(scene="random"))
 
 
-def test_vector_shield_equals_the_single_shield_per_env(ctrl):
-    """The batched step gives, row by row, what SafetyFilterWrapper gives on each sub-environment,
-    across next-step autoresets (the episodes end at different steps)."""
-    lengths = (25, 40, 60)
-    venv = gym.vector.SyncVectorEnv([lambda k=k: PointMassEnv(max_steps=k) for k in lengths])
+class ScriptedEnv(PointMassEnv):
+    """Replays recorded states whatever the action: the shields compared see the same states."""
+
+    def __init__(self, script, max_steps):
+        super().__init__(max_steps)
+        self.script = script
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = super().reset(seed=seed)
+        self.x = self.script[0].copy()
+        return self.x.copy(), info
+
+    def step(self, action):
+        self.k += 1
+        self.x = self.script[self.k].copy()
+        return self.x.copy(), 0.0, False, self.k >= self.max_steps, {"clearance": self.clearance(self.x[:2])}
+
+
+@pytest.fixture(scope="module")
+def script(ctrl):
+    """70 states of a noisy PD's shielded run: in and out of the tube, with and without interventions."""
+    env = SafetyFilterWrapper(PointMassEnv(), ctrl, dt=DT)
+    obs, _ = env.reset()
+    rng = np.random.default_rng(1)
+    states = [obs]
+    for _ in range(70):
+        obs, *_ = env.step(pd(obs) + rng.normal(0.0, 3.0, 2))
+        states.append(obs)
+    return np.array(states)
+
+
+def _close(a, b, tol):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    assert np.all(np.abs(a - b) <= tol * np.maximum(1.0, np.abs(b))), (a, b)
+
+
+@pytest.mark.parametrize("solver, tol", [("closed-form", 1e-12), ("osqp", 1e-8)])
+def test_vector_shield_equals_the_per_env_loop(ctrl, script, solver, tol):
+    """Each step, row by row: the batched step equals ctrl.step at that row's state, tau and action
+    (relative 1e-12 for the exact closed form; OSQP, warm-started from another row, to its tolerance),
+    and tau advances by Governor.advance; the bookkeeping (resets, episodes, costs) equals that of
+    SafetyFilterWrapper on each sub-environment at the same states, across next-step autoresets."""
+    ctrl = ctrl.replace(solver=solver)
+    lengths = (12, 20, 30)
+    venv = gym.vector.SyncVectorEnv([lambda k=k: ScriptedEnv(script, k) for k in lengths])
     vec = VectorSafetyFilterWrapper(venv, ctrl, dt=DT)
-    singles = [SafetyFilterWrapper(PointMassEnv(max_steps=k), ctrl, dt=DT) for k in lengths]
+    held = vec.controller
+    singles = [SafetyFilterWrapper(ScriptedEnv(script, k), ctrl, dt=DT) for k in lengths]
     obs, _ = vec.reset(seed=0)
-    own = [s.reset()[0] for s in singles]
+    for single in singles:
+        single.reset()
     rng = np.random.default_rng(3)
     ended = [False] * len(lengths)
     checked = resets = episodes = interventions = 0
-    for _ in range(70):
+    for _ in range(40):
         actions = np.array([pd(o) + rng.normal(0.0, 3.0, 2) for o in obs], dtype=np.float32)
+        X, Tau = obs.copy(), vec.tau
         obs, _, term, trunc, infos = vec.step(actions)
         info = infos["mininav"]
         for i, single in enumerate(singles):
             if ended[i]:  # the vector env resets this row now; the single env is reset by hand
                 assert info["reset"][i] and not info["intervened"][i] and infos["cost"][i] == 0.0
-                own[i], _ = single.reset()
-                np.testing.assert_array_equal(obs[i], own[i])
+                assert info["tau"][i] == 0.0 == vec.tau[i] and info["status"][i] == "reset"
+                own, _ = single.reset()
+                np.testing.assert_array_equal(obs[i], own)
                 ended[i] = False
                 resets += 1
                 continue
             assert not info["reset"][i]
-            own[i], _, t_i, tr_i, inf = single.step(actions[i])
-            np.testing.assert_allclose(obs[i], own[i], rtol=0, atol=1e-12)
+            u, tau_dot, si = held.step(0.0, X[i], Tau[i], actions[i])  # the per-env loop's step
+            _close(info["u_safe"][i], u, tol)
+            _close([info["V"][i], info["d"][i], info["tau"][i]], [si.V, si.d, Tau[i]], tol)
+            assert (info["status"][i], info["fallback"][i], info["code"][i]) == (
+                si.status,
+                si.fallback,
+                si.code,
+            )
+            _close(vec.tau[i], held.governor.advance(float(Tau[i]), tau_dot, DT), tol)
+            own, _, t_i, tr_i, inf = single.step(actions[i])
+            np.testing.assert_array_equal(obs[i], own)  # the script
             one = inf["mininav"]
             for key in ("u_nom", "u_safe", "correction", "V", "d", "margin", "tau"):
-                np.testing.assert_allclose(info[key][i], one[key], rtol=0, atol=1e-12, err_msg=key)
+                _close(info[key][i], one[key], 1e-8)  # tau's feedback amplifies rounding over the steps
             for key in ("intervened", "status", "fallback", "code"):
                 assert info[key][i] == one[key], key
             assert infos["cost"][i] == inf["cost"]
@@ -235,16 +288,15 @@ def test_vector_shield_equals_the_single_shield_per_env(ctrl):
             if t_i or tr_i:
                 assert info["_episode"][i]
                 episode = {k: info["episode"][k][i] for k in one["episode"]}
-                assert episode == pytest.approx(one["episode"], rel=0, abs=1e-12)
+                assert episode == pytest.approx(one["episode"], rel=1e-8, abs=1e-8)
                 ended[i] = True
                 episodes += 1
             elif "_episode" in info:
                 assert not info["_episode"][i]
-            np.testing.assert_allclose(vec.tau[i], single.tau, rtol=0, atol=1e-12)
             checked += 1
             interventions += one["intervened"]
-    assert episodes == 4 and resets == 4  # ends at steps 25, 51 (25 each), 40 and 60; resets the step after
-    assert checked == 70 * 3 - resets
+    assert episodes == 5 and resets == 5  # ends at steps 12, 25, 38 (12 each), 20 and 30
+    assert checked == 40 * 3 - resets
     assert interventions > 10  # the noisy policy needed the shield
 
 
@@ -298,8 +350,10 @@ def test_map_scenes_pass_check_env_and_the_shield_keeps_them_clear(scene, tmp_pa
     for _ in range(400):
         obs, _, term, trunc, info = shielded.step(-4.0 * (obs[:2] - goal) - 4.0 * obs[2:])
         worst = min(worst, info["clearance"])
-        assert not term  # neither a collision nor (in 20 s) the goal
-    assert worst > 0.0 and trunc
+        if term or trunc:
+            break
+    assert worst > 0.0  # no collision, between samples too
+    assert trunc or info["distance_to_goal"] < env.unwrapped.goal_tolerance  # it ended at the goal or at 20 s
     assert info["mininav"]["tau"] > 1.0 and np.linalg.norm(obs[:2] - start) > 1.0  # it moved along the path
 
 
