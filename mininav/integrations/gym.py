@@ -285,7 +285,9 @@ class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
     :meth:`~mininav.PathFollowingController.step_batch` (the given actions
     replace the nominal, so its shared time ``t`` reaches nothing), and
     advances each ``tau`` by ``dt``; row by row the answers are those of
-    :class:`SafetyFilterWrapper` on each sub-environment.  The controller is
+    :class:`SafetyFilterWrapper` at the same state, ``tau`` and action (exactly,
+    to rounding, with the closed form; to the solver's tolerance with an
+    iterative backend, warm-started from another row).  The controller is
     the one designed for ``dt``; ``infos["mininav"]["vectorized"]`` says
     whether ``step_batch`` ran every stage as array expressions (see its
     notes for what loops per row).  Sub-environments that Gymnasium's next-step
