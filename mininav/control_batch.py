@@ -283,8 +283,8 @@ def _continuous(ctrl, t, X, Tau, Nu):
     status, active, fallback = fi.status.astype("<U9"), fi.active.copy(), fi.fallback.copy()
     code, reason = fi.code.copy(), fi.reason.copy()
     st, slack, res = np.array(fi.solve_time, float), np.array(fi.slack, float), np.array(fi.residual, float)
-    if codes is not None and any(c is not None for c in codes):
-        bad = np.array([c is not None for c in codes])
+    bad = None if codes is None else np.not_equal(codes, None)  # (one C loop, not a Python one)
+    if bad is not None and bad.any():
         for i in np.flatnonzero(bad):
             U[i] = filt.fallback_input(Uze[i])
         status[bad], active[bad], fallback[bad] = "fallback", False, True

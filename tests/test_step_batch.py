@@ -225,3 +225,19 @@ def test_step_batch_bad_input():
         ctrl.step_batch(0.0, np.zeros((3, 4)), np.zeros(2))
     with pytest.raises(ValueError, match="Nu needs a QP"):
         ctrl.step_batch(0.0, np.zeros((3, 4)), np.zeros(3), np.zeros((3, 2)))
+
+
+def test_unicycle_radial_level_on_arrays_is_the_scalar_one():
+    """The heading-free level over an array (the batched safe level) equals the scalar Newton bit
+    for bit, from r = 0 to 1e6, and is increasing."""
+    from mininav.model.certificates.unicycle import _radial_scalar, unicycle_radial_level
+
+    rng = np.random.default_rng(0)
+    r = np.concatenate(
+        [[0.0, -1.0, 1e-300, 1e-8, 0.3, 1e6], rng.uniform(0.0, 3.0, 2000), 10 ** rng.uniform(-6, 4, 2000)]
+    )
+    got = unicycle_radial_level(r.reshape(2, -1)).reshape(-1)
+    assert np.array_equal(got, [_radial_scalar(float(v)) for v in r])
+    assert abs(unicycle_radial_level(0.3) - 0.0184) < 1e-4
+    s = np.sort(r[r > 0])
+    assert np.all(np.diff(unicycle_radial_level(s)) >= 0.0)

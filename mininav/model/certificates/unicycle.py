@@ -131,8 +131,51 @@ def unicycle_radial_level(r):
     """
     if type(r) is float or isinstance(r, (int, np.floating)):
         return _radial_scalar(float(r))
-    r_in = np.asarray(r, dtype=float)
-    return np.vectorize(_radial_scalar, otypes=[float])(r_in)
+    return _radial_array(np.asarray(r, dtype=float))
+
+
+def _radial_array(r: np.ndarray) -> np.ndarray:
+    """:func:`_radial_scalar` over an array: the same safeguarded Newton, every radius at once
+    (the rows still iterating are masked; each stops where the scalar one stops)."""
+    shape = r.shape
+    r = r.reshape(-1)
+    out = np.zeros(r.shape)
+    live = np.flatnonzero(r > 0.0)
+    if not len(live):
+        return out.reshape(shape)
+    rr = r[live]
+    r2 = rr * rr
+    r4 = r2 * r2
+    lo = np.full(len(live), _PSI_LO)
+    hi = np.full(len(live), _PSI_HI)
+    ps = 0.5 * (lo + hi)
+    todo = np.arange(len(live))
+    for _ in range(60):
+        p, a2, a4 = ps[todo], r2[todo], r4[todo]
+        c1, s1, c2, s2 = np.cos(p), np.sin(p), np.cos(2.0 * p), np.sin(2.0 * p)
+        d1 = 0.5 * a2 * (0.5 * s1 + c1) - 0.125 * a4 * s2
+        d2 = 0.5 * a2 * (0.5 * c1 - s1) - 0.25 * a4 * c2
+        pos = d2 > 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where(pos, d1 / np.where(pos, d2, 1.0), np.inf)
+        done = pos & (np.abs(step) <= 1e-9)
+        ps[todo[done]] = p[done] - step[done]
+        go = ~done
+        t, p, d1 = todo[go], p[go], d1[go]
+        up = d1 > 0.0
+        hi[t[up]] = p[up]
+        lo[t[~up]] = p[~up]
+        mid = 0.5 * (lo[t] + hi[t])
+        nxt = np.where(pos[go], p - step[go], mid)
+        nxt = np.where((lo[t] < nxt) & (nxt < hi[t]), nxt, mid)
+        ps[t] = nxt
+        todo = t
+        if not len(todo):
+            break
+    out[live] = 0.5 * r2 * (1.5 - 0.5 * np.cos(ps) + np.sin(ps)) + 0.25 * r4 * (
+        0.75 + 0.25 * np.cos(2.0 * ps)
+    )
+    return out.reshape(shape)
 
 
 def _law_terms(b1, b2, extended: bool, gain: float, k: float):
