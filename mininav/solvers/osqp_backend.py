@@ -1,4 +1,4 @@
-"""``"osqp"``: a native, persistent OSQP workspace (set up once, ``update()`` per step)."""
+"""``"osqp"``: a native, persistent OSQP workspace (set up once, updated and solved per step)."""
 
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ __all__ = ["OSQPBackend", "DEFAULT_OSQP_SETTINGS"]
 #:   closed form, at ~2 us of C time.
 #: * ``eps = 1e-9`` keeps the ADMM answer itself within the post-solve check
 #:   should polishing ever fail; looser eps saved at most 2 us of C time
-#:   (25 instead of 50 iterations) out of a ~30 us Python call.
+#:   (25 instead of 50 iterations) out of a ~17 us filter call.
 #: * ``rho = 1`` suits the unit-scaled problem: at most 50 iterations, against
 #:   150 with the default 0.1; ``adaptive_rho`` stays on (off: 125 iterations).
 #: * ``warm_starting``: successive control steps are close.
@@ -91,9 +91,11 @@ class OSQPBackend(Backend):
     """Native OSQP with a persistent workspace.
 
     The constraint matrix is ``[G; I]`` (``I`` only with bounds) stored with a
-    fixed dense sparsity pattern, so that every step is an ``update(q, Ax,
-    l, u)`` followed by ``solve()``.  Options are OSQP settings over
-    :data:`DEFAULT_OSQP_SETTINGS`; ``time_limit`` is in [s].
+    fixed dense sparsity pattern, so that every step is an update of ``q``,
+    ``Ax`` and ``l, u`` followed by a solve: the compiled workspace's own
+    calls where osqp exposes them (:class:`_LeanCalls`), else OSQP's public
+    ``update()`` and ``solve()``, with the same answers.  Options are OSQP
+    settings over :data:`DEFAULT_OSQP_SETTINGS`; ``time_limit`` is in [s].
     """
 
     name = "osqp"
