@@ -93,7 +93,7 @@ class OSQPBackend(Backend):
     The constraint matrix is ``[G; I]`` (``I`` only with bounds) stored with a
     fixed dense sparsity pattern, so that every step is an update of ``q``,
     ``Ax`` and ``l, u`` followed by a solve: the compiled workspace's own
-    calls where osqp exposes them (:class:`_LeanCalls`), else OSQP's public
+    calls where osqp exposes them (``_LeanCalls``), else OSQP's public
     ``update()`` and ``solve()``, with the same answers.  Options are OSQP
     settings over :data:`DEFAULT_OSQP_SETTINGS`; ``time_limit`` is in [s].
     """
