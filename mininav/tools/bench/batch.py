@@ -58,7 +58,8 @@ def _steps_for(N: int) -> int:
 def floor_rate(N: int, n: int = 4, seed: int = 0) -> float:
     """Robot-steps/s of the bare numpy loop (the issue's floor) for N robots with n states."""
     sc = scenarios.paper("double_integrator")
-    path, obs = sc.path, sc.obstacles
+    path = sc.path
+    obs: Any = sc.obstacles  # the paper's circles
     di: Any = sc.system
     cert = di.default_certificate()
     P = np.zeros((n, n))
