@@ -130,6 +130,20 @@ def test_targets_cover_the_issue():
         op, bound = t["bound"].split()
         assert t["value"] is not None and op in ("<=", ">="), t
         assert t["met"] is (t["value"] <= float(bound) if op == "<=" else t["value"] >= float(bound)), t
+    # The hot path's three goals are the interleaved ratios to the raw OSQP call of the same run.
+    hot = report["extra"]["hot_path"]
+    assert hot["kind"].startswith("native osqp") and hot["qps"] > 0
+    by_label = {t["target"]: t["value"] for t in report["targets"]}
+    for key, label in (
+        ("step_osqp", "ctrl.step / raw OSQP, osqp (paper DI)"),
+        ("step_closed_form", "ctrl.step / raw OSQP, closed-form (paper DI)"),
+        ("solve_closed_form", "MinimallyInvasiveFilter.solve / raw OSQP, closed-form (paper DI)"),
+    ):
+        assert by_label[label] == hot["ratios"][key]
+    assert set(hot["median_us"]) == {"raw_osqp", *hot["ratios"]}
+    stream = record_stream("paper", "double_integrator", 15.0, 100)
+    solving = [s for s in stream if s[5] not in ("unchanged", "vacuous")]
+    assert hot["qps"] == len(solving)  # every stream QP that reaches the solver, none other
     sims = report["extra"]["sim_100s"]
     # With the explicit law as the nominal, the filter returns it unchanged: the same closed loop.
     assert sims["osqp_explicit_nominal"]["final_error"] == pytest.approx(

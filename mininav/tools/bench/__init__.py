@@ -41,7 +41,7 @@ import numpy as np
 
 from ...errors import InvalidArgumentError, MininavError
 from ..sweep import ProgressBar, cases, run_cases
-from .measure import batch_rate, bench_case, level_cost, record_stream, sim_ratio, stats
+from .measure import batch_rate, bench_case, hot_path_ratios, level_cost, record_stream, sim_ratio, stats
 from .report import format_table, plot_latencies
 
 __all__ = [
@@ -114,17 +114,25 @@ def _targets(results: list[dict], extra: dict) -> list[dict]:
     def to_raw(value):  # a latency as a multiple of the bare native OSQP call on the same stream
         return None if value is None or not raw_osqp else value / raw_osqp
 
+    hot = extra.get("hot_path", {}).get("ratios", {})
+
     rows = [
-        ("ctrl.step / raw OSQP, osqp (paper DI)", to_raw(med(case(di, "osqp"), "step")), 1.4, "<="),
+        # The hot path's goals: interleaved with the raw call (hot_path_ratios), else from the cases.
+        (
+            "ctrl.step / raw OSQP, osqp (paper DI)",
+            hot.get("step_osqp", to_raw(med(case(di, "osqp"), "step"))),
+            1.4,
+            "<=",
+        ),
         (
             "ctrl.step / raw OSQP, closed-form (paper DI)",
-            to_raw(med(case(di, "closed-form"), "step")),
+            hot.get("step_closed_form", to_raw(med(case(di, "closed-form"), "step"))),
             0.5,
             "<=",
         ),
         (
             "MinimallyInvasiveFilter.solve / raw OSQP, closed-form (paper DI)",
-            to_raw(med(case(di, "closed-form"), "solve_public")),
+            hot.get("solve_closed_form", to_raw(med(case(di, "closed-form"), "solve_public"))),
             0.35,
             "<=",
         ),
@@ -305,7 +313,9 @@ def run_bench(
     )
     extra: dict = {}
     if targets:
-        bar = ProgressBar(3, "targets", enabled=progress)
+        bar = ProgressBar(4, "targets", enabled=progress)
+        extra["hot_path"] = hot_path_ratios(prof["stream_t"]["double_integrator"], prof["qps"])
+        bar.update(note="hot path against raw OSQP")
         extra["sim_100s"] = sim_ratio(100.0)
         bar.update(note="100 s simulations")
         extra["batch"] = batch_rate(prof["batch_n"], seed)

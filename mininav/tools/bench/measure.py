@@ -19,7 +19,7 @@ import numpy as np
 from .raw import native_replay, time_calls
 from .recording import RecordingBackend, recording_filter
 
-__all__ = ["record_stream", "bench_case", "sim_ratio", "batch_rate", "level_cost", "stats"]
+__all__ = ["record_stream", "bench_case", "hot_path_ratios", "sim_ratio", "batch_rate", "level_cost", "stats"]
 
 
 # ---------------------------------------------------------------------------
@@ -164,6 +164,61 @@ def _filter_measures(ctrl, stream, reps, out_samples) -> dict:
         failures=int(failures),
         fallbacks=int(sum(o.fallback for o in outs)),
         modified=int(sum(o.status == "modified" for o in outs)),
+    )
+
+
+def hot_path_ratios(t_final: float, n_qps: int, blocks: int = 30) -> dict:
+    """The hot path against the bare native OSQP call, on the paper DI stream, interleaved in blocks.
+
+    On the samples of :func:`record_stream` whose QP reaches the solver, each
+    block times, one after the other, the bare OSQP call on the identical QPs
+    (:func:`~mininav.tools.bench.raw.native_replay`), ``ctrl.step`` with osqp,
+    ``ctrl.step`` with the closed form and the public
+    :meth:`~mininav.MinimallyInvasiveFilter.solve` with the closed form (each
+    call once, GC off).  A block's ratio is its median latency over the raw
+    call's in the same block, so that a machine whose load changes between
+    blocks moves both; the result holds the medians over the blocks
+    (``ratios``) and the median latencies [us] (``median_us``).
+    """
+    from ..sweep import Case
+
+    system = "double_integrator"
+    stream = record_stream("paper", system, t_final, n_qps)
+    solving = [s for s in stream if s[5] not in ("unchanged", "vacuous")]
+    with_osqp = Case("paper", system, "osqp").controller()
+    closed = Case("paper", system, "closed-form").controller()
+    recorder = recording_filter(with_osqp.filter)
+    backend = recorder.backend
+    assert isinstance(backend, RecordingBackend)  # what recording_filter builds on
+    try:
+        for s in solving:
+            recorder.filter_prepared(*s[3])
+    finally:
+        records = backend.stop()
+    raw_fn, raw_args, kind = native_replay(with_osqp.filter, records, [])
+    if raw_fn is None or not (kind or "").startswith("native osqp"):
+        return dict(ratios={}, median_us={}, kind=kind)
+    steps = [(t, x, tau) for t, x, tau, *_ in solving]
+    calls = {
+        "raw_osqp": (raw_fn, raw_args),
+        "step_osqp": (with_osqp.step, steps),
+        "step_closed_form": (closed.step, steps),
+        "solve_closed_form": (
+            closed.filter.solve,
+            [(x, closed.path(tau), a[1]) for _, x, tau, a, *_ in solving],
+        ),
+    }
+    med: dict = {k: [] for k in calls}
+    for _ in range(blocks):
+        for key, (fn, args) in calls.items():
+            med[key].append(float(np.median(time_calls(fn, args))))
+    raw = np.array(med["raw_osqp"])
+    return dict(
+        ratios={k: float(np.median(np.array(v) / raw)) for k, v in med.items() if k != "raw_osqp"},
+        median_us={k: float(np.median(v) * 1e6) for k, v in med.items()},
+        kind=kind,
+        qps=len(solving),
+        blocks=blocks,
     )
 
 

@@ -66,6 +66,16 @@ def format_table(report: dict) -> str:
             shown = "-" if v is None else (f"{v:,.0f}" if abs(v) >= 1e4 else f"{v:.2f}")
             mark = {True: "met", False: "MISSED", None: "n/a"}[t["met"]]
             lines.append(f"  {t['target']:<{width}}{shown:>10}  ({t['bound']})  {mark}")
+        hot = report["extra"].get("hot_path", {}).get("median_us", {})
+        if hot:
+            names = (
+                ("raw_osqp", "raw OSQP"),
+                ("step_osqp", "step osqp"),
+                ("step_closed_form", "step closed-form"),
+                ("solve_closed_form", "solve closed-form"),
+            )
+            parts = [f"{label} {hot[key]:.1f}" for key, label in names if key in hot]
+            lines.append("  hot path, paper DI, interleaved blocks (median us): " + ", ".join(parts))
         lc = report["extra"].get("level_cost", {})
         for name, rows in lc.items():
             parts = [
