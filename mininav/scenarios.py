@@ -15,7 +15,7 @@ import numpy as np
 
 from .errors import InfeasibleError, InvalidArgumentError
 from .geometry import Circles, Obstacles, Path
-from .model.certificates import ExtendedUnicycleCertificate
+from .model.certificates import ExtendedUnicycleCertificate, QuadraticCertificate
 from .model.systems import ControlAffineSystem, DoubleIntegrator, ExtendedUnicycle
 
 __all__ = [
@@ -62,7 +62,8 @@ class Scenario:
     t_final : float
         Horizon [s].
     certificate : Certificate or None
-        None: the system's default.
+        The paper's pair for the paper's scenes (:func:`paper`, for reproducing Fig. 2/3); None (the
+        random scenes): the system's default, tuned with :func:`mininav.tune`.
     safe_level : str
         How ``d`` is computed for this scene.
     """
@@ -105,14 +106,21 @@ def paper(name: str = "double_integrator") -> Scenario:
     Parameters
     ----------
     name : {"double_integrator", "extended_unicycle", "extended_unicycle_paper"}
-        ``"extended_unicycle"`` uses the certified backstepping law with the
-        heading-free level ``d_rot`` (NOTES E5, E6); ``"extended_unicycle_paper"``
+        Each scene's ``certificate`` is the paper's pair, whatever the system's default: for
+        ``"double_integrator"`` the LQR with ``Q = I``, ``R = 1e-3 I`` (NOTES E3), which with the
+        default ``c = 10`` reproduces Fig. 2.  ``"extended_unicycle"`` uses the certified
+        backstepping law with the heading-free level ``d_rot`` (NOTES E5, E6); ``"extended_unicycle_paper"``
         uses the printed law with the heading-dependent level of eq. (30), as
         in Fig. 3.
     """
     path, obstacles = Path.paper(), paper_obstacles()
     if name == "double_integrator":
-        return Scenario(name, DoubleIntegrator(), path, obstacles, np.array([-0.25, 0.25, 0.0, 0.0]), 60.0)
+        system = DoubleIntegrator()
+        # The paper's pair (Q = I, R = 1e-3, Sec. IV-B; NOTES E3), not the system's tuned default.
+        paper_pair = QuadraticCertificate.lqr(system, Q=np.eye(4), R=1e-3)
+        return Scenario(
+            name, system, path, obstacles, np.array([-0.25, 0.25, 0.0, 0.0]), 60.0, certificate=paper_pair
+        )
     if name == "extended_unicycle":
         return Scenario(
             name, ExtendedUnicycle(), path, obstacles, np.array([-0.25, 0.25, 0.0, 0.0, 0.0]), 300.0

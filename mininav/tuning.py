@@ -8,8 +8,8 @@ feasible when
 
 * its certificate passes the eq. (8) check (:func:`mininav.check_certificate`, forced on shipped pairs);
 * the run keeps ``|u_i|`` inside the bounds at every sample;
-* the tube holds: ``V <= d`` at every sample after it first holds
-  (:meth:`~mininav.Trajectory.tube_violation`);
+* the tube holds: ``V <= d`` at every sample instant after it first holds (the promise of the
+  sampled design; :meth:`~mininav.Trajectory.tube_violation` on the instants);
 * the clearance stays positive, between the samples too (:attr:`~mininav.Trajectory.min_clearance`);
 * it arrives within the horizon.
 
@@ -177,6 +177,20 @@ def _controller(scene: _Scene, mode: str, params, certificate=None, **overrides)
     return PathFollowingController(scene.system, scene.path, scene.obstacles, **opts)
 
 
+def _tube_gap(t, V, d, dt: float, entered: bool) -> float | None:
+    """``max (V - d) / max(1, d)`` at the sample instants from the first one inside the tube on (all
+    of them when ``entered``); None when none is inside.  The sampled design keeps ``V <= d`` at the
+    instants; the rows between them see a reference that moves with ``tau`` inside the hold."""
+    k = t / dt
+    at = np.abs(k - np.round(k)) <= 1e-6 * np.maximum(1.0, k)
+    V, d = V[at], d[at]
+    inside = np.flatnonzero(V <= d)
+    if not entered and not len(inside):
+        return None
+    first = 0 if entered else int(inside[0])
+    return float(np.max((V - d)[first:] / np.maximum(1.0, np.abs(d[first:]))))
+
+
 def _shifted(nominal, t0: float):
     """``nominal`` on the clock of the whole run, for a piece that starts at ``t0``."""
     return lambda t, x: nominal(t + t0, x)
@@ -200,13 +214,14 @@ def run_candidate(case: Candidate, scene: _Scene) -> dict:
     nominal = ctrl.nominal
     box = scene.bounds
     x, tau, t0 = np.asarray(scene.x0, dtype=float), 0.0, 0.0
+    hold_piece = scene.dt * max(1, round(_PIECE / scene.dt))  # whole holds: the pieces keep the ZOH grid
     ts, errs = [], []
     entered, tube, clearance, umax, fallbacks = False, -math.inf, math.inf, 0.0, 0
     status = None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # x0 outside the tube is legitimate (Fig. 3); the cuts judge
         while status is None:
-            piece = min(_PIECE, case.t_final - t0)
+            piece = min(hold_piece, case.t_final - t0)
             if nominal is not None:
                 ctrl.nominal = _shifted(nominal, t0)
             tr = simulate(ctrl, x, piece, dt=scene.dt, tau0=tau)
@@ -217,12 +232,9 @@ def run_candidate(case: Candidate, scene: _Scene) -> dict:
             clearance = min(clearance, tr.min_clearance)
             umax = max(umax, float(np.max(np.abs(tr.u))))
             fallbacks += tr.fallback_count
-            inside = np.flatnonzero(tr.V <= tr.d)
-            if entered or len(inside):
-                first = 0 if entered else int(inside[0])
-                gap = (tr.V - tr.d)[first:] / np.maximum(1.0, np.abs(tr.d[first:]))
-                tube = max(tube, float(np.max(gap)))
-                entered = True
+            gap = _tube_gap(tr.t, tr.V, tr.d, scene.dt, entered)
+            if gap is not None:
+                tube, entered = max(tube, gap), True
             t0 += piece
             x, tau = tr.x[-1].copy(), float(tr.tau[-1])
             own = ("tube", "clearance")  # judged here, with the tube's entry over the whole run
@@ -711,12 +723,8 @@ def _verify(scene: _Scene, mode: str, params: dict, t_final: float) -> TunedPair
     ttg = traj.time_to_goal(scene.goal_tol)
     box = scene.bounds
     in_box = box is None or bool(np.all(traj.u >= box[0] - _BOX_TOL) and np.all(traj.u <= box[1] + _BOX_TOL))
-    idx = np.flatnonzero(traj.V <= traj.d)
-    tube = (
-        float(np.max((traj.V - traj.d)[idx[0] :] / np.maximum(1.0, traj.d[idx[0] :])))
-        if len(idx)
-        else math.inf
-    )
+    gap = _tube_gap(traj.t, traj.V, traj.d, scene.dt, False)
+    tube = math.inf if gap is None else gap
     if not (math.isfinite(ttg) and traj.min_clearance > 0.0 and in_box and tube <= _TUBE_TOL):
         return None
     return TunedPair(

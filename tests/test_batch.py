@@ -168,7 +168,8 @@ def test_strict_batch_raises_on_a_fallback():
 @pytest.mark.parametrize("alpha3", [1.4, "certificate"])
 def test_constant_and_certificate_decays_are_vectorized(alpha3):
     system = mn.DoubleIntegrator()
-    filt = mn.MinimallyInvasiveFilter(system, solver="closed-form", alpha3=alpha3)
+    paper = mn.QuadraticCertificate.lqr(system, Q=np.eye(4), R=1e-3)  # the scale the tolerances assume
+    filt = mn.MinimallyInvasiveFilter(system, paper, solver="closed-form", alpha3=alpha3)
     X, Ze, U0 = _random_rows(np.random.default_rng(7), system, 200)
     U, info = filt.filter_batch(X, Ze, U0)
     assert info.vectorized
@@ -192,7 +193,8 @@ def test_a_decay_that_raises_runs_the_per_state_loop_and_records_the_code():
             raise ArithmeticError("too far")
         return 1.2 * V
 
-    filt = mn.MinimallyInvasiveFilter(system, solver="closed-form", alpha3=alpha3)
+    paper = mn.QuadraticCertificate.lqr(system, Q=np.eye(4), R=1e-3)  # V > 1 on some rows, not all
+    filt = mn.MinimallyInvasiveFilter(system, paper, solver="closed-form", alpha3=alpha3)
     X, Ze, U0 = _random_rows(np.random.default_rng(8), system, 50, scale=3.0)
     U, info = filt.filter_batch(X, Ze, U0)
     assert not info.vectorized

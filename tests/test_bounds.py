@@ -76,7 +76,7 @@ def test_quadratic_box_level_is_exact():
         E = (Pinv_half @ (np.sqrt(d) * W / np.linalg.norm(W, axis=1, keepdims=True)).T).T
         U = np.abs(E @ cert.K.T)
         assert U.max() <= 1.0 + 1e-12 and U.max() > 0.99
-    assert DI.default_certificate().box_level(None, *BOX) == pytest.approx(3.0668e-5, rel=1e-4)
+    assert SCENE.certificate.box_level(None, *BOX) == pytest.approx(3.0668e-5, rel=1e-4)  # the paper's pair
 
 
 def test_the_cap_moves_with_an_equilibrium_input():

@@ -20,7 +20,8 @@ def numeric_grad(cert, x, ze, h=1e-6):
 
 # --- the paper's values (NOTES E3) -------------------------------------------------------------
 def test_double_integrator_lqr_matches_errata_E3():
-    cert = mn.DoubleIntegrator().default_certificate()
+    cert = mn.scenarios.paper("double_integrator").certificate  # the paper's pair (the default is tuned)
+    assert np.array_equal(cert.Q, np.eye(4)) and np.array_equal(cert.R, 1e-3 * np.eye(2))
     I2 = np.eye(2)
     np.testing.assert_allclose(cert.P[:2, :2], 1.03114 * I2, atol=1e-3)
     np.testing.assert_allclose(cert.P[:2, 2:], 0.03162 * I2, atol=1e-3)

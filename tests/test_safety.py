@@ -19,7 +19,7 @@ def reference_points(n=200, seed=0):
 
 
 def test_exact_quadratic_level_is_eq_26_without_discretization(obstacles):
-    cert = mn.DoubleIntegrator().default_certificate()
+    cert = mn.scenarios.paper("double_integrator").certificate  # the paper's pair: eta = 1.00047 |q - ze|^2
     exact = mn.make_safe_level(cert, obstacles, "exact")
     raw = SampledLevel(cert, obstacles, 180, margin=False)
     safe = SampledLevel(cert, obstacles, 180, margin=True)

@@ -185,16 +185,20 @@ def test_the_dare_pair_of_the_zoh_model(h):
 
 
 def test_the_dare_pair_tends_to_the_care_pair_as_dt_shrinks():
-    care = mn.QuadraticCertificate.lqr(DI.system)
-    errs = [np.max(np.abs(DiscreteQuadraticCertificate(DI.system, h).P - care.P)) for h in (1e-2, 1e-3, 1e-4)]
+    care = mn.QuadraticCertificate.lqr(DI.system)  # the paper's weights, Q = I, R = 1e-3
+    paper = dict(Q=care.Q, R=care.R)
+    errs = [
+        np.max(np.abs(DiscreteQuadraticCertificate(DI.system, h, **paper).P - care.P))
+        for h in (1e-2, 1e-3, 1e-4)
+    ]
     assert errs[0] > errs[1] > errs[2] and errs[2] < 1e-2
-    assert np.allclose(DiscreteQuadraticCertificate(DI.system, 1e-4).K, care.K, rtol=1e-2)
+    assert np.allclose(DiscreteQuadraticCertificate(DI.system, 1e-4, **paper).K, care.K, rtol=1e-2)
 
 
 @pytest.mark.parametrize("h", DTS)
 def test_the_hold_factor_keeps_every_held_interval_in_its_ball(h):
     """From any e on {e'P_d e = 1}, the output error under the held law stays within 1/sqrt(s_h)."""
-    cert = DiscreteQuadraticCertificate(DI.system, h)
+    cert = DiscreteQuadraticCertificate(DI.system, h, Q=np.eye(4), R=1e-3 * np.eye(2))  # the paper's weights
     s_h = cert.hold_factor
     assert 0.0 < s_h <= float(np.linalg.eigvalsh(cert.quadratic_form)[0]) * (1.0 + 1e-12)
     L = np.linalg.cholesky(np.linalg.inv(cert.P))

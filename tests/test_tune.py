@@ -173,3 +173,53 @@ def test_paper_double_integrator_default_tune_arrives_within_7_s(scene):
     tn = mn.tune(scene.system, scene.path, scene.obstacles, x0=scene.x0, bounds=BOX, workers=2)
     assert tn.time_to_goal <= 7.0
     _assert_safe_and_arrives(_run(tn.controller(), scene.x0))
+
+
+# ------------------------------------------------------------------ the defaults (tuned with mn.tune)
+def _held_out_run(sc, cert, mode):
+    nominal = mn.scenarios.pd_to_goal(sc.path.endpoint) if mode == "filtered" else None
+    solver = "osqp" if mode == "filtered" else None
+    ctrl = sc.controller(certificate=cert, solver=solver, nominal=nominal)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return mn.simulate(ctrl, sc.x0, 60.0)
+
+
+@pytest.mark.parametrize("mode", ["explicit", "filtered"])
+def test_the_default_pair_passes_the_held_out_criteria_and_beats_the_paper_pair(mode):
+    """DESIGN.md's criteria on a scene the defaults were not chosen on (random_scene(11)), with c = 10."""
+    sc = mn.scenarios.random_scene(11)
+    assert sc.certificate is None  # the system's default
+    default = sc.system.default_certificate()
+    assert mn.check_certificate(default, sc.system, sc.path, force=True).ok
+    traj = _held_out_run(sc, None, mode)
+    assert traj.min_clearance > 0.0
+    assert math.isfinite(traj.time_tau_reached())
+    assert traj.final_error < 0.01
+    assert traj.tube_violation() <= 1e-6 * max(1.0, float(np.max(traj.d)))
+    paper = mn.QuadraticCertificate.lqr(sc.system, Q=np.eye(4), R=1e-3)
+    assert traj.time_to_goal(0.05) < _held_out_run(sc, paper, mode).time_to_goal(0.05)
+
+
+def test_the_default_pair_arrives_inside_the_box_where_the_paper_pair_crawls(scene):
+    """|u_i| <= 5 with a 5 ms hold: the default arrives within 10 s; the paper pair does not in 20 s."""
+    default = scene.controller(certificate=scene.system.default_certificate(), solver=None, bounds=BOX, dt=DT)
+    traj = _run(default, scene.x0, 20.0)
+    _assert_safe_and_arrives(traj)
+    assert traj.time_to_goal(0.05) < 10.0
+    with pytest.warns(mn.CertificateWarning, match="crawl"):
+        paper = scene.controller(solver=None, bounds=BOX, dt=DT)
+    assert math.isnan(_run(paper, scene.x0, 20.0).time_to_goal(0.05))
+
+
+def test_the_paper_scene_keeps_the_paper_pair_and_the_system_its_tuned_default(scene):
+    np.testing.assert_array_equal(scene.certificate.Q, np.eye(4))
+    np.testing.assert_array_equal(scene.certificate.R, 1e-3 * np.eye(2))
+    assert scene.controller().c == 10.0
+    default = mn.DoubleIntegrator().default_certificate()
+    np.testing.assert_array_equal(default.Q, np.diag([100.0, 100.0, 0.1, 0.1]))
+    np.testing.assert_array_equal(default.R, 0.75 * np.eye(2))
+    # the scale: the default pair with c = 10 is the unscaled tuned pair with c = 1000
+    unscaled = mn.QuadraticCertificate.lqr(scene.system, Q=np.diag([1, 1, 1e-3, 1e-3]), R=7.5e-3)
+    np.testing.assert_allclose(default.K, unscaled.K, rtol=1e-9)
+    np.testing.assert_allclose(default.P, 100.0 * unscaled.P, rtol=1e-9)

@@ -265,18 +265,31 @@ class LinearSystem(ControlAffineSystem):
         return np.einsum("ij,ij->i", G, X @ self.A.T), G @ self.B
 
 
+#: The double integrator's default LQR weights: ``Q = diag(q_p I, q_v I)``, ``R = r I``.  Chosen with
+#: :func:`mininav.tune` on the paper's scene and random scenes (docs: "Tune the tube"); the scale (x100
+#: of ``Q = diag(1, 1e-3)``, ``R = 7.5e-3``) makes the default ``c = 10`` act as ``c = 1000`` would on
+#: the unscaled pair (V and d scale together, so only ``c (d - V)`` sees it).
+DOUBLE_INTEGRATOR_WEIGHTS = {"q_p": 100.0, "q_v": 0.1, "r": 0.75}
+
+
 class DoubleIntegrator(LinearSystem):
     """The double integrator of Example 1 (eq. 4) in ``dim`` dimensions.
 
     ``x = [p, v]`` (positions then velocities), ``u`` = acceleration,
-    ``z = p``.  The default certificate is the paper's LQR with ``Q = I`` and
-    ``R = 1e-3 I`` (Sec. IV-B).
+    ``z = p``.  The default certificate is the LQR (eq. 11) with the tuned weights
+    ``Q = diag(100 I, 0.1 I)`` and ``R = 0.75 I`` (:data:`DOUBLE_INTEGRATOR_WEIGHTS`), not the
+    paper's ``Q = I``, ``R = 1e-3 I`` (Sec. IV-B), which under ``|u_i| <= 5`` crawls.  The paper's
+    pair is ``QuadraticCertificate.lqr(DoubleIntegrator(), Q=np.eye(4), R=1e-3)``, the certificate of
+    :func:`mininav.scenarios.paper` (Fig. 2).
     """
 
-    def __init__(self, dim: int = 2, *, R: float | np.ndarray = 1e-3, Q=None):
+    def __init__(self, dim: int = 2, *, R: float | np.ndarray | None = None, Q=None):
         if isinstance(dim, bool) or not isinstance(dim, (int, np.integer)) or dim < 1:
             raise InvalidArgumentError(f"dim must be a positive integer, got {dim!r}")
         k = int(dim)
+        w = DOUBLE_INTEGRATOR_WEIGHTS
+        R = w["r"] if R is None else R
+        Q = np.diag([w["q_p"]] * k + [w["q_v"]] * k) if Q is None else Q
         eye, zero = np.eye(k), np.zeros((k, k))
         A = np.block([[zero, eye], [zero, zero]])
         B = np.vstack([zero, eye])
