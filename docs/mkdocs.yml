@@ -64,6 +64,7 @@ nav:
       - From a map to a safe arrival: tutorials/maps.md
       - Many robots at once: tutorials/batch.md
       - "How the robot moves: mininav against a CBF-QP": tutorials/motion.md
+      - "Tune the tube: arrive sooner inside your limits": tutorials/tuning.md
       - Use mininav inside your stack: tutorials/stack.md
   - Examples and figures: examples.md
   - API reference:
