@@ -638,6 +638,7 @@ def tune(
             refined, cutoff = [], {}
             for mode, step in steps.items():
                 best = _best(rows, mode)
+                assert best is not None  # steps holds the modes that have one
                 cutoff[mode] = best["time_to_goal"]
                 for name, value in best["params"].items():
                     step[name] = math.sqrt(step[name])
@@ -668,15 +669,15 @@ def tune(
             f"bounds: no candidate arrived safely within t_final = {t_final:g} s ({reasons}); widen the "
             "bounds or the grid, or give a longer t_final"
         )
-    best = min(tuned.values(), key=lambda p: (p.time_to_goal, MODES.index(p.mode)))
+    winner = min(tuned.values(), key=lambda p: (p.time_to_goal, MODES.index(p.mode)))
     return TuneResult(
-        certificate=best.certificate,
-        c=best.c,
-        mode=best.mode,
-        weights=dict(best.weights),
-        time_to_goal=best.time_to_goal,
-        min_clearance=best.min_clearance,
-        max_abs_u=best.max_abs_u,
+        certificate=winner.certificate,
+        c=winner.c,
+        mode=winner.mode,
+        weights=dict(winner.weights),
+        time_to_goal=winner.time_to_goal,
+        min_clearance=winner.min_clearance,
+        max_abs_u=winner.max_abs_u,
         modes=tuned,
         candidates=rows,
         settings=dict(bounds=bounds, dt=dt, goal_tol=goal_tol, t_final=t_final, solver=solver),

@@ -377,7 +377,7 @@ def sweep(
 
 
 def run_cases(
-    grid: list[Case],
+    grid: list,
     *,
     task=None,
     executor=None,
@@ -387,7 +387,10 @@ def run_cases(
     progress=False,
     label: str = "sweep",
 ) -> list[dict]:
-    """Run ``task`` on each :class:`Case` of ``grid`` (see :func:`sweep`); results in ``grid``'s order."""
+    """Run ``task`` on each :class:`Case` of ``grid`` (see :func:`sweep`); results in ``grid``'s order.
+
+    Any frozen dataclass with a ``label`` serves as a case (:class:`mininav.tuning.Candidate`, say).
+    """
     task = run_case if task is None else task
     if not callable(task):
         raise InvalidArgumentError(f"task must be a callable task(case) -> dict, got {type(task).__name__}")
