@@ -172,11 +172,11 @@ def run(sizes=SIZES, seed: int = 0, designed: bool = True) -> list[dict]:
 def format_rows(rows: list[dict]) -> str:
     """The table, robot-steps/s and the ratio of times (ours / the floor's)."""
     out = [
-        f"{'system':<18} {'mode':<22} {'N':>7} {'robot-steps/s':>14} {'floor':>12} {'time/floor':>10}",
+        f"{'system':<18} {'mode':<26} {'N':>7} {'robot-steps/s':>14} {'floor':>12} {'time/floor':>10}",
     ]
     for r in rows:
         out.append(
-            f"{r['system']:<18} {r['mode']:<22} {r['N']:>7d} {r['rate']:>14.4g} {r['floor']:>12.4g} "
+            f"{r['system']:<18} {r['mode']:<26} {r['N']:>7d} {r['rate']:>14.4g} {r['floor']:>12.4g} "
             f"{r['ratio']:>10.2f}"
         )
     return "\n".join(out)
