@@ -223,3 +223,51 @@ def test_the_paper_scene_keeps_the_paper_pair_and_the_system_its_tuned_default(s
     unscaled = mn.QuadraticCertificate.lqr(scene.system, Q=np.diag([1, 1, 1e-3, 1e-3]), R=7.5e-3)
     np.testing.assert_allclose(default.K, unscaled.K, rtol=1e-9)
     np.testing.assert_allclose(default.P, 100.0 * unscaled.P, rtol=1e-9)
+
+
+# ------------------------------------------------------------------ the extended unicycle
+EU_BOX = ([-10.0, -10.0], [10.0, 10.0])
+
+
+def test_tune_tunes_the_extended_unicycle_gains_into_a_certified_safe_pair():
+    system = mn.ExtendedUnicycle()
+    path = mn.Path.polyline([[0, 0], [1.0, 0.0], [1.6, 0.6]])
+    obstacles = mn.Circles([[0.6, 0.45], [1.5, 0.0]], [0.15, 0.15])
+    grid = {"gain": (20.0,), "k": (30.0,), "c": (1000.0,)}
+    tn = mn.tune(
+        system,
+        path,
+        obstacles,
+        x0=np.zeros(5),
+        bounds=EU_BOX,
+        dt=0.01,
+        t_final=30.0,
+        grid=grid,
+        refine=0,
+        workers=1,
+        modes="explicit",
+    )
+    assert isinstance(tn.certificate, mn.ExtendedUnicycleCertificate)
+    assert (tn.certificate.gain, tn.certificate.k, tn.c) == (20.0, 30.0, 1000.0)
+    assert mn.check_certificate(tn.certificate, system, path, force=True).ok
+    traj = tn.modes["explicit"].trajectory
+    assert traj.min_clearance > 0.0 and math.isfinite(traj.time_to_goal(0.05))
+    assert np.all(np.abs(traj.u) <= 10.0 + 1e-9)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "mode, c, sigma, expected", [("explicit", 1500.0, None, 37.33), ("filtered", 1000.0, 0.6, 35.25)]
+)
+def test_paper_extended_unicycle_tuned_point_arrives_in_half_of_79_s(mode, c, sigma, expected):
+    """The point tune chose on the paper's EU scene (|a|, |q| <= 10, 10 ms hold): under 39.5 s."""
+    sc = mn.scenarios.paper("extended_unicycle")
+    cert = certificate_for(sc.system, {"gain": 20.0, "k": 30.0})
+    kw = dict(solver=None) if mode == "explicit" else dict(solver="osqp", nominal=sc.nominal(), sigma=sigma)
+    ctrl = sc.controller(certificate=cert, c=c, bounds=EU_BOX, dt=0.01, **kw)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        traj = mn.simulate(ctrl, sc.x0, 60.0, dt=0.01)
+    assert traj.min_clearance > 0.0 and np.all(np.abs(traj.u) <= 10.0 + 1e-9)
+    assert traj.time_to_goal(0.05) <= 39.5
+    assert traj.time_to_goal(0.05) == pytest.approx(expected, abs=0.05)
