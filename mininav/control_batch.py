@@ -234,9 +234,11 @@ def step_batch(ctrl, t, X, Tau, Nu=None):
     filt = ctrl.filter
     checked = np.zeros(len(X), dtype=bool) if filt is None else ~info.fallback
     box = None if filt is None or filt.lb is None else (filt.lb, filt.ub)
+    path = design.path
     fin = finish_batch(
-        design, ctrl.governor, ctrl.level, X, Tau, U, info.V, info.d, info.z_e, Uze, checked, box
-    )
+        design, ctrl.governor, ctrl.level, X, Tau, U, info.V, info.d, info.z_e, Uze, checked,
+        info.tau_dot, lambda T: reference_batch(path, T), box,
+    )  # fmt: skip
     if filt is None:
         return fin.U, fin.tau_dot, replace(info, tau_dot=fin.tau_dot)
     status, active, fallback = info.status.copy(), info.active.copy(), info.fallback.copy()

@@ -157,7 +157,7 @@ def hold_check_batch(design, X, U, Ze, V, D, Uze, rows):
 
 
 def finish_batch(
-    design, governor, level, X, Tau, U, V, D, Ze, Uze, checked, fallback_box=None
+    design, governor, level, X, Tau, U, V, D, Ze, Uze, checked, rate, reference, fallback_box=None
 ) -> FinishBatch:
     """:meth:`SampledDesign.finish` over N rows (a design for which :func:`vectorizes` holds).
 
@@ -168,6 +168,10 @@ def finish_batch(
         certificate's explicit law (unclipped).
     checked : ndarray (N,) of bool
         The rows whose input is the filter's answer (no fallback): the hold check runs on them.
+    rate : ndarray (N,)
+        The continuous governor's rate per row (eq. 19), the top of the discrete governor's step.
+    reference : callable
+        ``reference(Tau) -> (N, p)``, the path's points ``s(tau)`` per row.
     fallback_box : (lb, ub), optional
         The filter's bounds: the explicit law the hold check moves toward is clipped to them.
     """
@@ -182,10 +186,8 @@ def finish_batch(
         Xn[todo] = _next(hold, X[todo], U_out[todo])
     # The discrete governor (Governor.step): the largest tau in [tau_k, tau_k + h c (d - V)] that passes
     # V_{s(tau)}(x_{k+1}) <= d_h(s(tau)) at the predicted next sample, by halving the step 12 times.
-    from .control_batch import governor_batch, reference_batch  # (control_batch imports this module)
-
     tau_next = Tau.copy()
-    top = np.clip(Tau + governor_batch(governor, V, D, Tau) * h, 0.0, governor._2T)
+    top = np.clip(Tau + rate * h, 0.0, governor._2T)
     cand = top
     pending = np.all(np.isfinite(Xn), axis=1)
     for _ in range(12):
@@ -193,7 +195,7 @@ def finish_batch(
         p = np.flatnonzero(pending)
         if not len(p):
             break
-        Zc = reference_batch(design.path, cand[p])
+        Zc = reference(cand[p])
         Vc = design.certificate.evaluate_batch(Xn[p], Zc)[0]
         Lc = np.asarray(level.batch(Xn[p], Zc), dtype=float)
         acc = Vc <= Lc
