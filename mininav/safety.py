@@ -29,6 +29,8 @@ import numpy as np
 from .errors import InvalidArgumentError
 from .geometry import Obstacles
 
+_INF = math.inf
+
 __all__ = [
     "SafeLevel",
     "RadialLevel",
@@ -71,9 +73,9 @@ class RadialLevel(SafeLevel):
 
     def __call__(self, x, ze):
         dist = self.obstacles.distance(ze)
-        if dist == math.inf:
-            return math.inf
-        return float(self.radial(max(dist, 0.0)))
+        if dist == _INF:
+            return _INF
+        return float(self.radial(0.0 if dist < 0.0 else dist))  # max(dist, 0.0), without the call
 
     def batch(self, X: np.ndarray, Ze: np.ndarray) -> np.ndarray:
         """The level at the rows of ``X`` and ``Ze``, in one vectorized distance query."""
