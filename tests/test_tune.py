@@ -92,6 +92,10 @@ def test_tune_is_deterministic_with_any_executor(scene):
     # the faster candidate of the two won
     times = [r["time_to_goal"] for r in serial.candidates]
     assert serial.time_to_goal == pytest.approx(np.nanmin(times))
+    distributed = pytest.importorskip("distributed")
+    with distributed.Client(processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None) as cl:
+        on_dask = mn.tune(scene.system, scene.path, scene.obstacles, client=cl, **kw)
+    assert on_dask.candidates == serial.candidates
 
 
 @pytest.mark.parametrize(
