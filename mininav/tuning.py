@@ -33,6 +33,7 @@ import functools
 import itertools
 import math
 import os
+import pickle
 import warnings
 from collections import Counter
 from dataclasses import dataclass, field
@@ -594,6 +595,16 @@ def tune(
         return checked[key]
 
     ex, cleanup = _executor(executor, client, workers)
+    if ex is not None and not isinstance(ex, cf.ThreadPoolExecutor):
+        try:  # a process pool or Dask ships the scene to its workers
+            pickle.dumps(scene)
+        except Exception as exc:
+            cleanup()
+            raise InvalidArgumentError(
+                f"nominal: the scene (system, path, obstacles, nominal) must pickle to run on processes "
+                f"or Dask, and it does not ({type(exc).__name__}: {exc}); give a module-level nominal, "
+                "or run in this process (workers=1) or on threads (executor=ThreadPoolExecutor())"
+            ) from None
     try:
 
         def stage(points: list[tuple[str, tuple]], number: int, cutoff: dict) -> None:

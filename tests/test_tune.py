@@ -127,6 +127,20 @@ def test_bad_arguments_raise_errors_that_name_them(scene, kwargs, match):
         mn.tune(scene.system, scene.path, scene.obstacles, **args)
 
 
+def test_a_nominal_that_cannot_reach_a_process_pool_is_named(scene):
+    goal = scene.path.endpoint
+    with cf.ProcessPoolExecutor(1) as ex, pytest.raises(mn.InvalidArgumentError, match="nominal: .*pickle"):
+        mn.tune(
+            scene.system,
+            scene.path,
+            scene.obstacles,
+            x0=scene.x0,
+            bounds=BOX,
+            executor=ex,
+            nominal=lambda t, x: -4.0 * (x[:2] - goal) - 4.0 * x[2:],
+        )
+
+
 def test_bad_system_path_and_obstacles_are_named(scene):
     with pytest.raises(mn.InvalidArgumentError, match="path"):
         mn.tune(scene.system, [[0, 0], [1, 1]], scene.obstacles, x0=scene.x0)
