@@ -253,9 +253,9 @@ def run_candidate(case: Candidate, scene: _Scene) -> dict:
                 status = "not arrived within t_final"
             elif t0 >= case.cutoff and tr.error[-1] >= scene.goal_tol:
                 status = (
-                    f"slower than the grid's best ({case.cutoff:g} s)"
+                    f"slower than the best ({case.cutoff:.4g} s)"
                     if case.stage
-                    else f"not arrived by the cutoff ({case.cutoff:g} s)"
+                    else f"not arrived by {case.cutoff:.4g} s"
                 )
     ttg = math.nan
     if status == "arrived" or (status == "not arrived within t_final" and errs[-1][-1] < scene.goal_tol):
@@ -324,7 +324,7 @@ class TuneResult:
     candidates : list of dict
         Every candidate, in a fixed order: ``mode``, ``params`` (weights, ``c``, ``sigma``), ``stage``,
         ``status`` (``"arrived"`` or why not: the eq. (8) check, a collision, the box, the tube, the
-        horizon, slower than the grid's best), ``time_to_goal``, ``min_clearance``, ``max_abs_u``,
+        horizon, slower than the best so far), ``time_to_goal``, ``min_clearance``, ``max_abs_u``,
         ``tube_violation``, ``simulated`` [s].
     settings : dict
         ``bounds``, ``dt``, ``goal_tol``, ``t_final``, ``solver``.
@@ -359,11 +359,11 @@ class TuneResult:
 
     def table(self) -> str:
         """The candidates as a plain-text table, one line each."""
-        lines = [f"{'mode':9} {'parameters':48} {'status':30} {'time':>7} {'clear':>6} {'max|u|':>6}"]
+        lines = [f"{'mode':9} {'parameters':48} {'status':34} {'time':>7} {'clear':>6} {'max|u|':>6}"]
         for row in self.candidates:
             par = ", ".join(f"{k}={v:g}" for k, v in row["params"].items())
             lines.append(
-                f"{row['mode']:9} {par:48} {row['status'][:30]:30} "
+                f"{row['mode']:9} {par:48} {row['status'][:34]:34} "
                 f"{row['time_to_goal']:7.3f} {row['min_clearance']:6.3f} {row['max_abs_u']:6.2f}"
             )
         return "\n".join(lines)
