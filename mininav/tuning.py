@@ -20,7 +20,7 @@ third of the horizon (a candidate that arrives by then beats every candidate cut
 none arrives runs again over the whole horizon.  A candidate's run is simulated in pieces
 and stops early once its arrival is certain (``tau = T`` and ``V`` below half the level whose sublevel
 set lies inside the goal's ball, a set the certificate keeps), or once it collides, leaves the box or
-the tube, or (in the refinement) leaves the goal's ball after the grid's best time.  Every cut compares
+the tube, or (in the refinement) is outside the goal's ball at the best time so far.  Every cut compares
 with numbers fixed before its stage starts, never with results that arrive in a varying order, so any
 executor gives the same choice.  The chosen candidate of each mode is then run once more over the whole
 horizon, and that run's numbers are reported.
@@ -124,7 +124,7 @@ class Candidate:
         0: the grid; k > 0: the k-th pass of the refinement.
     cutoff : float
         A run outside the goal's ball at this time [s] or later stops, not arrived: the horizon on
-        the grid, the grid's best time in the refinement.
+        the grid (or a third of it, see the module docstring), the best time so far in the refinement.
     t_final : float
         The horizon [s].
     """
