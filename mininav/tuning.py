@@ -209,7 +209,9 @@ def run_candidate(case: Candidate, scene: _Scene) -> dict:
     """
     from .sim.continuous import simulate
 
-    ctrl = _controller(scene, case.mode, case.params)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CertificateWarning)  # a crawling cap: the candidate's status tells
+        ctrl = _controller(scene, case.mode, case.params)
     T = scene.path.length
     goal_level = 0.5 * float(ctrl.certificate.radial_level(scene.goal_tol))
     nominal = ctrl.nominal
@@ -728,9 +730,9 @@ def _verify(scene: _Scene, mode: str, params: dict, t_final: float) -> TunedPair
     """The run over the whole horizon with the chosen parameters; None when it breaks a constraint."""
     from .sim.continuous import simulate
 
-    ctrl = _controller(scene, mode, params)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
+        ctrl = _controller(scene, mode, params)
         traj = simulate(ctrl, scene.x0, t_final, dt=scene.dt)
     ttg = traj.time_to_goal(scene.goal_tol)
     box = scene.bounds
