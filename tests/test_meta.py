@@ -34,6 +34,7 @@ DESIGN_NAMES = [
     "available_solvers",
     "MininavError",
     "StepInfo",
+    "tune",
 ]
 DESIGN_ATTRIBUTES = {
     "DoubleIntegrator": ["f", "g", "h"],
