@@ -61,7 +61,7 @@ from .safety import QuadraticLevel, RadialLevel, SafeLevel, SampledLevel, make_s
 from .sim import BatchTrajectory, Trajectory, simulate, simulate_batch
 from .solvers import available_solvers
 from .tools.sweep import sweep  # the function; its module is mininav.tools.sweep
-from .tuning import TuneResult, tune
+from .tools.tune import TuneResult, tune
 
 _install_aliases()
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import mininav as mn
-from mininav.tuning import certificate_for, default_grid
+from mininav.tools.tune import certificate_for, default_grid
 
 BOX = ([-5.0, -5.0], [5.0, 5.0])
 DT = 0.005

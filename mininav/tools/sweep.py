@@ -389,7 +389,7 @@ def run_cases(
 ) -> list[dict]:
     """Run ``task`` on each :class:`Case` of ``grid`` (see :func:`sweep`); results in ``grid``'s order.
 
-    Any frozen dataclass with a ``label`` serves as a case (:class:`mininav.tuning.Candidate`, say).
+    Any frozen dataclass with a ``label`` serves as a case (:class:`mininav.tools.tune.Candidate`, say).
     """
     task = run_case if task is None else task
     if not callable(task):

@@ -40,13 +40,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._validation import as_vector, positive
-from .errors import CertificateWarning, InvalidArgumentError
-from .geometry import Obstacles, Path
-from .model.certificates import ExtendedUnicycleCertificate, QuadraticCertificate, UnicycleCertificate
-from .model.certificates.check import check_certificate
-from .model.systems import ExtendedUnicycle, LinearSystem, Unicycle
-from .tools.sweep import run_cases
+from .._validation import as_vector, positive
+from ..errors import CertificateWarning, InvalidArgumentError
+from ..geometry import Obstacles, Path
+from ..model.certificates import ExtendedUnicycleCertificate, QuadraticCertificate, UnicycleCertificate
+from ..model.certificates.check import check_certificate
+from ..model.systems import ExtendedUnicycle, LinearSystem, Unicycle
+from .sweep import run_cases
 
 __all__ = ["tune", "TuneResult", "TunedPair", "Candidate", "certificate_for", "default_grid", "MODES"]
 
@@ -161,8 +161,8 @@ def _weights(params) -> dict:
 
 def _controller(scene: _Scene, mode: str, params, certificate=None, **overrides):
     """The controller of a candidate, as the search runs it."""
-    from .controller import PathFollowingController
-    from .scenarios import naive_nominal
+    from ..controller import PathFollowingController
+    from ..scenarios import naive_nominal
 
     params = dict(params)
     cert = certificate_for(scene.system, params) if certificate is None else certificate
@@ -207,7 +207,7 @@ def run_candidate(case: Candidate, scene: _Scene) -> dict:
         ``min_clearance``, ``max_abs_u`` (the largest ``|u_i|`` at any sample), ``tube_violation``
         (max ``(V - d) / max(1, d)`` after the first entry), ``fallbacks`` and ``simulated`` [s].
     """
-    from .sim.continuous import simulate
+    from ..sim.continuous import simulate
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", CertificateWarning)  # a crawling cap: the candidate's status tells
@@ -537,10 +537,10 @@ def tune(
     InfeasibleError
         No candidate of any mode arrived safely (the message gives each mode's most common reason).
     """
-    from .errors import InfeasibleError
-    from .filter.core import parse_bounds
-    from .scenarios import naive_nominal
-    from .solvers import available_solvers
+    from ..errors import InfeasibleError
+    from ..filter.core import parse_bounds
+    from ..scenarios import naive_nominal
+    from ..solvers import available_solvers
 
     if not isinstance(path, Path):
         raise InvalidArgumentError(f"path must be a mininav.Path, got {type(path).__name__}")
@@ -728,7 +728,7 @@ def _common_reason(rows: list[dict], mode: str) -> str:
 
 def _verify(scene: _Scene, mode: str, params: dict, t_final: float) -> TunedPair | None:
     """The run over the whole horizon with the chosen parameters; None when it breaks a constraint."""
-    from .sim.continuous import simulate
+    from ..sim.continuous import simulate
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
