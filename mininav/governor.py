@@ -10,6 +10,10 @@ from .errors import InvalidArgumentError
 __all__ = ["Governor"]
 
 
+#: Bisection steps that refine the discrete governor's step once halving found a passing candidate.
+REFINE = 40
+
+
 class Governor:
     """``tau' = max{0, min{c (d - V), 2T - tau}}`` (eq. 19, with the sign of NOTES E1).
 
@@ -52,9 +56,17 @@ class Governor:
 
         The largest ``tau`` in ``[tau_k, tau_k + h c (d - V)]`` (clipped to
         ``2T``) that ``accept(tau)`` passes - the controller's test
-        ``V_{s(tau)}(x_{k+1}) <= d_h(s(tau))`` at the *predicted* next sample -
-        found by halving the step ``tries`` times; ``tau_k`` itself when none
-        passes (it passes whenever V does not increase over the hold).
+        ``V_{s(tau)}(x_{k+1}) <= d_h(s(tau))`` at the *predicted* next sample.
+        The top of the interval is tried first; when it fails, the step is
+        halved until a candidate passes (``tries`` times at most), and the
+        last failed and the first passed candidates are then bisected
+        ``REFINE`` times, keeping the largest that passes.  Without that
+        refinement ``tau_{k+1}`` jumps by powers of two as ``x_k`` moves across
+        a test's threshold, and two runs that differ by rounding (a batch and a
+        single run) part by the step's size; with it they stay within about
+        ``2**-REFINE`` of a step.  ``tau_k`` itself when no candidate passes
+        (it passes whenever V does not increase over the hold).  Only tested
+        candidates are returned, so the guarantee is that of the test.
         """
         top = self.advance(tau, self.rate(V, d, tau), h)
         cand = top
@@ -62,7 +74,18 @@ class Governor:
             if cand <= tau:
                 break
             if accept(cand):
-                return cand
+                if cand == top:
+                    return cand
+                lo, hi = cand, tau + 2.0 * (cand - tau)
+                for _ in range(REFINE):
+                    mid = 0.5 * (lo + hi)
+                    if mid <= lo or mid >= hi:
+                        break
+                    if accept(mid):
+                        lo = mid
+                    else:
+                        hi = mid
+                return lo
             cand = tau + 0.5 * (cand - tau)
         return tau
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .filter.rows import reason_text
+from .governor import REFINE
 from .model.discrete import DiscreteQuadraticCertificate
 
 __all__ = ["FinishBatch", "finish_batch", "vectorizes"]
@@ -185,7 +186,8 @@ def finish_batch(
     if todo.any():
         Xn[todo] = _next(hold, X[todo], U_out[todo])
     # The discrete governor (Governor.step): the largest tau in [tau_k, tau_k + h c (d - V)] that passes
-    # V_{s(tau)}(x_{k+1}) <= d_h(s(tau)) at the predicted next sample, by halving the step 12 times.
+    # V_{s(tau)}(x_{k+1}) <= d_h(s(tau)) at the predicted next sample, by halving the step 12 times,
+    # then bisecting between the first passed candidate and the last failed one REFINE times.
     tau_next = Tau.copy()
     top = np.clip(Tau + rate * h, 0.0, governor._2T)
     cand = top
@@ -202,6 +204,23 @@ def finish_batch(
         tau_next[p[acc]] = cand[p[acc]]
         pending[p[acc]] = False
         cand = np.where(pending, Tau + 0.5 * (cand - Tau), cand)
+    # refine between the first accepted candidate and the rejected one before it (Governor.step)
+    lo = tau_next.copy()
+    hi = np.where(tau_next < top, np.minimum(Tau + 2.0 * (tau_next - Tau), top), tau_next)
+    live = (tau_next > Tau) & (tau_next < top)
+    for _ in range(REFINE):
+        p = np.flatnonzero(live)
+        if not len(p):
+            break
+        mid = 0.5 * (lo[p] + hi[p])
+        Zc = reference(mid)
+        Vc = design.certificate.evaluate_batch(Xn[p], Zc)[0]
+        Lc = np.asarray(level.batch(Xn[p], Zc), dtype=float)
+        acc = Vc <= Lc
+        lo[p[acc]] = mid[acc]
+        hi[p[~acc]] = mid[~acc]
+        live[p] = (hi[p] > lo[p]) & (0.5 * (lo[p] + hi[p]) > lo[p]) & (0.5 * (lo[p] + hi[p]) < hi[p])
+    tau_next = lo
     reasons = np.full(N, None, dtype=object)
     for i in np.flatnonzero(failed):
         reasons[i] = reason_text("hold_check_failed", detail=detail[i])

@@ -251,7 +251,17 @@ def test_the_discrete_governor_takes_the_largest_step_that_passes():
     tau = gov.step(1.0, 0.1, 0.2, 0.1, accept=lambda t: True)
     assert tau == pytest.approx(1.0 + 0.1 * 10.0 * 0.1)
     tau = gov.step(1.0, 0.1, 0.2, 0.1, accept=lambda t: t <= 1.03)
-    assert 1.0 < tau <= 1.03 and tau == pytest.approx(1.0 + 0.1 / 4)
+    # halving finds 1.025, bisection between it and the failed 1.05 the largest that passes
+    assert 1.0 < tau <= 1.03 and tau == pytest.approx(1.03, abs=1e-10)
+    # only tested candidates come back: a test that passes the first candidate below 1.03 and no other
+    seen = []
+
+    def once(t):
+        seen.append(t)
+        return t <= 1.03 and sum(s <= 1.03 for s in seen) == 1
+
+    tau = gov.step(1.0, 0.1, 0.2, 0.1, accept=once)
+    assert tau == next(s for s in seen if s <= 1.03) == pytest.approx(1.025) and len(seen) > 3
     assert gov.step(1.0, 0.1, 0.2, 0.1, accept=lambda t: False) == 1.0
     assert gov.step(1.0, 0.3, 0.2, 0.1, accept=lambda t: True) == 1.0  # V > d: it waits
     assert gov.step(9.99, 0.0, 1.0, 2.0, accept=lambda t: True) == 10.0  # clipped to 2T

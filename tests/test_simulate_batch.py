@@ -22,9 +22,7 @@ def _starts(sc, N, seed, spread=0.05):
 def _ctrl(name, filtered):
     sc = mn.scenarios.paper(name)
     goal = sc.path.endpoint
-    # The scene's own pair (the paper's): under the DI's tuned default weights the sampled loop
-    # amplifies a 1e-15 change of x0 to ~5e-2 by t = 8 s (its discrete governor rides the accept
-    # test), so no two computations that differ by rounding agree to 1e-8 there.
+    # The scene's own pair (the paper's); the default pair has its own test below.
     cert = sc.certificate
     if not filtered:
         return sc, mn.PathFollowingController(sc.system, sc.path, sc.obstacles, cert, solver=None)
@@ -41,6 +39,28 @@ def _ctrl(name, filtered):
         sc.system, sc.path, sc.obstacles, cert, solver="closed-form", nominal=nominal, nominal_batched=True
     )
     return sc, ctrl
+
+
+@pytest.mark.parametrize("filtered", [False, True])
+def test_simulate_batch_equals_single_runs_mid_run_with_the_default_pair(filtered):
+    # The default pair's discrete governor often halves its step; without the bisection that refines
+    # it, tau_{k+1} jumped by powers of two across a test's threshold and a batch and single runs that
+    # differ by rounding parted by 0.14 at t = 8 s.
+    sc = mn.scenarios.paper("double_integrator")
+    goal = sc.path.endpoint
+
+    def nominal(t, x):
+        return -4.0 * (x[..., :2] - goal) - 4.0 * x[..., 2:4]
+
+    kw = dict(solver="closed-form", nominal=nominal, nominal_batched=True) if filtered else dict(solver=None)
+    ctrl = mn.PathFollowingController(sc.system, sc.path, sc.obstacles, **kw)
+    X0 = _starts(sc, 4, seed=3)
+    for t_final in (4.0, 8.0):
+        bt = mn.simulate_batch(ctrl, X0, t_final, 0.1)
+        for i in range(len(X0)):
+            tr = mn.simulate(ctrl, X0[i], t_final, dt=0.1)
+            np.testing.assert_allclose(bt.x_final[i], tr.x[-1], rtol=0, atol=1e-8)
+            assert abs(bt.tau_final[i] - tr.tau[-1]) <= 1e-8
 
 
 @pytest.mark.parametrize("filtered", [False, True])
