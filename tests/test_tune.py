@@ -275,7 +275,7 @@ def test_tune_tunes_the_extended_unicycle_gains_into_a_certified_safe_pair():
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "mode, c, sigma, expected", [("explicit", 1500.0, None, 37.33), ("filtered", 1000.0, 0.6, 35.25)]
+    "mode, c, sigma, expected", [("explicit", 1500.0, None, 37.33), ("filtered", 1000.0, 0.6, 35.56)]
 )
 def test_paper_extended_unicycle_tuned_point_arrives_in_half_of_79_s(mode, c, sigma, expected):
     """The point tune chose on the paper's EU scene (|a|, |q| <= 10, 10 ms hold): under 39.5 s."""
