@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ._validation import check_tau, positive
@@ -10,8 +12,56 @@ from .errors import InvalidArgumentError
 __all__ = ["Governor"]
 
 
-#: Bisection steps that refine the discrete governor's step once halving found a passing candidate.
-REFINE = 40
+#: At most this many evaluations refine the discrete governor's step once halving found a passing candidate
+REFINE = 60
+#: ... until the bracket is this narrow, relative to ``max(1, tau)``.
+REFINE_TOL = 1e-15
+
+
+def _narrow(lo: float, hi: float) -> bool:
+    mid = 0.5 * (lo + hi)
+    return hi - lo <= REFINE_TOL * max(1.0, abs(hi)) or not lo < mid < hi
+
+
+def _bisect(lo: float, hi: float, accept) -> float:
+    """The largest passing point of the bracket ``[lo (passes), hi (fails)]``, by bisection."""
+    for _ in range(REFINE):
+        if _narrow(lo, hi):
+            break
+        mid = 0.5 * (lo + hi)
+        if accept(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def _illinois(lo: float, g_lo: float, hi: float, g_hi: float, margin) -> float:
+    """The largest passing point of ``[lo (margin >= 0), hi (margin < 0)]``, by regula falsi (Illinois).
+
+    Falls back to the midpoint where the secant leaves the bracket (a margin
+    that is not finite, or a kink).  ``sampled_batch`` runs the same steps over
+    N rows.
+    """
+    side = 0
+    for _ in range(REFINE):
+        if _narrow(lo, hi) or g_lo == 0.0:  # on the boundary: nothing above lo passes nearby
+            break
+        mid = lo + g_lo * (hi - lo) / (g_lo - g_hi)
+        if not (lo < mid < hi):
+            mid = 0.5 * (lo + hi)
+        g = margin(mid)
+        if g >= 0.0:
+            lo, g_lo = mid, g
+            if side == 1:
+                g_hi *= 0.5
+            side = 1
+        else:
+            hi, g_hi = mid, g
+            if side == -1:
+                g_lo *= 0.5
+            side = -1
+    return lo
 
 
 class Governor:
@@ -51,41 +101,45 @@ class Governor:
             raise InvalidArgumentError(f"{name} must lie in [0, 2T] = [0, {self._2T:.4g}], got {tau}")
         return tau
 
-    def step(self, tau: float, V: float, d: float, h: float, accept, tries: int = 12) -> float:
+    def step(
+        self, tau: float, V: float, d: float, h: float, accept=None, tries: int = 12, margin=None
+    ) -> float:
         """``tau_{k+1}`` of the discrete-time governor of a controller designed for the period ``h``.
 
         The largest ``tau`` in ``[tau_k, tau_k + h c (d - V)]`` (clipped to
-        ``2T``) that ``accept(tau)`` passes - the controller's test
-        ``V_{s(tau)}(x_{k+1}) <= d_h(s(tau))`` at the *predicted* next sample.
+        ``2T``) that passes the controller's test ``V_{s(tau)}(x_{k+1}) <=
+        d_h(s(tau))`` at the *predicted* next sample: ``accept(tau)`` (a
+        bool), or ``margin(tau) >= 0`` with ``margin = d_h - V`` (a float).
         The top of the interval is tried first; when it fails, the step is
         halved until a candidate passes (``tries`` times at most), and the
-        last failed and the first passed candidates are then bisected
-        ``REFINE`` times, keeping the largest that passes.  Without that
-        refinement ``tau_{k+1}`` jumps by powers of two as ``x_k`` moves across
-        a test's threshold, and two runs that differ by rounding (a batch and a
-        single run) part by the step's size; with it they stay within about
-        ``2**-REFINE`` of a step.  ``tau_k`` itself when no candidate passes
-        (it passes whenever V does not increase over the hold).  Only tested
-        candidates are returned, so the guarantee is that of the test.
+        bracket between the first passed and the last failed candidates is
+        then narrowed to a relative width of ``REFINE_TOL`` (at most ``REFINE``
+        evaluations): by regula falsi (Illinois) on ``margin``, or by
+        bisection with ``accept``, keeping the largest candidate that passes.
+        Without that refinement ``tau_{k+1}`` jumps by powers of two as ``x_k``
+        moves across a test's threshold, and two runs that differ by rounding
+        (a batch and a single run) part by the step's size.  ``tau_k`` itself
+        when no candidate passes (it passes whenever V does not increase over
+        the hold).  Only tested candidates are returned, so the guarantee is
+        that of the test.
         """
+        if (accept is None) == (margin is None):
+            raise InvalidArgumentError("Governor.step needs exactly one of accept= and margin=")
         top = self.advance(tau, self.rate(V, d, tau), h)
         cand = top
+        g_hi = math.nan
         for _ in range(tries):
             if cand <= tau:
                 break
-            if accept(cand):
+            g = margin(cand) if margin is not None else (1.0 if accept(cand) else -1.0)
+            if g >= 0.0:
                 if cand == top:
                     return cand
-                lo, hi = cand, tau + 2.0 * (cand - tau)
-                for _ in range(REFINE):
-                    mid = 0.5 * (lo + hi)
-                    if mid <= lo or mid >= hi:
-                        break
-                    if accept(mid):
-                        lo = mid
-                    else:
-                        hi = mid
-                return lo
+                hi = tau + 2.0 * (cand - tau)
+                if margin is None:
+                    return _bisect(cand, hi, accept)
+                return _illinois(cand, g, hi, g_hi, margin)
+            g_hi = g
             cand = tau + 0.5 * (cand - tau)
         return tau
 

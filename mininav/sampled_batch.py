@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .filter.rows import reason_text
-from .governor import REFINE
+from .governor import REFINE, REFINE_TOL
 from .model.discrete import DiscreteQuadraticCertificate
 
 __all__ = ["FinishBatch", "finish_batch", "vectorizes"]
@@ -187,39 +187,56 @@ def finish_batch(
         Xn[todo] = _next(hold, X[todo], U_out[todo])
     # The discrete governor (Governor.step): the largest tau in [tau_k, tau_k + h c (d - V)] that passes
     # V_{s(tau)}(x_{k+1}) <= d_h(s(tau)) at the predicted next sample, by halving the step 12 times,
-    # then bisecting between the first passed candidate and the last failed one REFINE times.
+    # then narrowing the bracket between the first passed candidate and the last failed one.
     tau_next = Tau.copy()
     top = np.clip(Tau + rate * h, 0.0, governor._2T)
     cand = top
+    g_lo = np.full(N, np.nan)
+    g_hi = np.full(N, np.nan)
     pending = np.all(np.isfinite(Xn), axis=1)
+
+    def margin(rows, tc):
+        Zc = reference(tc)
+        d_next = np.asarray(level.batch(Xn[rows], Zc), dtype=float)
+        return d_next - design.certificate.evaluate_batch(Xn[rows], Zc)[0]
+
     for _ in range(12):
         pending &= cand > Tau
         p = np.flatnonzero(pending)
         if not len(p):
             break
-        Zc = reference(cand[p])
-        Vc = design.certificate.evaluate_batch(Xn[p], Zc)[0]
-        Lc = np.asarray(level.batch(Xn[p], Zc), dtype=float)
-        acc = Vc <= Lc
+        g = margin(p, cand[p])
+        acc = g >= 0.0
         tau_next[p[acc]] = cand[p[acc]]
+        g_lo[p[acc]] = g[acc]
+        g_hi[p[~acc]] = g[~acc]
         pending[p[acc]] = False
         cand = np.where(pending, Tau + 0.5 * (cand - Tau), cand)
-    # refine between the first accepted candidate and the rejected one before it (Governor.step)
+    # narrow the bracket [first passed, last failed] by regula falsi (Illinois), as Governor.step does
     lo = tau_next.copy()
-    hi = np.where(tau_next < top, np.minimum(Tau + 2.0 * (tau_next - Tau), top), tau_next)
+    hi = np.where(tau_next < top, Tau + 2.0 * (tau_next - Tau), tau_next)
     live = (tau_next > Tau) & (tau_next < top)
+    side = np.zeros(N, dtype=int)
     for _ in range(REFINE):
+        half = 0.5 * (lo + hi)
+        live &= ~((hi - lo <= REFINE_TOL * np.maximum(1.0, np.abs(hi))) | ~((lo < half) & (half < hi)))
+        live &= g_lo != 0.0  # on the boundary (Governor.step)
         p = np.flatnonzero(live)
         if not len(p):
             break
-        mid = 0.5 * (lo[p] + hi[p])
-        Zc = reference(mid)
-        Vc = design.certificate.evaluate_batch(Xn[p], Zc)[0]
-        Lc = np.asarray(level.batch(Xn[p], Zc), dtype=float)
-        acc = Vc <= Lc
-        lo[p[acc]] = mid[acc]
-        hi[p[~acc]] = mid[~acc]
-        live[p] = (hi[p] > lo[p]) & (0.5 * (lo[p] + hi[p]) > lo[p]) & (0.5 * (lo[p] + hi[p]) < hi[p])
+        l, u, gl, gu = lo[p], hi[p], g_lo[p], g_hi[p]
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            mid = l + gl * (u - l) / (gl - gu)
+        mid = np.where((l < mid) & (mid < u), mid, 0.5 * (l + u))
+        g = margin(p, mid)
+        acc = g >= 0.0
+        sp = side[p]
+        # Illinois: the end kept twice in a row has its margin halved
+        g_hi[p] = np.where(acc & (sp == 1), 0.5 * gu, g_hi[p])
+        g_lo[p] = np.where(~acc & (sp == -1), 0.5 * gl, g_lo[p])
+        lo[p[acc]], g_lo[p[acc]] = mid[acc], g[acc]
+        hi[p[~acc]], g_hi[p[~acc]] = mid[~acc], g[~acc]
+        side[p] = np.where(acc, 1, -1)
     tau_next = lo
     reasons = np.full(N, None, dtype=object)
     for i in np.flatnonzero(failed):

@@ -219,9 +219,9 @@ class SampledDesign:
         else:
             path, evaluate = self.path, self.certificate.evaluate
 
-            def accept(tc: float) -> bool:
+            def margin(tc: float) -> float:
                 zc = path(tc)
-                return evaluate(x_next, zc)[0] <= level(x_next, zc)
+                return float(level(x_next, zc)) - float(evaluate(x_next, zc)[0])
 
-            tau_next = governor.step(tau, V, d, h, accept)
+            tau_next = governor.step(tau, V, d, h, margin=margin)
         return ControlOutcome(u, (tau_next - tau) / h, V, d, ze, out.nominal, filt)

@@ -262,6 +262,17 @@ def test_the_discrete_governor_takes_the_largest_step_that_passes():
 
     tau = gov.step(1.0, 0.1, 0.2, 0.1, accept=once)
     assert tau == next(s for s in seen if s <= 1.03) == pytest.approx(1.025) and len(seen) > 3
+    # with the margin d - V, regula falsi: a smooth margin's root in a few evaluations, from below
+    calls = []
+
+    def margin(t):
+        calls.append(t)
+        return (1.03 - t) * (1.0 + 5.0 * (t - 1.0))
+
+    tau = gov.step(1.0, 0.1, 0.2, 0.1, margin=margin)
+    assert margin(tau) >= 0.0 and tau == pytest.approx(1.03, abs=1e-14) and len(calls) < 20
+    with pytest.raises(mn.MininavError, match="exactly one of accept= and margin="):
+        gov.step(1.0, 0.1, 0.2, 0.1)
     assert gov.step(1.0, 0.1, 0.2, 0.1, accept=lambda t: False) == 1.0
     assert gov.step(1.0, 0.3, 0.2, 0.1, accept=lambda t: True) == 1.0  # V > d: it waits
     assert gov.step(9.99, 0.0, 1.0, 2.0, accept=lambda t: True) == 10.0  # clipped to 2T
