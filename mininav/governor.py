@@ -24,7 +24,7 @@ def _narrow(lo: float, hi: float) -> bool:
 
 
 def _bisect(lo: float, hi: float, accept) -> float:
-    """The largest passing point of the bracket ``[lo (passes), hi (fails)]``, by bisection."""
+    """The bracket ``[lo (passes), hi (fails)]`` narrowed by bisection; its passing end."""
     for _ in range(REFINE):
         if _narrow(lo, hi):
             break
@@ -37,7 +37,7 @@ def _bisect(lo: float, hi: float, accept) -> float:
 
 
 def _illinois(lo: float, g_lo: float, hi: float, g_hi: float, margin) -> float:
-    """The largest passing point of ``[lo (margin >= 0), hi (margin < 0)]``, by regula falsi (Illinois).
+    """``[lo (margin >= 0), hi (margin < 0)]`` narrowed by regula falsi (Illinois); its passing end.
 
     Falls back to the midpoint where the secant leaves the bracket (a margin
     that is not finite, or a kink).  ``sampled_batch`` runs the same steps over
@@ -45,7 +45,7 @@ def _illinois(lo: float, g_lo: float, hi: float, g_hi: float, margin) -> float:
     """
     side = 0
     for _ in range(REFINE):
-        if _narrow(lo, hi) or g_lo == 0.0:  # on the boundary: nothing above lo passes nearby
+        if _narrow(lo, hi) or g_lo == 0.0:  # lo is on the test's boundary
             break
         mid = lo + g_lo * (hi - lo) / (g_lo - g_hi)
         if not (lo < mid < hi):
