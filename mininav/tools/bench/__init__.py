@@ -29,7 +29,6 @@ asserts these times; they live here.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -42,7 +41,7 @@ import numpy as np
 from ...errors import InvalidArgumentError, MininavError
 from ..sweep import ProgressBar, cases, run_cases
 from .measure import batch_rate, bench_case, hot_path_ratios, level_cost, record_stream, sim_ratio, stats
-from .report import format_table, plot_latencies
+from .report import format_table, plot_latencies, write_json
 
 __all__ = [
     "add_arguments",
@@ -458,9 +457,7 @@ def run_from_args(args: argparse.Namespace) -> int:
         return 2
     print(format_table(report))
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump({k: v for k, v in report.items() if not k.startswith("_")}, fh, indent=1)
-        print(f"JSON report written to {args.json}")
+        write_json({k: v for k, v in report.items() if not k.startswith("_")}, args.json)
     if args.plot:
         try:
             plot_latencies(report, args.plot)

@@ -24,7 +24,6 @@ integration's time over the reference's in the same run; no test asserts them.
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from typing import Any
@@ -33,6 +32,7 @@ import numpy as np
 
 from ... import scenarios
 from ...controller import PathFollowingController
+from .report import write_json
 
 __all__ = ["run", "format_rows", "main"]
 
@@ -363,7 +363,5 @@ def main(args) -> int:
     print(format_rows(rows))
     path = getattr(args, "json", None)
     if path:
-        with open(path, "w") as fh:
-            json.dump(rows, fh, indent=2)
-        print(f"report written to {path}")
+        write_json(rows, path)
     return 0

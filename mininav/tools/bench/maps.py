@@ -34,6 +34,7 @@ from ... import (
 )
 from ...geometry import worlds
 from ...model import default_certificate
+from .report import write_json
 
 __all__ = ["level_costs", "planning_time", "clearance_tradeoff", "run_maps", "format_maps", "main"]
 
@@ -208,12 +209,8 @@ def format_maps(report: dict) -> str:
 
 def main(args) -> int:
     """``mininav bench --maps [--quick] [--json PATH]``: print the tables (and write the JSON)."""
-    import json
-
     report = run_maps(quick=bool(getattr(args, "quick", False)))
     print(format_maps(report))
     if getattr(args, "json", None):
-        with open(args.json, "w") as fh:
-            json.dump(report, fh, indent=1, default=float)
-        print(f"report written to {args.json}")
+        write_json(report, args.json)
     return 0

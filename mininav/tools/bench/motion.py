@@ -35,7 +35,6 @@ The medians of the summary are over the random kinds only.
 
 from __future__ import annotations
 
-import json
 import math
 import time
 import warnings
@@ -54,6 +53,7 @@ from ...model.certificates import QuadraticCertificate
 from ...model.systems import DoubleIntegrator
 from ...nominals import PathNominal
 from ...sim.continuous import simulate
+from .report import write_json
 
 __all__ = [
     "DT",
@@ -437,7 +437,5 @@ def main(args) -> int:
     )
     print(format_motion(report))
     if getattr(args, "json", None):
-        with open(args.json, "w") as fh:
-            json.dump(report, fh, indent=1, default=float)
-        print(f"JSON report written to {args.json}")
+        write_json(report, args.json)
     return 0

@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 __all__ = ["format_table", "plot_latencies"]
+
+
+def write_json(report, path: str) -> None:
+    """Write a bench report as JSON (numpy scalars as floats) and say where: every ``--json PATH``."""
+    with open(path, "w") as fh:
+        json.dump(report, fh, indent=1, default=float)
+    print(f"JSON report written to {path}")
 
 
 def _fmt(v, spec=".1f", none="-"):
