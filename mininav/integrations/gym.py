@@ -127,6 +127,16 @@ class _Episode:
         }
 
 
+def _check_ctrl_and_period(ctrl, dt) -> None:
+    """The wrappers' ``ctrl`` (a controller) and ``dt`` (a positive period), each named when wrong."""
+    if not hasattr(ctrl, "control") or not hasattr(ctrl, "governor"):
+        raise InvalidArgumentError(
+            f"ctrl must be a mininav.PathFollowingController, got {type(ctrl).__name__}"
+        )
+    if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating)) or not dt > 0:
+        raise InvalidArgumentError(f"dt must be a positive period in s, got {dt!r}")
+
+
 class SafetyFilterWrapper(gym.Wrapper):
     """Filter every action of ``env`` through a :class:`~mininav.PathFollowingController`.
 
@@ -166,12 +176,7 @@ class SafetyFilterWrapper(gym.Wrapper):
 
     def __init__(self, env, ctrl, dt, obs_to_state=None, action_to_control=None, control_to_action=None):
         super().__init__(env)
-        if not hasattr(ctrl, "control") or not hasattr(ctrl, "governor"):
-            raise InvalidArgumentError(
-                f"ctrl must be a mininav.PathFollowingController, got {type(ctrl).__name__}"
-            )
-        if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating)) or not dt > 0:
-            raise InvalidArgumentError(f"dt must be a positive period in s, got {dt!r}")
+        _check_ctrl_and_period(ctrl, dt)
         for label, fn in (
             ("obs_to_state", obs_to_state),
             ("action_to_control", action_to_control),
@@ -311,12 +316,7 @@ class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
 
     def __init__(self, env, ctrl, dt, obs_to_state=None, action_to_control=None, control_to_action=None):
         super().__init__(env)
-        if not hasattr(ctrl, "control") or not hasattr(ctrl, "governor"):
-            raise InvalidArgumentError(
-                f"ctrl must be a mininav.PathFollowingController, got {type(ctrl).__name__}"
-            )
-        if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating)) or not dt > 0:
-            raise InvalidArgumentError(f"dt must be a positive period in s, got {dt!r}")
+        _check_ctrl_and_period(ctrl, dt)
         mode = env.metadata.get("autoreset_mode", gym.vector.AutoresetMode.NEXT_STEP)
         if str(getattr(mode, "value", mode)) != "NextStep":
             raise InvalidArgumentError(
