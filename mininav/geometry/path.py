@@ -111,7 +111,7 @@ class Path:
         return out
 
     def project(self, z):
-        """The arc length of the path's point closest to ``z``: ``argmin_t |s(t) - z|`` on ``[0, T]``.
+        """``argmin_t |s(t) - z|`` on ``[0, T]``: the arc length of the path (Def. 1) nearest to z.
 
         ``z`` is one point (p,), giving a float, or N points (N, p), giving (N,).  Each
         segment's closest point is its clamped orthogonal projection; of equally close
