@@ -8,7 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from mininav.tools.bench.motion import BOX, GOAL_TOL, forest, format_motion
+import mininav as mn
+from mininav.tools.bench.motion import BOX, GOAL_TOL, forest, format_motion, random_planned, run_motion
 from mininav.tools.cli import main
 
 COLUMNS = [
@@ -85,9 +86,43 @@ def test_summary_agrees_with_the_rows(quick):
     assert s["baseline_deadlocks"] == deadlocks
 
 
-def test_forest_path_keeps_its_clearance():
-    scene = forest(0)
-    assert np.allclose(scene.path.start, [0.0, 0.0]) and np.allclose(scene.path.endpoint, [6.0, 0.0])
+def test_quick_scene_meets_the_goal_with_the_fixed_pair(quick):
+    """The issue's per-scene goal on the quick scene: the faster tuned mininav mode is no later than the
+    baseline, both tuned modes arrive, safe, in the box and in the tube (checked row by row above)."""
+    _, report = quick
+    assert report["tuning"]["random-0"]["how"] == "fixed pair"
+    for p in report["summary"]["per_scene"]:
+        assert p["both_tuned_arrive"]
+        assert p["no_later"] and p["no_later_than_peer"], p
+
+
+def test_random_scene_keeps_its_circles_start_and_goal_with_a_planned_path():
+    sc = mn.scenarios.random_scene(1)
+    scene = random_planned(1)
+    np.testing.assert_array_equal(scene.obstacles.centers, sc.obstacles.centers)
+    np.testing.assert_array_equal(scene.x0, sc.x0)
+    np.testing.assert_allclose(scene.path.start, sc.path.start, atol=1e-12)
+    np.testing.assert_allclose(scene.path.endpoint, sc.path.endpoint, atol=1e-12)
     assert scene.obstacles.path_clearance(scene.path).clearance >= 0.2 - 1e-9
-    again = forest(0)
-    np.testing.assert_array_equal(again.obstacles.centers, scene.obstacles.centers)  # seeded
+    for seed in (0, 1, 2):  # the scene's own polyline is a random walk 1.4 to 1.8 times the straight line
+        own = mn.scenarios.random_scene(seed).path
+        straight = np.linalg.norm(own.endpoint - own.start)
+        assert 1.35 <= own.length / straight <= 1.85
+        assert random_planned(seed).path.length < own.length
+
+
+def test_a_negative_scene_count_is_refused(capsys):
+    assert main(["bench", "--motion", "--scenes", "-1", "--no-progress"]) == 2
+    assert "--scenes must be >= 0, got -1" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_unseen_scenes_meet_the_per_scene_goal_with_mn_tune():
+    """Seed 3 of each random kind is not in the README's table (seeds 0-2): the goal holds there too."""
+    report = run_motion(progress=False, scenes=[random_planned(3), forest(3)])
+    assert [p["scene"] for p in report["summary"]["per_scene"]] == ["random-3", "forest-3"]
+    for p in report["summary"]["per_scene"]:
+        assert p["both_tuned_arrive"] and p["no_later"], p
+    for r in report["rows"]:
+        if r["method"] != "cbf-qp":
+            assert r["min_clearance"] > 0.0 and r["tube"] is True and r["max_u"] <= BOX + 1e-9

@@ -27,15 +27,17 @@ Columns (one row per method and scene):
 * ``tube``: mininav rows only: ``V <= d`` held at every sample after it first held.
 
 Scenes: the paper's (Fig. 1); the baseline's known deadlock (:func:`collinear`: start, a
-circle's centre and the goal on one line); :func:`mininav.scenarios.random_scene` for seeds 0,
-1, 2 (its own path); and random circle forests between ``(0, 0)`` and ``(6, 0)`` with the path
-from :func:`mininav.plan_path` (:func:`forest`).  ``--scenes N`` asks for N of each random kind.
+circle's centre and the goal on one line); the circles, start and goal of
+:func:`mininav.scenarios.random_scene` for seeds 0, 1, 2, with a planned path
+(:func:`random_planned`); and random circle forests between ``(0, 0)`` and ``(6, 0)`` with the
+path from :func:`mininav.plan_path` (:func:`forest`).  ``--scenes N`` asks for N of each random kind.
 The medians of the summary are over the random kinds only.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 import time
 import warnings
 from dataclasses import dataclass
@@ -66,6 +68,7 @@ __all__ = [
     "MotionScene",
     "forest",
     "collinear",
+    "random_planned",
     "motion_scenes",
     "motion_metrics",
     "summarize",
@@ -138,6 +141,20 @@ def collinear(t_final: float = 30.0) -> MotionScene:
     return MotionScene("collinear", obstacles, path, np.zeros(4), t_final)
 
 
+def random_planned(seed: int, clearance: float = 0.2, t_final: float = 60.0) -> MotionScene:
+    """:func:`mininav.scenarios.random_scene` ``(seed)``'s circles, start and goal, with a planned path.
+
+    mininav follows ``plan_path(circles, start, goal, clearance)``, not the scene's own polyline: that
+    polyline is a random walk 1.4-1.8 times longer than the straight line on seeds 0-2, and the
+    baseline drives straight to the goal.  The scene's own path keeps at least 0.25 m from the
+    circles, so the planner always finds one with ``clearance = 0.2``.
+    """
+    sc = scenarios.random_scene(seed)
+    obstacles = _circles(sc.obstacles)
+    path = plan_path(obstacles, sc.path.start, sc.path.endpoint, clearance)
+    return MotionScene(f"random-{seed}", obstacles, path, np.asarray(sc.x0, float), t_final)
+
+
 def _circles(obstacles) -> Circles:
     """The scene's circles (the baseline has one barrier per circle)."""
     if not isinstance(obstacles, Circles):
@@ -148,21 +165,18 @@ def _circles(obstacles) -> Circles:
 def motion_scenes(quick: bool = False, n_random: int | None = None) -> list[MotionScene]:
     """The bench's scenes: paper, collinear, ``n_random`` (default 3) of random_scene and of forest each.
 
-    ``quick``: random_scene 0 alone, over 15 s.  Forest seeds whose path is infeasible are skipped
+    ``quick``: random-0 alone, over 15 s.  Forest seeds whose path is infeasible are skipped
     (deterministically: the same ones every run).
     """
     if quick:
-        sc = scenarios.random_scene(0)
-        return [MotionScene("random-0", _circles(sc.obstacles), sc.path, sc.x0, 15.0)]
+        return [random_planned(0, t_final=15.0)]
     n = 3 if n_random is None else int(n_random)
     p = scenarios.paper("double_integrator")
     out = [
         MotionScene("paper", _circles(p.obstacles), p.path, np.asarray(p.x0, float), 60.0, p.certificate),
         collinear(),
     ]
-    for seed in range(n):
-        sc = scenarios.random_scene(seed)
-        out.append(MotionScene(f"random-{seed}", _circles(sc.obstacles), sc.path, sc.x0, 60.0))
+    out += [random_planned(seed) for seed in range(n)]
     seed = 0
     while sum(s.name.startswith("forest") for s in out) < n:
         try:
@@ -264,12 +278,20 @@ def _run_mininav(scene: MotionScene, nominal: str | None, pair: dict) -> dict:
     return row
 
 
-def run_motion(quick: bool = False, progress: bool = True, n_random: int | None = None) -> dict:
-    """Every method on every scene (the module's table), the summary, and the wall time [s]."""
+def run_motion(
+    quick: bool = False,
+    progress: bool = True,
+    n_random: int | None = None,
+    scenes: list[MotionScene] | None = None,
+) -> dict:
+    """Every method on every scene (the module's table), the summary, and the wall time [s].
+
+    ``scenes``: these instead of :func:`motion_scenes` ``(quick, n_random)``.
+    """
     start = time.perf_counter()
     rows: list[dict] = []
     tuning: dict[str, dict] = {}
-    for scene in motion_scenes(quick, n_random):
+    for scene in motion_scenes(quick, n_random) if scenes is None else scenes:
         cases: list[tuple[str, str, Any]] = [
             ("cbf-qp", f"box {BOX:g}", lambda s=scene: _run_baseline(s, BOX)),
             ("cbf-qp", f"box {PEER_BOX:g}", lambda s=scene: _run_baseline(s, PEER_BOX)),
@@ -297,8 +319,6 @@ def run_motion(quick: bool = False, progress: bool = True, n_random: int | None 
             row["wall_s"] = time.perf_counter() - t0
             rows.append(row)
             if progress:
-                import sys
-
                 print(f"  {scene.name:<10} {method:<12} {pair:<8} {row['wall_s']:.1f} s", file=sys.stderr)
     return dict(
         mininav_bench_motion=1,
@@ -431,9 +451,18 @@ def format_motion(report: dict) -> str:
 
 
 def main(args) -> int:
-    """``mininav bench --motion [--quick] [--json PATH]``: print the table (and write the JSON)."""
+    """``mininav bench --motion [--quick] [--scenes N] [--json PATH]``: print the table (and the JSON).
+
+    ``--scenes N``: N scenes of each random kind (default 3).  Returns 0, or 2 on a bad option.
+    """
+    n = getattr(args, "scenes", None)
+    if n is not None and n < 0:
+        print(f"mininav bench: error: --scenes must be >= 0, got {n}", file=sys.stderr)
+        return 2
     report = run_motion(
-        quick=bool(getattr(args, "quick", False)), progress=not getattr(args, "no_progress", False)
+        quick=bool(getattr(args, "quick", False)),
+        progress=not getattr(args, "no_progress", False),
+        n_random=n,
     )
     print(format_motion(report))
     if getattr(args, "json", None):
