@@ -9,7 +9,15 @@ import numpy as np
 import pytest
 
 import mininav as mn
-from mininav.tools.bench.motion import BOX, GOAL_TOL, forest, format_motion, random_planned, run_motion
+from mininav.tools.bench.motion import (
+    BOX,
+    GOAL_TOL,
+    MotionScene,
+    forest,
+    format_motion,
+    random_planned,
+    run_motion,
+)
 from mininav.tools.cli import main
 
 COLUMNS = [
@@ -126,3 +134,17 @@ def test_unseen_scenes_meet_the_per_scene_goal_with_mn_tune():
     for r in report["rows"]:
         if r["method"] != "cbf-qp":
             assert r["min_clearance"] > 0.0 and r["tube"] is True and r["max_u"] <= BOX + 1e-9
+
+
+@pytest.mark.slow
+def test_on_the_scenes_own_polyline_the_baseline_is_sooner_even_when_it_barely_detours():
+    """tuning.md's table: on random_scene 6 and 8 (own polyline 1.15 and 1.14 times the straight line)
+    mininav, tuned on that polyline, is later than the baseline (its corners cost time too)."""
+    own = []
+    for seed in (6, 8):
+        sc = mn.scenarios.random_scene(seed)
+        own.append(MotionScene(f"own-{seed}", sc.obstacles, sc.path, sc.x0, 60.0))
+    report = run_motion(progress=False, scenes=own)
+    for p, expected in zip(report["summary"]["per_scene"], (6.35, 6.88), strict=True):
+        assert p["both_tuned_arrive"] and not p["no_later"], p
+        assert p["best_tuned"] == pytest.approx(expected, abs=0.005)
