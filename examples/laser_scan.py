@@ -33,7 +33,7 @@ def main(argv=None) -> int:
     truth = worlds.warehouse().obstacles
     path = mn.plan_path(scan.obstacles, scan.start, scan.goal, clearance=0.25)
     ctrl = mn.PathFollowingController(mn.DoubleIntegrator(), path, scan.obstacles, solver=None)
-    traj = mn.simulate(ctrl, np.r_[scan.start, 0.0, 0.0], 30.0 + 5.0 * path.length)
+    traj = mn.simulate(ctrl, np.r_[scan.start, 0.0, 0.0], 30.0 + 5.0 * path.length, dt=0.01)
     print(
         f"{len(scan.obstacles)} points; path L = {path.length:.2f} m; "
         f"time to goal {traj.time_to_goal(0.01):.1f} s; "
@@ -42,7 +42,7 @@ def main(argv=None) -> int:
     )
     plot_trajectory(traj, ctrl, path=args.out, n_level_sets=4)
     print(f"figure written to {args.out}")
-    return 0 if traj.min_clearance > 0 and np.min(truth.distance(traj.z)) > 0 else 1
+    return 0 if traj.success and traj.min_clearance > 0 and np.min(truth.distance(traj.z)) > 0 else 1
 
 
 if __name__ == "__main__":

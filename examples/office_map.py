@@ -3,7 +3,9 @@
 The floor plan (walls, doors, desks, unexplored closets, an unknown band around
 it) is written as map_server writes maps, read back with
 ``OccupancyGrid.from_ros`` (unknown cells count as occupied), planned through
-with ``plan_path`` and driven by the double integrator's explicit law.
+with ``plan_path`` and driven by the double integrator's explicit law, in the sampled loop (a 10 ms
+zero-order hold; 50 ms for the extended unicycle), which promises ``V <= d`` at every sampling instant
+and the clearance between them (a continuous-time run on a grid can step over the level's kinks).
 
     python examples/office_map.py                  # the double integrator
     python examples/office_map.py --unicycle       # the extended unicycle
@@ -50,18 +52,21 @@ def main(argv=None) -> int:
         d0 = path.points[1] - path.points[0]
         system, x0 = mn.ExtendedUnicycle(), np.r_[path.start, math.atan2(d0[1], d0[0]), 0.0, 0.0]
         t_final = (60.0 if args.quick else 300.0) + 20.0 * path.length
+        dt = 0.05
     else:
         system, x0 = mn.DoubleIntegrator(), np.r_[path.start, 0.0, 0.0]
         t_final = 30.0 + 5.0 * path.length
+        dt = 0.01
     ctrl = mn.PathFollowingController(system, path, grid, solver=None)
-    traj = mn.simulate(ctrl, x0, t_final)
+    traj = mn.simulate(ctrl, x0, t_final, dt=dt)
     print(
         f"final error {traj.final_error:.2g} m, min clearance {traj.min_clearance:.3f} m, "
-        f"time to goal {traj.time_to_goal(0.05 if args.unicycle else 0.01):.1f} s"
+        f"time to goal {traj.time_to_goal(0.05 if args.unicycle else 0.01):.1f} s, "
+        f"promises {'kept' if traj.success else 'BROKEN: ' + str([b.promise for b in traj.broken])}"
     )
     plot_trajectory(traj, ctrl, path=args.out, n_level_sets=4)
     print(f"figure written to {args.out}")
-    return 0 if traj.min_clearance > 0 else 1
+    return 0 if traj.success and traj.min_clearance > 0 else 1
 
 
 if __name__ == "__main__":

@@ -40,7 +40,7 @@ def main(argv=None) -> int:
         nominal=lambda t, x: -4.0 * (x[:2] - goal) - 4.0 * x[2:],
         solver="osqp",
     )
-    traj = mn.simulate(ctrl, np.r_[w.start, 0.0, 0.0], 30.0 + 5.0 * path.length)
+    traj = mn.simulate(ctrl, np.r_[w.start, 0.0, 0.0], 30.0 + 5.0 * path.length, dt=0.01)
     exact = w.obstacles.distance(traj.z)  # the shelves themselves, exactly
     print(
         f"{len(w.obstacles)} polygons, path L = {path.length:.2f} m; "
@@ -49,7 +49,7 @@ def main(argv=None) -> int:
     )
     plot_trajectory(traj, ctrl, path=args.out, n_level_sets=4)
     print(f"figure written to {args.out}")
-    return 0 if np.min(exact) > 0.2 else 1
+    return 0 if traj.success and np.min(exact) > 0.2 else 1
 
 
 if __name__ == "__main__":

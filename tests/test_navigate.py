@@ -17,6 +17,23 @@ def test_navigate_with_no_arguments_runs_the_generated_office(capsys):
     out = capsys.readouterr().out
     assert "a generated office floor plan" in out and "office.yaml" in out
     assert "goal:       reached to 0.01 m" in out and "(safe)" in out
+    assert "a 10 ms zero-order hold" in out and "promises:   kept" in out
+
+
+def test_navigate_fails_a_run_that_broke_its_promises(tmp_path, capsys):
+    """In continuous time the office grid's run leaves its tube though it arrives clear: that is a
+    failure (exit 1, the promise named), not a success."""
+    yaml_path = worlds.write_office(tmp_path, width=10.0, height=8.0, resolution=0.1)
+    w = worlds.office(width=10.0, height=8.0, resolution=0.1)
+    args = ["navigate", str(yaml_path), "--start", *map(str, w.start), "--goal", *map(str, w.goal)]
+    assert main([*args, "--continuous"]) == 1
+    out = capsys.readouterr().out
+    assert "continuous time" in out and "reached to 0.01 m" in out and "(safe)" in out
+    assert "promises:   BROKEN: tube at t = " in out
+    assert main([*args, "--dt", "0.02"]) == 0
+    assert "a 20 ms zero-order hold" in capsys.readouterr().out
+    assert main([*args, "--dt", "-1"]) == 2
+    assert "dt must be a finite number > 0, got -1.0" in capsys.readouterr().out
 
 
 def test_navigate_a_map_file_with_the_unicycle_and_a_figure(tmp_path, capsys):
@@ -83,7 +100,8 @@ def test_every_obstacle_set_is_drawn(world, tmp_path):
     obstacles = w.obstacles | mn.Circles([[0.2, 0.2]], [0.01]) if world == "warehouse" else w.obstacles
     path = mn.plan_path(obstacles, w.start, w.goal)
     ctrl = mn.PathFollowingController(mn.DoubleIntegrator(), path, obstacles, solver=None)
-    traj = mn.simulate(ctrl, np.r_[w.start, 0.0, 0.0], 5.0)
+    traj = mn.simulate(ctrl, np.r_[w.start, 0.0, 0.0], 5.0, dt=0.01)
+    assert traj.success
     png = tmp_path / f"{world}.png"
     fig = plot_trajectory(traj, ctrl, path=png, n_level_sets=2, resolution=80)
     assert png.stat().st_size > 10_000

@@ -145,6 +145,11 @@ def test_bad_arguments():
 
 
 # --------------------------------------------------------------------------- closed loops on maps
+#: Sampling periods of the map loops [s]: the sampled design promises V <= d at every sampling instant
+#: and the clearance between them.  (A continuous-time run on a grid is judged apart, below.)
+DT = {"double_integrator": 0.01, "extended_unicycle": 0.05}
+
+
 def _run(system, obstacles, path, *, filtered=False):
     goal = path.endpoint
     L = path.length
@@ -164,12 +169,13 @@ def _run(system, obstacles, path, *, filtered=False):
         t_final, tol = 300.0 + 20.0 * L, 0.05
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", mn.OutsideTubeWarning)
-        traj = mn.simulate(ctrl, x0, t_final)
+        traj = mn.simulate(ctrl, x0, t_final, dt=DT[system])
     return traj, tol
 
 
 def _check(traj, tol, obstacles):
     assert traj.final_error < tol, traj.final_error
+    assert traj.broken == (), traj.broken  # the tube at every sampling instant, the clearance between
     assert np.all(traj.clearance > 0)
     if isinstance(obstacles, mn.OccupancyGrid):
         assert np.min(exact_to_cells(obstacles, traj.z[:, :2])) > 0  # judged against the exact cells
@@ -189,6 +195,19 @@ def test_closed_loop_on_the_office_map_from_files(system, filtered, tmp_path):
     path = mn.plan_path(grid, w.start, w.goal)
     traj, tol = _run(system, grid, path, filtered=filtered)
     _check(traj, tol, grid)
+
+
+def test_a_continuous_time_run_on_a_grid_that_leaves_its_tube_says_so():
+    """On a grid the level d(tau) has a kink at every cell corner the reference passes, and an adaptive
+    integrator steps over them: the continuous-time run of the office map leaves its tube (V/d up to
+    1.06), though it stays clear and arrives.  It must not look like success: the run's checks name it."""
+    w = small_office()
+    path = mn.plan_path(w.obstacles, w.start, w.goal)
+    with pytest.warns(mn.SimulationCheckWarning, match="left the safe tube"):
+        ctrl = mn.PathFollowingController(mn.DoubleIntegrator(), path, w.obstacles, solver=None)
+        traj = mn.simulate(ctrl, np.r_[path.start, 0.0, 0.0], 30.0 + 5.0 * path.length)
+    assert traj.tube_violation() > 0.0 and [b.promise for b in traj.broken] == ["tube"]
+    assert not traj.success and traj.min_clearance > 0.0 and traj.final_error < 0.01
 
 
 @pytest.mark.parametrize("world", ["warehouse", "scan"])

@@ -4,10 +4,19 @@
     mininav navigate map.yaml --start 1 1 --goal 8 4   # a ROS map_server map
     mininav navigate map.yaml --start 1 1 --goal 8 4 --system extended_unicycle --plot run.png
 
+The robot is driven in the sampled loop, as a real one is: a zero-order hold of
+``--dt`` (default :data:`DEFAULT_DT`: 10 ms for the double integrator, 50 ms
+for the extended unicycle), the controller designed for that period, which
+promises ``V <= d`` at every sampling instant and the clearance between them.
+``--continuous`` integrates the continuous-time loop instead (on a grid its
+adaptive integrator can step over the kinks of the level, and the run's
+checks then say so).
+
 The run is judged by what a navigation user needs: the goal reached to the
 tolerance (0.01 m for the double integrator, 0.05 m for the extended
 unicycle) within ``30 + 5 L`` or ``300 + 20 L`` seconds for a path of
-length ``L``, and a positive clearance all along.
+length ``L``, a positive clearance all along, and the run's promises kept
+(:attr:`mininav.Trajectory.broken` empty).
 """
 
 from __future__ import annotations
@@ -20,9 +29,11 @@ import warnings
 
 import numpy as np
 
-__all__ = ["add_arguments", "run", "navigate"]
+__all__ = ["add_arguments", "run", "navigate", "DEFAULT_DT"]
 
 _SYSTEMS = ("double_integrator", "extended_unicycle")
+#: The default sampling period [s] of each system's loop.
+DEFAULT_DT = {"double_integrator": 0.01, "extended_unicycle": 0.05}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -62,6 +73,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--t-final", type=float, default=None, help="horizon [s] (default: 30 + 5 L or 300 + 20 L)"
     )
+    timing = parser.add_mutually_exclusive_group()
+    timing.add_argument(
+        "--dt",
+        type=float,
+        default=None,
+        help="sampling period of the zero-order hold [s] (default: 0.01 double integrator, "
+        "0.05 extended unicycle)",
+    )
+    timing.add_argument(
+        "--continuous", action="store_true", help="integrate the continuous-time loop instead"
+    )
     parser.add_argument(
         "--plot", metavar="PNG", default=None, help="write a figure of the run (needs matplotlib)"
     )
@@ -77,8 +99,13 @@ def navigate(
     clearance=None,
     room=None,
     t_final=None,
+    dt="default",
 ):
-    """Plan and drive: ``(path, controller, trajectory, plan_seconds, drive_seconds, warnings)``."""
+    """Plan and drive: ``(path, controller, trajectory, plan_seconds, drive_seconds, warnings)``.
+
+    ``dt``: the sampling period [s] of the zero-order hold (``"default"``: :data:`DEFAULT_DT` of the
+    system), or None for the continuous-time loop.
+    """
     from .. import DoubleIntegrator, ExtendedUnicycle, PathFollowingController, simulate
     from ..errors import OutsideTubeWarning
     from ..geometry.planning import DEFAULT_CLEARANCE, plan_path
@@ -106,11 +133,13 @@ def navigate(
 
         nominal = None if solver is None else nominal
         horizon = 300.0 + 20.0 * L
-    ctrl = PathFollowingController(sys_, path, obstacles, nominal=nominal, solver=solver)
+    if isinstance(dt, str) and dt == "default":
+        dt = DEFAULT_DT[system]
+    ctrl = PathFollowingController(sys_, path, obstacles, nominal=nominal, solver=solver, dt=dt)
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        traj = simulate(ctrl, x0, horizon if t_final is None else t_final)
+        traj = simulate(ctrl, x0, horizon if t_final is None else t_final)  # ctrl.dt: sampled, or not
     notes = [str(w.message) for w in caught if not issubclass(w.category, OutsideTubeWarning)]
     return path, ctrl, traj, plan_s, time.perf_counter() - t0, notes
 
@@ -179,6 +208,7 @@ def _drive_and_report(args: argparse.Namespace, obstacles, start, goal) -> int:
             clearance=args.clearance,
             room=args.room,
             t_final=args.t_final,
+            dt=None if getattr(args, "continuous", False) else _period(args),
         )
     except InfeasibleError as exc:
         print(f"  cannot plan: {exc}")
@@ -198,8 +228,9 @@ def _drive_and_report(args: argparse.Namespace, obstacles, start, goal) -> int:
         f"  plan:       {len(path.points)} vertices, length L = {L:.2f} m, clearance {clear:.3f} m "
         f"(asked {DEFAULT_CLEARANCE if args.clearance is None else args.clearance:g}), {plan_s * 1e3:.0f} ms"
     )
+    hold = "continuous time" if ctrl.dt is None else f"a {ctrl.dt * 1e3:g} ms zero-order hold"
     print(
-        f"  drive:      {args.system.replace('_', ' ')}, {mode}, "
+        f"  drive:      {args.system.replace('_', ' ')}, {mode}, {hold}, "
         f"{traj.t[-1]:.0f} s simulated in {drive_s:.1f} s"
     )
     ok_time = math.isfinite(reached) and reached <= budget
@@ -211,6 +242,8 @@ def _drive_and_report(args: argparse.Namespace, obstacles, start, goal) -> int:
     )
     cmin = float(np.min(traj.clearance))
     print(f"  clearance:  min {cmin:.3f} m along the run ({'safe' if cmin > 0 else 'COLLISION'})")
+    broken = ", ".join(f"{b.promise} at t = {b.time:.3g} s" for b in traj.broken)
+    print(f"  promises:   {'kept' if not broken else 'BROKEN: ' + broken}")
     if args.plot:
         try:
             from ..plotting import plot_trajectory
@@ -219,4 +252,9 @@ def _drive_and_report(args: argparse.Namespace, obstacles, start, goal) -> int:
         else:
             plot_trajectory(traj, ctrl, path=args.plot, n_level_sets=4)
             print(f"  figure:     {args.plot}")
-    return 0 if (ok_time and cmin > 0) else 1
+    return 0 if (ok_time and cmin > 0 and not traj.broken) else 1
+
+
+def _period(args: argparse.Namespace):
+    """The ``dt`` of :func:`navigate` from ``--dt`` (``"default"`` when not given)."""
+    return "default" if getattr(args, "dt", None) is None else args.dt
