@@ -514,7 +514,10 @@ def test_faulty_nominal_falls_back_and_is_counted_sampled(kind):
     """Sampled mode calls the controller once per hold: every injected fault is one counted fallback."""
     nu, faults = _faulty_pd(kind)
     ctrl = SCENE.controller(solver="osqp", nominal=nu)
-    traj = mn.simulate(ctrl, X0, 20.0, dt=0.02)
+    with pytest.warns(
+        mn.FallbackWarning, match=rf"fell back to the explicit law; top reasons: {REASON[kind]}"
+    ):
+        traj = mn.simulate(ctrl, X0, 20.0, dt=0.02)
     assert len(faults) > 150
     assert traj.fallback_count == len(faults)  # every fault survived, counted once
     assert traj.fallback_reasons == {REASON[kind]: len(faults)}
@@ -529,7 +532,8 @@ def test_faulty_nominal_falls_back_and_is_counted_sampled(kind):
 def test_faulty_nominal_falls_back_and_is_counted_continuous(kind):
     nu, faults = _faulty_pd(kind)
     ctrl = SCENE.controller(solver="osqp", nominal=nu)
-    traj = mn.simulate(ctrl, X0, 20.0)
+    with pytest.warns(mn.FallbackWarning, match=rf"top reasons: {REASON[kind]} .*The nominal failed"):
+        traj = mn.simulate(ctrl, X0, 20.0)
     assert traj.success
     assert traj.fallback_count > 0 and len(faults) > 0
     assert set(traj.fallback_reasons) == {REASON[kind]}
@@ -568,7 +572,8 @@ def test_step_info_records_the_fallback():
 def test_solver_time_out_falls_back_and_is_counted():
     """A time limit no solve can meet: every step that needs the QP falls back to the explicit law."""
     ctrl = SCENE.controller(solver="osqp", nominal=SCENE.nominal(), time_limit=1e-12, dt=0.05)
-    traj = mn.simulate(ctrl, X0, 4.0)  # the sampled loop of the controller's own period
+    with pytest.warns(mn.FallbackWarning, match=r"top reasons: time_limit \("):
+        traj = mn.simulate(ctrl, X0, 4.0)  # the sampled loop of the controller's own period
     samples = np.arange(0, len(traj.t), 5)  # dt / sample_dt = 5 rows per hold; row 5k is t_k
     assert len(samples) == 81
     st = traj.status[samples]

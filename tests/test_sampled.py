@@ -32,6 +32,9 @@ def _run(scene, t_final, dt=None, **opts):
     ctrl = scene.controller(dt=design, **opts)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", mn.OutsideTubeWarning)
+        # These loops are held as designed for continuous time, and some break their promises on
+        # purpose: the tests judge them by traj.broken, which the warning lists.
+        warnings.simplefilter("ignore", mn.SimulationCheckWarning)
         if dt is None:
             return ctrl, mn.simulate(ctrl, scene.x0, t_final)
         return ctrl, simulate_sampled(ctrl, scene.x0, t_final, dt=dt, redesign=False)
@@ -122,13 +125,15 @@ def test_the_margin_degrades_as_dt_grows_double_integrator():
     """Filtered PD: the tube holds at small dt and is violated more and more as dt grows; the
     explicit LQR's sampled loop turns unstable near dt = 0.062 s (its poles reach -32 1/s)."""
     pd = dict(solver="osqp", nominal=DI_SCENE.nominal())
-    viol = [_run(DI_SCENE, 15.0, dt=dt, **pd)[1].tube_violation() for dt in (0.01, 0.05, 0.1)]
+    runs = [_run(DI_SCENE, 15.0, dt=dt, **pd)[1] for dt in (0.01, 0.05, 0.1)]
+    viol = [r.tube_violation() for r in runs]
     assert viol[0] < 0.0 < viol[1] < viol[2]
+    assert runs[0].broken == () and all("tube" in _promises(r) for r in runs[1:])  # flagged, not silent
     _, fine = _run(DI_SCENE, 15.0, dt=0.03, solver=None)
     _, coarse = _run(DI_SCENE, 15.0, dt=0.08, solver=None)
-    assert fine.min_clearance > 0.35
+    assert fine.min_clearance > 0.35 and fine.success
     assert coarse.min_clearance < 0.0  # collides
-    assert not coarse.success or coarse.final_error > 1.0
+    assert not coarse.success and "clearance" in _promises(coarse)
 
 
 def test_a_diverged_sampled_loop_stops_and_says_so():
@@ -148,3 +153,8 @@ def test_the_margin_degrades_as_dt_grows_extended_unicycle():
     assert small.tube_violation() < 1e-3
     assert large.tube_violation() > 0.1
     assert large.tube_violation() > 100 * max(small.tube_violation(), 1e-6)
+    assert "tube" in _promises(large) and not large.success
+
+
+def _promises(traj) -> list[str]:
+    return [b.promise for b in traj.broken]

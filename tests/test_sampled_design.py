@@ -430,9 +430,9 @@ def test_a_controller_designed_for_its_period_keeps_the_bounds_as_hard_limits(sy
     With bounds of 1 the raw explicit law reached |u| = 1.10 (DI) and 1.145 (EU) at dt = 0.05.
     """
     scene = mn.scenarios.paper(system)
-    ctrl = scene.controller(solver="osqp", nominal=scene.nominal(), bounds=([-1.0, -1.0], [1.0, 1.0]))
-    with warnings.catch_warnings():
+    with warnings.catch_warnings():  # the paper's DI pair does not fit a box of 1: its level is capped
         warnings.simplefilter("ignore", mn.MininavWarning)
+        ctrl = scene.controller(solver="osqp", nominal=scene.nominal(), bounds=([-1.0, -1.0], [1.0, 1.0]))
         traj = mn.simulate(ctrl, scene.x0, 20.0, dt=0.05)
     assert np.max(np.abs(traj.u)) <= 1.0
     assert traj.success and traj.min_clearance > 0.0

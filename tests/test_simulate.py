@@ -67,9 +67,14 @@ def test_without_obstacles_the_filter_still_enforces_the_decay():
     ctrl = mn.PathFollowingController(
         mn.DoubleIntegrator(), path, mn.Circles(np.zeros((0, 2)), []), nominal=biased, solver="closed-form"
     )
-    tr = mn.simulate(ctrl, np.array([0.5, 0.5, 0, 0]), 30.0)
+    # 15 s: converged to 4e-8 already.  Past about 25 s LSODA fails on the goal's chattering (and the
+    # run says so): the earlier 30 s version passed on a run that had stopped short.
+    tr = mn.simulate(ctrl, np.array([0.5, 0.5, 0, 0]), 15.0)
+    assert tr.success and tr.t[-1] == 15.0
     assert np.all(np.isinf(tr.d))
     assert tr.final_error < 1e-3  # the bias alone would leave it 0.75 off
+    held = mn.simulate(ctrl, np.array([0.5, 0.5, 0, 0]), 30.0, dt=0.005)  # the sampled loop: O(dt) off
+    assert held.success and held.t[-1] == 30.0 and held.final_error < 0.01
 
 
 def test_time_to_goal_is_when_the_robot_stays_in_the_ball(scene):
