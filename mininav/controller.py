@@ -18,7 +18,7 @@ import numpy as np
 from ._validation import as_vector, check_tau, check_time, in_range, positive
 from .errors import CertificateWarning, InfeasibleError, InvalidArgumentError
 from .filter import MinimallyInvasiveFilter
-from .filter.core import parse_bounds
+from .filter.core import decay_fraction, parse_bounds
 from .filter.rows import reason_text
 from .geometry import Obstacles, Path
 from .governor import Governor
@@ -139,7 +139,8 @@ class PathFollowingController:
     safe_level : "exact", "sampled", "sampled-raw" or callable
         How ``d`` is computed (:func:`mininav.safety.make_safe_level`).
     alpha3, sigma, bounds, slack, rtol, time_limit, solver_options
-        Passed to :class:`MinimallyInvasiveFilter`.  ``bounds`` are hard
+        Passed to :class:`MinimallyInvasiveFilter` (``sigma`` defaults to the given certificate's
+        :attr:`~mininav.Certificate.decay_fraction`, else 0.5).  ``bounds`` are hard
         limits: the safe level is capped
         (:class:`~mininav.safety.BoxCappedLevel`, the certificate's
         ``box_level``) so that the explicit law stays in the box inside the
@@ -210,7 +211,7 @@ class PathFollowingController:
         *,
         safe_level="exact",
         alpha3="sigma",
-        sigma: float = 0.5,
+        sigma: float | None = None,
         bounds=None,
         dt: float | None = None,
         slack: float | None = None,
@@ -263,6 +264,8 @@ class PathFollowingController:
         self.path = path
         self.obstacles = obstacles
         self.certificate = system.default_certificate() if certificate is None else certificate
+        # The given pair's decay fraction (a designed pair for dt below is a new object without it).
+        sigma = decay_fraction(self.certificate, sigma)
         if self.certificate.system is not None and self.certificate.system.n != system.n:
             raise InvalidArgumentError(
                 f"certificate is for a system with n={self.certificate.system.n}, "

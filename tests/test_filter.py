@@ -126,6 +126,26 @@ def test_alpha3_choices(double_integrator):
         mn.MinimallyInvasiveFilter(double_integrator, sigma=0.0)
 
 
+def test_a_certificate_can_carry_the_decay_fraction_its_filters_demand(double_integrator):
+    cert = double_integrator.default_certificate()
+    x, ze = np.array([0.5, -0.3, 1.0, 0.2]), np.array([0.0, 0.1])
+    _, grad, u_ze = cert.evaluate(x, ze)
+    Lf, Lg = double_integrator.lie_derivatives(x, grad)
+    carried = cert.with_decay_fraction(0.8)
+    assert cert.decay_fraction is None and carried is not cert  # the given pair is not changed
+    f = mn.MinimallyInvasiveFilter(double_integrator, carried, solver="closed-form")
+    assert f.sigma == 0.8
+    np.testing.assert_allclose(f.constraint(x, ze)[1], 0.8 * (Lf + Lg @ u_ze) - Lf)
+    assert mn.MinimallyInvasiveFilter(double_integrator, cert, solver="closed-form").sigma == 0.5
+    assert (
+        mn.MinimallyInvasiveFilter(double_integrator, carried, solver="closed-form", sigma=0.3).sigma == 0.3
+    )
+    assert carried.with_decay_fraction(None).decay_fraction is None
+    for bad in (0.0, 1.5, "fast", float("nan")):
+        with pytest.raises(InvalidArgumentError, match="sigma must"):
+            cert.with_decay_fraction(bad)
+
+
 def test_vacuous_row_at_the_reference(double_integrator):
     """At x = x_e the gradient vanishes: L_g V = 0 and the row 0 u <= 0 holds for every input."""
     f = mn.MinimallyInvasiveFilter(double_integrator, solver="osqp")

@@ -61,6 +61,27 @@ def test_tune_returns_a_certified_pair_whose_run_is_safe_and_arrives(scene, tune
     assert tuned.certificate is tuned.modes[tuned.mode].certificate
 
 
+def test_certificate_and_c_alone_rebuild_the_tuned_loop(scene, tuned):
+    """The issue's interface: ``tn.certificate`` and ``tn.c``.  The filtered pair carries its sigma
+    (0.9) as the certificate's decay fraction; with the default 0.5 the same pair arrived at 7.975 s
+    instead of 6.98 s, past the paper scene's 7.0 s goal."""
+    assert tuned.mode == "filtered" and tuned.modes["filtered"].sigma == 0.9
+    assert (
+        tuned.certificate.decay_fraction == 0.9 and tuned.modes["explicit"].certificate.decay_fraction is None
+    )
+    pd = mn.scenarios.pd_to_goal(scene.path.endpoint)
+    kw = dict(certificate=tuned.certificate, c=tuned.c, bounds=BOX, solver="osqp", nominal=pd)
+    ctrl = mn.PathFollowingController(scene.system, scene.path, scene.obstacles, **kw)  # no dt, no sigma
+    assert ctrl.filter.sigma == 0.9
+    traj = _run(ctrl, scene.x0)  # the sampled loop designs its copy for DT, keeping sigma
+    assert (
+        traj.time_to_goal(0.05) == pytest.approx(tuned.time_to_goal, abs=1e-9) and tuned.time_to_goal <= 7.0
+    )
+    halfway = mn.PathFollowingController(scene.system, scene.path, scene.obstacles, sigma=0.5, **kw)
+    assert halfway.filter.sigma == 0.5  # a sigma given wins over the certificate's
+    assert _run(halfway, scene.x0).time_to_goal(0.05) > 7.0
+
+
 def test_tuned_pair_is_faster_than_the_paper_pair_on_the_same_scene(scene, tuned):
     with pytest.warns(mn.CertificateWarning, match="crawl"):  # Q = I, R = 1e-3 (Sec. IV-B) in the box
         paper = scene.controller(c=10.0, solver=None, bounds=BOX, dt=DT)

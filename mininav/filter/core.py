@@ -40,7 +40,11 @@ from ..solvers.closed_form import ClosedFormBackend
 from .batch import filter_batch
 from .rows import decay_sigma, reason_text, row_rhs, tolerance, vacuous
 
-__all__ = ["MinimallyInvasiveFilter"]
+__all__ = ["MinimallyInvasiveFilter", "DEFAULT_SIGMA", "decay_fraction"]
+
+#: The decay fraction ``sigma`` of ``alpha3 = sigma * (-<grad V, f(x, u_ze(x))>)`` when neither the
+#: filter nor its certificate gives one (NOTES: never infeasible; 0.5 worked on every scene tried).
+DEFAULT_SIGMA = 0.5
 
 _perf = time.perf_counter
 #: ``_new(FilterOutcome, (...))`` builds the named tuple in C: ~0.2 us, against ~0.45 us for the
@@ -53,6 +57,14 @@ _NAN = float("nan")
 #: A nominal larger than this times ``max(1, |u_ze(x)|)`` is treated like NaN (``"nominal_nonfinite"``):
 #: past it the post-solve check, relative to ``|nu|``, could not tell a solution from a violation.
 NU_OVERFLOW = 1e15
+
+
+def decay_fraction(certificate, sigma: float | None = None) -> float:
+    """The ``sigma`` a filter on ``certificate`` uses: ``sigma`` if given, else the certificate's
+    :attr:`~mininav.Certificate.decay_fraction`, else :data:`DEFAULT_SIGMA`; checked in ``(0, 1]``."""
+    if sigma is None:
+        sigma = getattr(certificate, "decay_fraction", None)
+    return in_range("sigma", DEFAULT_SIGMA if sigma is None else sigma, 0.0, 1.0)
 
 
 def parse_bounds(bounds, m: int) -> tuple[np.ndarray, np.ndarray]:
@@ -105,8 +117,10 @@ class MinimallyInvasiveFilter:
         explicit law's own decrease, never infeasible (NOTES).
         ``"certificate"``: the certificate's ``alpha3(V)``.  A float ``c3``:
         ``alpha3 = c3 V``.  A callable: ``alpha3(V) -> float``.
-    sigma : float
-        In ``(0, 1]``; 0.5 by default.
+    sigma : float, optional
+        In ``(0, 1]``.  Default: the certificate's
+        :attr:`~mininav.Certificate.decay_fraction` when it sets one (a pair from
+        :func:`mininav.tune` does), else :data:`DEFAULT_SIGMA` (0.5).
     bounds : (lb, ub), optional
         Input box bounds (arrays of length m; ``-inf``/``inf`` allowed).
     slack : float, optional
@@ -144,7 +158,7 @@ class MinimallyInvasiveFilter:
         solver: str = "osqp",
         *,
         alpha3: str | float | Callable[[float], float] = "sigma",
-        sigma: float = 0.5,
+        sigma: float | None = None,
         bounds=None,
         slack: float | None = None,
         rtol: float = 1e-6,
@@ -174,7 +188,8 @@ class MinimallyInvasiveFilter:
         self.system = system
         self.certificate = certificate
         self.m = m = system.m
-        self.sigma = in_range("sigma", sigma, 0.0, 1.0)
+        #: The decay fraction in use (the ``sigma`` given, else the certificate's, else the default).
+        self.sigma = decay_fraction(certificate, sigma)
         self._alpha_fn = None
         self._alpha_batch = None  # the decay over an array of V, when it has one
         if isinstance(alpha3, str):

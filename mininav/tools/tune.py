@@ -173,7 +173,7 @@ def _controller(scene: _Scene, mode: str, params, certificate=None, **overrides)
         nominal = scene.nominal
         if nominal is None:
             nominal = naive_nominal(scene.system, scene.path.endpoint)
-        opts.update(solver=scene.solver, nominal=nominal, sigma=params.get("sigma", 0.5))
+        opts.update(solver=scene.solver, nominal=nominal, sigma=params.get("sigma"))
     opts.update(overrides)
     return PathFollowingController(scene.system, scene.path, scene.obstacles, **opts)
 
@@ -288,7 +288,9 @@ class TunedPair:
     mode : {"explicit", "filtered"}
     certificate : Certificate
         The continuous pair with the tuned weights (a controller built with ``dt=`` designs its
-        sampled pair from these weights).
+        sampled pair from these weights).  The filtered mode's pair carries its ``sigma`` as
+        :attr:`~mininav.Certificate.decay_fraction`, so a controller built from ``certificate`` and
+        ``c`` alone (with the bounds, the period and the nominal) runs the tuned loop.
     c : float
         Governor gain.
     sigma : float or None
@@ -741,11 +743,13 @@ def _verify(scene: _Scene, mode: str, params: dict, t_final: float) -> TunedPair
     tube = math.inf if gap is None else gap
     if not (math.isfinite(ttg) and traj.min_clearance > 0.0 and in_box and tube <= _TUBE_TOL):
         return None
+    sigma = float(params["sigma"]) if mode == "filtered" else None
     return TunedPair(
         mode=mode,
-        certificate=certificate_for(scene.system, params),
+        # the filtered pair carries its sigma: certificate=..., c=... alone rebuild the tuned loop
+        certificate=certificate_for(scene.system, params).with_decay_fraction(sigma),
         c=float(params["c"]),
-        sigma=float(params["sigma"]) if mode == "filtered" else None,
+        sigma=sigma,
         weights=_weights(params),
         time_to_goal=float(ttg),
         min_clearance=float(traj.min_clearance),

@@ -11,9 +11,11 @@ A certificate gives, for a reference output ``z_e``:
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
-from ..._validation import as_vector
+from ..._validation import as_vector, in_range
 from ...errors import MissingMethodError
 from ..systems import ControlAffineSystem
 
@@ -45,11 +47,29 @@ class Certificate:
         NOTES E5, and may not serve the QP filter).
     quadratic_form : ndarray or None
         ``S`` when ``eta_ze(q) = (q - ze)' S (q - ze)`` exactly.
+    decay_fraction : float or None
+        The ``sigma`` in ``(0, 1]`` of the decay ``alpha3 = sigma * (-<grad V, f(x, u_ze(x))>)`` that a
+        QP filter built on this pair demands when it is given no ``sigma`` of its own; None (the
+        default): the filter's :data:`~mininav.filter.core.DEFAULT_SIGMA`.  Any ``sigma`` in
+        ``(0, 1]`` keeps the row feasible (the explicit law meets it).  A pair from
+        :func:`mininav.tune` carries the fraction it was tuned with
+        (:meth:`with_decay_fraction`), so ``certificate=tn.certificate, c=tn.c`` rebuilds the tuned
+        loop.
     """
 
     system: ControlAffineSystem | None = None
     certified: bool = False  # the default for user subclasses: checked, not trusted
     quadratic_form: np.ndarray | None = None
+    decay_fraction: float | None = None
+
+    def with_decay_fraction(self, sigma: float | None):
+        """A shallow copy of this pair with :attr:`decay_fraction` set to ``sigma`` (None: unset).
+
+        Raises :class:`~mininav.InvalidArgumentError` unless ``sigma`` is None or in ``(0, 1]``.
+        """
+        out = copy.copy(self)
+        out.decay_fraction = None if sigma is None else in_range("sigma", sigma, 0.0, 1.0)
+        return out
 
     def evaluate(self, x: np.ndarray, ze: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         """Return ``(V_ze(x), grad_x V_ze(x), u_ze(x))`` in one pass."""
