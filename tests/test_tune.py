@@ -296,12 +296,18 @@ def test_tune_tunes_the_extended_unicycle_gains_into_a_certified_safe_pair():
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "mode, c, sigma, expected", [("explicit", 1500.0, None, 37.33), ("filtered", 1000.0, 0.6, 35.56)]
+    "mode, k, c, sigma, expected",
+    [
+        ("explicit", 30.0, 1500.0, None, 37.33),  # tuning.md's grid
+        ("filtered", 30.0, 1000.0, 0.6, 35.56),
+        ("explicit", 24.67, 1000.0, None, 37.64),  # the default grid (485 s of wall time)
+        ("filtered", 18.26, 1000.0, 0.7348, 35.80),
+    ],
 )
-def test_paper_extended_unicycle_tuned_point_arrives_in_half_of_79_s(mode, c, sigma, expected):
-    """The point tune chose on the paper's EU scene (|a|, |q| <= 10, 10 ms hold): under 39.5 s."""
+def test_paper_extended_unicycle_tuned_point_arrives_in_half_of_79_s(mode, k, c, sigma, expected):
+    """The points tune chose on the paper's EU scene (|a|, |q| <= 10, 10 ms hold): under 39.5 s."""
     sc = mn.scenarios.paper("extended_unicycle")
-    cert = certificate_for(sc.system, {"gain": 20.0, "k": 30.0})
+    cert = certificate_for(sc.system, {"gain": 20.0, "k": k})
     kw = dict(solver=None) if mode == "explicit" else dict(solver="osqp", nominal=sc.nominal(), sigma=sigma)
     ctrl = sc.controller(certificate=cert, c=c, bounds=EU_BOX, dt=0.01, **kw)
     with warnings.catch_warnings():
