@@ -4,7 +4,7 @@ The floor plan (walls, doors, desks, unexplored closets, an unknown band around
 it) is written as map_server writes maps, read back with
 ``OccupancyGrid.from_ros`` (unknown cells count as occupied), planned through
 with ``plan_path`` and driven by the double integrator's explicit law, in the sampled loop (a 10 ms
-zero-order hold; 50 ms for the extended unicycle), which promises ``V <= d`` at every sampling instant
+zero-order hold; 0.1 s for the extended unicycle), which promises ``V <= d`` at every sampling instant
 and the clearance between them (a continuous-time run on a grid can step over the level's kinks).
 
     python examples/office_map.py                  # the double integrator
@@ -52,7 +52,7 @@ def main(argv=None) -> int:
         d0 = path.points[1] - path.points[0]
         system, x0 = mn.ExtendedUnicycle(), np.r_[path.start, math.atan2(d0[1], d0[0]), 0.0, 0.0]
         t_final = (60.0 if args.quick else 300.0) + 20.0 * path.length
-        dt = 0.05
+        dt = 0.1
     else:
         system, x0 = mn.DoubleIntegrator(), np.r_[path.start, 0.0, 0.0]
         t_final = 30.0 + 5.0 * path.length

@@ -138,13 +138,16 @@ def test_unseen_scenes_meet_the_per_scene_goal_with_mn_tune():
 
 @pytest.mark.slow
 def test_on_the_scenes_own_polyline_the_baseline_is_sooner_even_when_it_barely_detours():
-    """tuning.md's table: on random_scene 6 and 8 (own polyline 1.15 and 1.14 times the straight line)
-    mininav, tuned on that polyline, is later than the baseline (its corners cost time too)."""
+    """tuning.md's table and motion.md's call: on random_scene 0 (own polyline 1.80 times the straight
+    line), 6 and 8 (1.15 and 1.14) mininav, tuned on that polyline, is later than the baseline (the
+    corners cost time too)."""
     own = []
-    for seed in (6, 8):
+    for seed in (0, 6, 8):
         sc = mn.scenarios.random_scene(seed)
         own.append(MotionScene(f"own-{seed}", sc.obstacles, sc.path, sc.x0, 60.0))
     report = run_motion(progress=False, scenes=own)
-    for p, expected in zip(report["summary"]["per_scene"], (6.35, 6.88), strict=True):
+    expected = [(8.05, 5.21), (6.35, 4.79), (6.88, 6.11)]
+    for p, (mine, base) in zip(report["summary"]["per_scene"], expected, strict=True):
         assert p["both_tuned_arrive"] and not p["no_later"], p
-        assert p["best_tuned"] == pytest.approx(expected, abs=0.005)
+        assert p["best_tuned"] == pytest.approx(mine, abs=0.005)
+        assert p["baseline"] == pytest.approx(base, abs=0.005)

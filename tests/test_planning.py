@@ -147,7 +147,7 @@ def test_bad_arguments():
 # --------------------------------------------------------------------------- closed loops on maps
 #: Sampling periods of the map loops [s]: the sampled design promises V <= d at every sampling instant
 #: and the clearance between them.  (A continuous-time run on a grid is judged apart, below.)
-DT = {"double_integrator": 0.01, "extended_unicycle": 0.05}
+DT = {"double_integrator": 0.01, "extended_unicycle": 0.1}
 
 
 def _run(system, obstacles, path, *, filtered=False):

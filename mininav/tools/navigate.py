@@ -5,7 +5,7 @@
     mininav navigate map.yaml --start 1 1 --goal 8 4 --system extended_unicycle --plot run.png
 
 The robot is driven in the sampled loop, as a real one is: a zero-order hold of
-``--dt`` (default :data:`DEFAULT_DT`: 10 ms for the double integrator, 50 ms
+``--dt`` (default :data:`DEFAULT_DT`: 10 ms for the double integrator, 0.1 s
 for the extended unicycle), the controller designed for that period, which
 promises ``V <= d`` at every sampling instant and the clearance between them.
 ``--continuous`` integrates the continuous-time loop instead (on a grid its
@@ -33,7 +33,7 @@ __all__ = ["add_arguments", "run", "navigate", "DEFAULT_DT"]
 
 _SYSTEMS = ("double_integrator", "extended_unicycle")
 #: The default sampling period [s] of each system's loop.
-DEFAULT_DT = {"double_integrator": 0.01, "extended_unicycle": 0.05}
+DEFAULT_DT = {"double_integrator": 0.01, "extended_unicycle": 0.1}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -79,7 +79,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=None,
         help="sampling period of the zero-order hold [s] (default: 0.01 double integrator, "
-        "0.05 extended unicycle)",
+        "0.1 extended unicycle)",
     )
     timing.add_argument(
         "--continuous", action="store_true", help="integrate the continuous-time loop instead"
