@@ -60,8 +60,9 @@ NU_OVERFLOW = 1e15
 
 
 def decay_fraction(certificate, sigma: float | None = None) -> float:
-    """The ``sigma`` a filter on ``certificate`` uses: ``sigma`` if given, else the certificate's
-    :attr:`~mininav.Certificate.decay_fraction`, else :data:`DEFAULT_SIGMA`; checked in ``(0, 1]``."""
+    """The ``sigma`` of the decay ``alpha3`` on the right of the CLF row (Remark 5; eq. (8) holds for
+    every ``sigma`` in ``(0, 1]``) that a filter on ``certificate`` uses: ``sigma`` if given, else the
+    certificate's :attr:`~mininav.Certificate.decay_fraction`, else :data:`DEFAULT_SIGMA`."""
     if sigma is None:
         sigma = getattr(certificate, "decay_fraction", None)
     return in_range("sigma", DEFAULT_SIGMA if sigma is None else sigma, 0.0, 1.0)

@@ -208,7 +208,7 @@ def _drive_and_report(args: argparse.Namespace, obstacles, start, goal) -> int:
             clearance=args.clearance,
             room=args.room,
             t_final=args.t_final,
-            dt=None if getattr(args, "continuous", False) else _period(args),
+            dt=None if args.continuous else ("default" if args.dt is None else args.dt),
         )
     except InfeasibleError as exc:
         print(f"  cannot plan: {exc}")
@@ -253,8 +253,3 @@ def _drive_and_report(args: argparse.Namespace, obstacles, start, goal) -> int:
             plot_trajectory(traj, ctrl, path=args.plot, n_level_sets=4)
             print(f"  figure:     {args.plot}")
     return 0 if (ok_time and cmin > 0 and not traj.broken) else 1
-
-
-def _period(args: argparse.Namespace):
-    """The ``dt`` of :func:`navigate` from ``--dt`` (``"default"`` when not given)."""
-    return "default" if getattr(args, "dt", None) is None else args.dt

@@ -65,6 +65,9 @@ class Certificate:
     def with_decay_fraction(self, sigma: float | None):
         """A shallow copy of this pair with :attr:`decay_fraction` set to ``sigma`` (None: unset).
 
+        The copy's decay is ``alpha3 = sigma * (-<grad V, f(x, u_ze(x))>)``, which the explicit law
+        meets by eq. (8); ``V``, its gradient and the law are this pair's.
+
         Raises :class:`~mininav.InvalidArgumentError` unless ``sigma`` is None or in ``(0, 1]``.
         """
         out = copy.copy(self)
