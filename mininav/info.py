@@ -26,7 +26,7 @@ REASONS: dict[str, str] = {
     "bad_result": "the QP backend returned something other than a BackendResult",
     "no_solution": "the QP backend returned no solution",
     "misshapen": "the QP backend's solution has the wrong size",
-    "solution_nonfinite": "the QP backend's solution is not finite",
+    "solution_nonfinite": "the QP backend's solution is not finite, or larger than 1e15 max(1, |u_ze(x)|)",
     "solver_status": "the QP backend reported a failed status",
     "row_violated": "the QP backend's solution violates the CLF row",
     "bounds_violated": "the QP backend's solution violates the input bounds",

@@ -165,6 +165,67 @@ def test_strict_batch_raises_on_a_fallback():
         filt.filter_batch([[0.5, 1.0]], [0.5], [0.0])
 
 
+class _NoisyGradient(mn.QuadraticCertificate):
+    """The decoupled pair with the rounding a newer numpy leaves in the gradient (2e-16, not 0).
+
+    numpy 2.4 on some CPUs computes the batched gradient's first entry as about 2e-16 where the
+    per-state path gives exactly 0; a test of ``L_g V == 0`` then missed the degenerate row and the
+    projection divided by |L_g V|^2, returning inputs of about -4.5e15 as "modified".
+    """
+
+    NOISE = 2.2e-16
+
+    def evaluate(self, x, ze):
+        V, g, u = super().evaluate(x, ze)
+        return V, g + np.array([self.NOISE * abs(g[1]), 0.0]), u
+
+    def evaluate_batch(self, X, Ze):
+        V, G, U = super().evaluate_batch(X, Ze)
+        return V, G + np.column_stack([self.NOISE * np.abs(G[:, 1]), np.zeros(len(G))]), U
+
+
+@pytest.mark.parametrize("c3, status", [(1.0, "vacuous"), (3.0, "fallback")])
+def test_a_row_whose_input_term_is_rounding_noise_is_degenerate_per_state_and_batched(c3, status):
+    system, _ = _decoupled()
+    cert = _NoisyGradient(system, np.eye(2), [[-1.0, 0.0]])
+    filt = mn.MinimallyInvasiveFilter(system, cert, solver="closed-form", alpha3=c3)
+    Ze = np.array([[0.5], [-1.0], [2.0]])
+    X = np.column_stack([Ze[:, 0], [1.0, -0.5, 0.3]])
+    U0 = np.array([[4.0], [-2.0], [0.0]])
+    U, info = filt.filter_batch(X, Ze, U0)
+    ref, infos = _per_state(filt, X, Ze, U0)
+    _assert_agree(U, info, ref, infos)
+    assert info.status.tolist() == [status] * 3
+    assert np.all(np.abs(U) <= 10.0)  # never the 1e15 of a projection onto a noise row
+    if status == "fallback":
+        assert info.code.tolist() == ["row_infeasible"] * 3
+        strict = mn.MinimallyInvasiveFilter(system, cert, solver="closed-form", alpha3=c3, strict=True)
+        with pytest.raises(mn.SolverError, match="L_g V = 0.*row 0"):
+            strict.filter_batch(X, Ze, U0)
+        with pytest.raises(mn.SolverError, match="L_g V = 0"):
+            strict.solve(X[0], Ze[0], U0[0])
+
+
+@pytest.mark.parametrize("solver", ["closed-form", "osqp"])
+def test_an_overflowing_answer_falls_back_per_state_and_batched(solver):
+    """A row that is not degenerate but whose answer is past the overflow bound is not "modified".
+
+    ``nu = 1e14`` is a nominal the filter accepts (below 1e15 max(1, |u_ze|)); ``alpha3 = 1e16 V``
+    makes the row demand ``u = -1e16``, which no actuator means: the explicit law takes over.
+    """
+    system, cert = _decoupled()
+    filt = mn.MinimallyInvasiveFilter(system, cert, solver=solver, alpha3=1e16)
+    X, Ze, U0 = np.array([[1.5, 1.0]]), np.array([[0.5]]), np.array([[1e14]])
+    U, info = filt.filter_batch(X, Ze, U0)
+    u, one = filt.solve(X[0], Ze[0], U0[0])
+    assert one.fallback and one.code == "solution_nonfinite" and "overflow" in one.reason
+    assert info.fallback.tolist() == [True] and info.code.tolist() == ["solution_nonfinite"]
+    assert np.allclose(U[0], u) and abs(u[0]) < 10.0
+    strict = mn.MinimallyInvasiveFilter(system, cert, solver=solver, alpha3=1e16, strict=True)
+    with pytest.raises(mn.SolverError, match="overflow"):
+        strict.filter_batch(X, Ze, U0)
+
+
 @pytest.mark.parametrize("alpha3", [1.4, "certificate"])
 def test_constant_and_certificate_decays_are_vectorized(alpha3):
     system = mn.DoubleIntegrator()

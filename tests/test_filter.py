@@ -218,7 +218,7 @@ class _Slow(Backend):
 FAULTS = {
     "fault-raises": (_Raises, "solver raised RuntimeError: boom", "solver_raised"),
     "fault-none": (_ReturnsNone, r"no solution \(status no_solution\)", "no_solution"),
-    "fault-nan": (_ReturnsNaN, "non-finite solution", "solution_nonfinite"),
+    "fault-nan": (_ReturnsNaN, "non-finite or overflowing solution", "solution_nonfinite"),
     "fault-infeasible": (_Infeasible, "solver status primal_infeasible", "solver_status"),
     "fault-misshapen": (_Misshapen, "misshapen solution", "misshapen"),
     "fault-type": (_WrongType, "solver returned tuple, not a BackendResult", "bad_result"),

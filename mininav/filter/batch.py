@@ -27,9 +27,8 @@ import numpy as np
 from .._validation import as_float_array, inherits
 from ..errors import InvalidArgumentError, SolverError
 from ..solvers.closed_form import ClosedFormBackend, project_row_box
-from .rows import reason_text, row_rhs, tolerance, vacuous
+from .rows import NU_OVERFLOW, degenerate, reason_text, row_rhs, tolerance, vacuous
 
-_NU_OVERFLOW = 1e15  # as the per-state filter: a larger nominal is treated like NaN
 _STATUS_DTYPE = np.dtype("<U9")  # "unchanged", "modified", "vacuous", "fallback"
 
 __all__ = ["BatchInfo", "filter_batch", "filter_batch_prepared", "project_row_box_batch", "vectorizes"]
@@ -165,7 +164,7 @@ def filter_batch_prepared(filt, X, Unom, V, G, Uze, relax):
     start = time.perf_counter()
     N = X.shape[0]
     with np.errstate(over="ignore", invalid="ignore"):  # NaN, inf or overflowing rows: the loop says why
-        odd = ~(_rownorm(Unom) <= _NU_OVERFLOW * np.maximum(1.0, _rownorm(Uze)))
+        odd = ~(_rownorm(Unom) <= NU_OVERFLOW * np.maximum(1.0, _rownorm(Uze)))
     if vectorizes(filt) and not odd.any():
         Lf, Lg = filt.system.lie_derivatives_batch(X, G)
         try:
@@ -260,12 +259,16 @@ def _closed_form(filt, Unom, V, Uze, Lf, Lg, alpha, start, relax=0.0):
     na = _rownorm(Lg)
     with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
         finite_row = np.isfinite(b) & np.isfinite(na)
-        inv_na = 1.0 / np.where(na == 0.0, 1.0, na)
-        bh = b * inv_na
-        degenerate = finite_row & ((na == 0.0) | ~np.isfinite(inv_na) | ~np.isfinite(bh))
-        good = finite_row & ~degenerate
-        viol = (_rowdot(Lg, Unom) - b) * inv_na
         nnorm = _rownorm(Unom)
+        uze_norm = _rownorm(Uze)
+        # L_g V = 0, or rounding noise (the same rule as per state: rows.degenerate), or so small
+        # that the normalized row overflows.
+        flat = degenerate(na, nnorm + uze_norm, scale)
+        inv_na = 1.0 / np.where(flat, 1.0, na)
+        bh = b * inv_na
+        degen = finite_row & (flat | ~np.isfinite(inv_na) | ~np.isfinite(bh))
+        good = finite_row & ~degen
+        viol = (_rowdot(Lg, Unom) - b) * inv_na
         boxed = filt.lb is not None
         if boxed:
             modified = good & ~((viol <= 0.0) & _in_box(Unom, filt.lb, filt.ub))
@@ -282,7 +285,9 @@ def _closed_form(filt, Unom, V, Uze, Lf, Lg, alpha, start, relax=0.0):
         unorm = _rownorm(U)
         tol = tolerance(filt.rtol, scale, inv_na, unorm, bh, nnorm)
     status = np.where(modified, "modified", "unchanged").astype(_STATUS_DTYPE)
-    nonfinite = modified & ~infeasible & ~(np.isfinite(residual) & np.isfinite(unorm))
+    with np.errstate(invalid="ignore"):  # NaN, inf or overflowing answers (rows.overflows)
+        sane = np.isfinite(residual) & (unorm <= NU_OVERFLOW * np.maximum(1.0, uze_norm))
+    nonfinite = modified & ~infeasible & ~sane
     violated = modified & ~infeasible & ~nonfinite & ~(residual <= tol)
     fallback = infeasible | nonfinite | violated
     iters = np.zeros(N, dtype=np.int64)
@@ -320,11 +325,11 @@ def _closed_form(filt, Unom, V, Uze, Lf, Lg, alpha, start, relax=0.0):
         for i in np.flatnonzero(bad):
             code[i] = "row_nonfinite"
             reason[i] = reason_text("row_nonfinite", Lf=Lf[i], na=na[i], alpha=alpha[i])
-    if degenerate.any():  # L_g V = 0: the row holds for every input (vacuous) or for none
-        vac = degenerate & vacuous(b, filt.rtol, scale)
-        none = degenerate & ~vac
-        U[degenerate] = Unom[degenerate] if filt.lb is None else np.clip(Unom[degenerate], filt.lb, filt.ub)
-        residual[degenerate] = -b[degenerate]
+    if degen.any():  # L_g V = 0: the row holds for every input (vacuous) or for none
+        vac = degen & vacuous(b, filt.rtol, scale)
+        none = degen & ~vac
+        U[degen] = Unom[degen] if filt.lb is None else np.clip(Unom[degen], filt.lb, filt.ub)
+        residual[degen] = -b[degen]
         status[vac] = "vacuous"
         fallback |= none
         iters[none] = -1

@@ -38,7 +38,17 @@ from ..model.certificates.check import check_certificate as _check_certificate
 from ..solvers import BackendResult, make_backend
 from ..solvers.closed_form import ClosedFormBackend
 from .batch import filter_batch
-from .rows import decay_sigma, reason_text, row_rhs, tolerance, vacuous
+from .rows import (
+    DEGENERATE_RTOL,
+    NU_OVERFLOW,
+    decay_sigma,
+    degenerate,
+    overflows,
+    reason_text,
+    row_rhs,
+    tolerance,
+    vacuous,
+)
 
 __all__ = ["MinimallyInvasiveFilter", "DEFAULT_SIGMA", "decay_fraction"]
 
@@ -54,9 +64,9 @@ _isfinite = math.isfinite
 _hypot = math.hypot
 _INF = math.inf
 _NAN = float("nan")
-#: A nominal larger than this times ``max(1, |u_ze(x)|)`` is treated like NaN (``"nominal_nonfinite"``):
-#: past it the post-solve check, relative to ``|nu|``, could not tell a solution from a violation.
-NU_OVERFLOW = 1e15
+# NU_OVERFLOW (rows.py): a nominal larger than it times ``max(1, |u_ze(x)|)`` is treated like NaN
+# (``"nominal_nonfinite"``): past it the post-solve check, relative to ``|nu|``, could not tell a
+# solution from a violation; an answer that large is a fallback (``"solution_nonfinite"``).
 
 
 def decay_fraction(certificate, sigma: float | None = None) -> float:
@@ -430,8 +440,8 @@ class MinimallyInvasiveFilter:
         na = _hypot(*lg)
         if not (_isfinite(b) and _isfinite(na)):
             return self._fallback("row_nonfinite", u_ze, Lf=Lf, na=na, alpha=alpha)
-        if na == 0.0:
-            return self._degenerate(nl, b, scale, u_ze)
+        if na * nnorm <= DEGENERATE_RTOL * scale and degenerate(na, nnorm + _hypot(*u_ze.tolist()), scale):
+            return self._degenerate(nl, b, scale, u_ze)  # L_g V is 0, or rounding noise (rows.degenerate)
         inv_na = 1.0 / na
         bh = b * inv_na  # the normalized row is a'u <= bh with a = L_gV / |L_gV|
         if not (inv_na < _INF and _isfinite(bh)):  # |L_g V| so small that the row overflows
@@ -503,7 +513,9 @@ class MinimallyInvasiveFilter:
         residual = ((0.0 + lg0 * ul[0] + lg1 * ul[1] if two else sum(map(_mul, lg, ul))) - b) * inv_na - slack
         unorm = _hypot(*ul)
         tol = tolerance(self.rtol, scale, inv_na, unorm, bh, nnorm)
-        if not (_isfinite(residual) and _isfinite(unorm)):
+        if not (_isfinite(residual) and unorm <= NU_OVERFLOW) and (
+            not _isfinite(residual) or overflows(unorm, _hypot(*u_ze.tolist()))
+        ):
             return self._fallback("solution_nonfinite", u_ze, dt, residual, it, u=ul, slack=slack)
         if not ok:
             return self._fallback("solver_status", u_ze, dt, residual, it, status=status)

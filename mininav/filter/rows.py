@@ -11,7 +11,28 @@ from __future__ import annotations
 
 from ..info import REASONS
 
-__all__ = ["REASON_DETAIL", "decay_sigma", "row_rhs", "tolerance", "vacuous", "reason_text"]
+__all__ = [
+    "NU_OVERFLOW",
+    "DEGENERATE_RTOL",
+    "REASON_DETAIL",
+    "decay_sigma",
+    "degenerate",
+    "overflows",
+    "row_rhs",
+    "tolerance",
+    "vacuous",
+    "reason_text",
+]
+
+#: An input larger than ``NU_OVERFLOW max(1, |u_ze(x)|)`` is treated like NaN: a nominal of that size
+#: falls back (``"nominal_nonfinite"``), and so does a filter answer (``"solution_nonfinite"``).
+NU_OVERFLOW = 1e15
+
+#: The row ``L_g V u <= b`` is degenerate when its input term, at the QP's own input size
+#: ``|nu| + |u_ze|``, is below this fraction of the row's other terms: there ``L_g V`` cannot be told
+#: from the rounding of the gradient (about 1e-16 of it), and dividing by ``|L_g V|^2`` would return
+#: an input of 1e15 or more.  A constant far above rounding (4500 eps) and far below ``rtol``.
+DEGENERATE_RTOL = 1e-12
 
 #: The detail of each fallback code (:data:`mininav.info.REASONS`), with the numbers of the step.
 REASON_DETAIL: dict[str, str] = {
@@ -25,7 +46,7 @@ REASON_DETAIL: dict[str, str] = {
     "bad_result": "solver returned {kind}, not a BackendResult",
     "no_solution": "no solution (status {status})",
     "misshapen": "misshapen solution {y!r} (expected {k} numbers)",
-    "solution_nonfinite": "non-finite solution u = {u}, slack = {slack}",
+    "solution_nonfinite": "non-finite or overflowing solution u = {u}, slack = {slack}",
     "solver_status": "solver status {status}",
     "row_violated": "CLF row violated by {residual:.3g} (tolerance {tol:.3g})",
     "bounds_violated": "input bounds violated: u = {u}",
@@ -48,6 +69,22 @@ def decay_sigma(sigma, Lf, lg_uze):
 def row_rhs(alpha, Lf, relax):
     """``(b, scale)``: the row's right side ``relax - alpha3 - L_f V`` and the size of its terms."""
     return relax - alpha - Lf, abs(alpha) + abs(Lf) + relax
+
+
+def degenerate(na, size, scale):
+    """The row ``L_g V u <= b`` does not see the input: ``|L_g V| size <= DEGENERATE_RTOL scale``.
+
+    ``na = |L_g V|``, ``size = |nu| + |u_ze|`` (the QP's own input size) and ``scale`` the size of
+    the row's other terms (:func:`row_rhs`).  Scale-aware, so a gradient that a library's rounding
+    leaves at 2e-16 instead of 0 is degenerate exactly as an exact zero is; ``na = 0`` always is.
+    The same rule serves one state (floats) and N rows (arrays).
+    """
+    return na * size <= DEGENERATE_RTOL * scale
+
+
+def overflows(unorm, uze_norm):
+    """``|u| > NU_OVERFLOW max(1, |u_ze|)``, or not finite: an input no actuator means (like NaN)."""
+    return not unorm <= NU_OVERFLOW * max(1.0, uze_norm)
 
 
 def vacuous(b, rtol, scale):
