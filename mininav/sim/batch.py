@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from .._progress import check_progress, progress_bar
 from .._validation import as_float_array, positive
 from ..errors import FallbackWarning, InvalidArgumentError, SimulationCheckWarning
 from ..model.systems import LinearSystem
@@ -145,6 +146,7 @@ def simulate_batch(
     rtol: float = 1e-10,
     atol: float = 1e-12,
     divergence: float = 1e6,
+    progress: bool | None = None,
 ) -> BatchTrajectory:
     """Simulate N robots under a zero-order hold of period ``dt`` [s] on ``[0, t_final]``.
 
@@ -185,6 +187,10 @@ def simulate_batch(
     divergence : float
         A robot whose ``|x|`` or ``|u|`` exceeds it stops there (``success=False``), as in the
         single loop.
+    progress : bool or None
+        A progress bar on stderr, one step per sample of the time loop (of every group, with several
+        controllers): True draws it, False does not, None (default) draws it when stderr is a
+        terminal.  The results are the same either way.
 
     Returns
     -------
@@ -202,16 +208,20 @@ def simulate_batch(
         record=record, every=every, goal_tol=goal_tol, sample_dt=sample_dt, rtol=rtol, atol=atol,
         divergence=divergence,
     )  # fmt: skip
+    draw = check_progress(progress)
     if isinstance(controller, (list, tuple)):
-        return _scenes(list(controller), X0, t_final, dt, nominal, tau0, options)
-    return _simulate(controller, X0, t_final, dt, nominal, tau0=tau0, warn=True, **options)
+        return _scenes(list(controller), X0, t_final, dt, nominal, tau0, options, draw)
+    return _simulate(controller, X0, t_final, dt, nominal, tau0=tau0, warn=True, progress=draw, **options)
 
 
 def _simulate(
     controller, X0, t_final, dt, nominal, *, tau0, record, every, goal_tol, sample_dt, rtol, atol, divergence,
-    warn,
+    warn, progress=False,
 ) -> BatchTrajectory:  # fmt: skip
-    """:func:`simulate_batch` for one controller (one scene); ``warn=False`` leaves the warnings out."""
+    """:func:`simulate_batch` for one controller (one scene); ``warn=False`` leaves the warnings out.
+
+    ``progress``: draw a bar of this run's steps (a bool), or advance the caller's bar (``_scenes``).
+    """
     dt = positive("dt", dt)
     t_final = positive("t_final", t_final)
     ctrl = designed_for(controller, dt)
@@ -239,6 +249,8 @@ def _simulate(
     n_holds = max(1, int(math.ceil(t_final / dt - 1e-9)))
     keep = [k for k in range(n_holds) if k % every == 0] + [n_holds]
     K = len(keep)
+    own_bar = isinstance(progress, bool)
+    bar = progress_bar(n_holds + 1, "simulate_batch", progress, unit="step") if own_bar else progress
     full = record == "all"
     rec: dict[str, np.ndarray] = {}
     if full:
@@ -283,6 +295,7 @@ def _simulate(
         Nu = None if nominal is None else np.asarray(nominal(tk, Xa), dtype=float)
         U, Td, info = ctrl.step_batch(tk, Xa, Tau[idx], Nu)
         steps += 1
+        bar.update()
         vectorized = vectorized and info.vectorized
         n_fb[idx] += info.fallback
         if info.fallback.any():
@@ -382,6 +395,8 @@ def _simulate(
         new_tau = np.clip(Tau[idx[good]] + Td[good] * h_k, 0.0, 2.0 * ctrl.path.length)
         tau_drop[idx[good]] |= new_tau < Tau[idx[good]] - 1e-12 * np.maximum(1.0, np.abs(Tau[idx[good]]))
         Tau[idx[good]] = new_tau
+    if own_bar:
+        bar.close()
     final_err = np.linalg.norm(system.h_batch(X) - endpoint, axis=1)
     summary = BatchSummary(
         min_clearance=min_clear,
@@ -470,7 +485,7 @@ def _warn(summary: BatchSummary, reasons: Counter, N: int, warn: bool = True) ->
     return broken
 
 
-def _scenes(ctrls: list, X0, t_final, dt, nominal, tau0, options) -> BatchTrajectory:
+def _scenes(ctrls: list, X0, t_final, dt, nominal, tau0, options, draw: bool = False) -> BatchTrajectory:
     """:func:`simulate_batch` with one controller per robot: a batch per controller, rows merged."""
     X = np.array(as_float_array("X0", X0), dtype=float)
     if X.ndim != 2 or len(ctrls) != X.shape[0]:
@@ -497,10 +512,14 @@ def _scenes(ctrls: list, X0, t_final, dt, nominal, tau0, options) -> BatchTrajec
         groups.setdefault(id(c), []).append(i)
     start = time.perf_counter()
     parts = []
-    for rows in groups.values():
-        r = np.array(rows)
-        bt = _simulate(ctrls[rows[0]], X[r], t_final, dt, nominal, tau0=Tau0[r], warn=False, **options)
-        parts.append((r, bt))
+    holds = max(1, int(math.ceil(positive("t_final", t_final) / positive("dt", dt) - 1e-9)))
+    with progress_bar(len(groups) * (holds + 1), "simulate_batch", draw, unit="step") as bar:
+        for rows in groups.values():
+            r = np.array(rows)
+            bt = _simulate(
+                ctrls[rows[0]], X[r], t_final, dt, nominal, tau0=Tau0[r], warn=False, progress=bar, **options
+            )
+            parts.append((r, bt))
     first = parts[0][1]
 
     def merged(name, source):
