@@ -39,6 +39,7 @@ from .geometry import (
     Polygons,
     Union,
     plan_path,
+    read_sdf_world,
 )
 from .governor import Governor
 from .info import QuadraticProgram, StepInfo
@@ -120,6 +121,7 @@ __all__ = [
     "default_certificate",
     "make_safe_level",
     "plan_path",
+    "read_sdf_world",
     "scenarios",
     "simulate",
     "simulate_batch",

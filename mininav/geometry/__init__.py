@@ -9,6 +9,7 @@ from .path import Path
 from .planning import plan_path
 from .points import PointCloud
 from .polygons import Polygons
+from .sdf import read_sdf_world
 
 __all__ = [
     "Circles",
@@ -21,4 +22,5 @@ __all__ = [
     "Polygons",
     "Union",
     "plan_path",
+    "read_sdf_world",
 ]
