@@ -366,3 +366,90 @@ def test_map_scene_arguments_are_checked():
         PathFollowingEnv(scene="warehous")
     with pytest.raises(FileNotFoundError):
         PathFollowingEnv(scene="map:/nonexistent.yaml", start=[1.0, 1.0], goal=[2.0, 2.0])
+
+
+def _float32_obs(env):
+    """The same environment, its observations rounded to float32 (as many environments emit them)."""
+    space = spaces.Box(-np.inf, np.inf, shape=env.observation_space.shape, dtype=np.float32)
+    return gym.wrappers.TransformObservation(env, lambda o: o.astype(np.float32), space)
+
+
+@pytest.mark.parametrize("dtype", ["float64", "float32"])
+def test_the_cost_is_not_charged_for_rounding(dtype):
+    """A random policy, shielded, on the registered env: every returned state lies in the tube to the
+    controller's tolerance (the sampled design's promise), so no step costs; before, a third of them
+    cost 1.0 for V - d of 1e-9 d (float64) to 2e-6 d (float32 observations)."""
+    env = gym.make("mininav/PathFollowing-v0")
+    env = _float32_obs(env) if dtype == "float32" else env
+    sc = env.unwrapped.scenario
+    shielded = SafetyFilterWrapper(env, mn.PathFollowingController(sc.system, sc.path, sc.obstacles), dt=DT)
+    obs, _ = shielded.reset(seed=0)
+    rng = np.random.default_rng(0)
+    infos = []
+    for _ in range(400):
+        obs, _, term, trunc, info = shielded.step(rng.uniform(-10.0, 10.0, 2))
+        infos.append(info)
+        if term or trunc:
+            break
+    assert len(infos) > 100 and min(i["clearance"] for i in infos) > 0.0
+    assert sum(i["cost"] for i in infos) == 0.0
+    assert min(i["mininav"]["clearance"] for i in infos) > 0.0
+    assert info["mininav"]["episode"]["cost"] == 0.0 and info["mininav"]["episode"]["min_clearance"] > 0.0
+
+
+def test_the_vector_cost_is_not_charged_for_rounding():
+    def make():
+        return _float32_obs(gym.make("mininav/PathFollowing-v0", t_final=3.0))
+
+    venv = gym.vector.SyncVectorEnv([make, make])
+    sc = venv.envs[0].unwrapped.scenario
+    vec = VectorSafetyFilterWrapper(venv, mn.PathFollowingController(sc.system, sc.path, sc.obstacles), dt=DT)
+    vec.reset(seed=0)
+    rng = np.random.default_rng(0)
+    resets = 0
+    for _ in range(80):  # 60 steps an episode: one autoreset each
+        _, _, _, _, infos = vec.step(rng.uniform(-10.0, 10.0, (2, 2)))
+        assert (infos["cost"] == 0.0).all()
+        assert (infos["mininav"]["clearance"] > 0.0).all()
+        resets += infos["mininav"]["reset"].sum()
+    assert resets == 2
+
+
+def test_the_cost_charges_real_violations_and_clearance_is_the_returned_states(ctrl):
+    """Scripted states: inside an obstacle, then outside the tube by far; each costs 1.0 (the tolerance
+    forgives rounding, not these), and info["mininav"]["clearance"] is the distance of the returned
+    position (PointMassEnv's own)."""
+    start = np.r_[START, 0.0, 0.0]
+    inside = np.r_[CENTERS[0], 0.0, 0.0]  # the centre of an obstacle
+    far = np.r_[START, 3.0, -3.0]  # at the start, 3 m/s towards the obstacles: V far above d
+    script = np.array([start, inside, far])
+    single = SafetyFilterWrapper(ScriptedEnv(script, 2), ctrl, dt=DT)
+    vec = VectorSafetyFilterWrapper(gym.vector.SyncVectorEnv([lambda: ScriptedEnv(script, 2)]), ctrl, dt=DT)
+    single.reset()
+    vec.reset(seed=0)
+    for k in (1, 2):
+        _, _, _, trunc, info = single.step(np.zeros(2))
+        _, _, _, _, infos = vec.step(np.zeros((1, 2), dtype=np.float32))
+        own = PointMassEnv().clearance(script[k][:2])
+        assert info["cost"] == 1.0 == infos["cost"][0], k
+        assert info["mininav"]["clearance"] == pytest.approx(own, rel=1e-12, abs=1e-12)
+        assert infos["mininav"]["clearance"][0] == pytest.approx(own, rel=1e-12, abs=1e-12)
+    V, d = single.controller.tube(far, single.tau)
+    assert V > 2.0 * d  # the second state is outside the tube by far, not by rounding
+    assert trunc and info["mininav"]["episode"]["min_clearance"] == pytest.approx(-RADII[0])
+    assert infos["mininav"]["episode"]["min_clearance"][0] == pytest.approx(-RADII[0])
+
+
+@pytest.mark.parametrize("value", [-1.0, 0.0, np.nan, np.inf])
+@pytest.mark.parametrize("name", ["dt", "t_final", "a_max", "goal_tolerance"])
+def test_path_following_env_refuses_a_bad_period_or_bound(name, value):
+    with pytest.raises(mn.InvalidArgumentError, match=f"{name} must be a finite number > 0"):
+        PathFollowingEnv(**{name: value})
+
+
+def test_vector_shield_refuses_a_wrong_action_shape(ctrl):
+    vec = VectorSafetyFilterWrapper(gym.vector.SyncVectorEnv([PointMassEnv, PointMassEnv]), ctrl, dt=DT)
+    vec.reset(seed=0)
+    for bad in (np.zeros((3, 2)), np.zeros((1, 2)), np.zeros((2, 3)), np.zeros(4)):
+        with pytest.raises(mn.InvalidArgumentError, match=r"actions must have shape \(2, 2\)"):
+            vec.step(bad)

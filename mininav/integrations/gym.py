@@ -26,6 +26,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from .._validation import positive
 from ..errors import InvalidArgumentError
 from ..sim.loop import ClosedLoop, designed_for
 
@@ -100,21 +101,53 @@ def _finite_vector(raw, size: int, shape_message: str, finite_message: str) -> n
     return v
 
 
+def observation_eps(space) -> float:
+    """The relative rounding of the coarsest floating part of an observation space.
+
+    float32's ``eps`` for a float32 ``Box`` (or a ``Dict`` / ``Tuple`` holding one), else float64's.
+    """
+    eps = float(np.finfo(np.float64).eps)
+    if isinstance(space, spaces.Box) and np.issubdtype(space.dtype, np.floating):
+        return max(eps, float(np.finfo(space.dtype).eps))
+    parts = getattr(space, "spaces", None)  # Dict (a dict) and Tuple (a tuple) spaces
+    if parts is not None:
+        return max(
+            [eps, *(observation_eps(s) for s in (parts.values() if isinstance(parts, dict) else parts))]
+        )
+    return eps
+
+
+def outside_tube(V, d, grad, x, rtol: float, eps: float):
+    """``V > d`` beyond rounding: the controller's tolerance and the observation's own rounding.
+
+    The tube of Def. 2 is ``V <= d``; the controller holds it to ``rtol``
+    relative (its filter's ``rtol``), and a state read from an observation of
+    relative precision ``eps`` (float32: 1.2e-7) carries ``|grad V| eps |x|``
+    of rounding in ``V``, once in the state the action was filtered at and
+    once in the state returned.  So a state counts as outside when
+    ``V - d > rtol d + 2 eps |grad V| |x|``.  Scalar (``grad``, ``x`` of shape
+    (n,)) or per row (``(N,)`` values, ``(N, n)`` arrays).
+    """
+    slack = rtol * np.abs(d) + 2.0 * eps * np.linalg.norm(grad, axis=-1) * np.linalg.norm(x, axis=-1)
+    return V - d > slack
+
+
 class _Episode:
     """Running counts of one episode."""
 
-    __slots__ = ("steps", "interventions", "fallbacks", "min_margin", "cost")
+    __slots__ = ("steps", "interventions", "fallbacks", "min_margin", "min_clearance", "cost")
 
     def __init__(self) -> None:
         self.steps = self.interventions = self.fallbacks = 0
-        self.min_margin = math.inf
+        self.min_margin = self.min_clearance = math.inf
         self.cost = 0.0
 
-    def add(self, intervened: bool, fallback: bool, margin: float, cost: float) -> None:
+    def add(self, intervened: bool, fallback: bool, margin: float, clearance: float, cost: float) -> None:
         self.steps += 1
         self.interventions += intervened
         self.fallbacks += fallback
         self.min_margin = min(self.min_margin, margin)
+        self.min_clearance = min(self.min_clearance, clearance)
         self.cost += cost
 
     def summary(self) -> dict[str, Any]:
@@ -123,8 +156,14 @@ class _Episode:
             "interventions": self.interventions,
             "fallbacks": self.fallbacks,
             "min_margin": self.min_margin,
+            "min_clearance": self.min_clearance,
             "cost": self.cost,
         }
+
+
+#: The keys of the episode summary, and which of them count (int) rather than measure (float).
+_EPISODE_KEYS = ("steps", "interventions", "fallbacks", "min_margin", "min_clearance", "cost")
+_EPISODE_COUNTS = ("steps", "interventions", "fallbacks")
 
 
 def _check_ctrl_and_period(ctrl, dt) -> None:
@@ -163,15 +202,21 @@ class SafetyFilterWrapper(gym.Wrapper):
     :meth:`step` returns the inner environment's ``info`` with two keys added:
 
     ``info["mininav"]``
+        Of the state the action was filtered at (the previous observation):
         ``u_nom``, ``u_safe``, ``intervened`` (``u_safe != u_nom``),
         ``correction`` ``|u_safe - u_nom|``, ``V``, ``d``, ``margin`` ``d - V``,
-        ``tau`` (at the sample), ``status``, ``fallback`` and ``code`` (the
-        fallback's reason code, else None) of the state the action was
-        filtered at; on the step that ends an episode also ``episode``:
-        ``steps``, ``interventions``, ``fallbacks``, ``min_margin``, ``cost``.
+        ``tau`` (at that sample), ``status``, ``fallback`` and ``code`` (the
+        fallback's reason code, else None).  Of the state the step returns:
+        ``clearance``, the signed distance of its output ``z = h(x)`` to the
+        controller's obstacles [m] (negative inside), for a cost of your own
+        on the real distance.  On the step that ends an episode also
+        ``episode``: ``steps``, ``interventions``, ``fallbacks``,
+        ``min_margin``, ``min_clearance``, ``cost``.
     ``info["cost"]``
-        Safety-Gymnasium's convention: 1.0 when the observed state the step
-        returns is outside the tube (``V > d``) or inside an obstacle, else 0.0.
+        Safety-Gymnasium's convention, of the state the step returns: 1.0
+        when it is inside an obstacle or outside the tube beyond rounding
+        (:func:`outside_tube`: ``V - d`` above the controller's ``rtol`` times
+        ``d`` plus the observation's rounding), else 0.0.
     """
 
     def __init__(self, env, ctrl, dt, obs_to_state=None, action_to_control=None, control_to_action=None):
@@ -194,9 +239,12 @@ class SafetyFilterWrapper(gym.Wrapper):
         self._action_to_control = action_to_control
         self._control_to_action = control_to_action
         self._dtype = getattr(env.action_space, "dtype", None)
-        self._tube = self.controller.tube
-        self._h = self.controller.system.h
-        self._distance = self.controller.obstacles.distance
+        c = self.controller
+        self._path, self._evaluate, self._level = c.path, c.certificate.evaluate, c.level
+        self._rtol = c.filter.rtol
+        self._eps = observation_eps(env.observation_space)
+        self._h = c.system.h
+        self._distance = c.obstacles.distance
         self._x: np.ndarray | None = None
         self._t = 0.0
         self._episode = _Episode()
@@ -271,10 +319,13 @@ class SafetyFilterWrapper(gym.Wrapper):
         self._t += self.dt
         x = self._state(obs)
         self._x = x
-        V, d = self._tube(x, self._loop.tau)
-        inside = float(self._distance(self._h(x))) < 0.0
-        cost = 1.0 if (V > d or inside) else 0.0
-        self._episode.add(mn_info["intervened"], mn_info["fallback"], mn_info["margin"], cost)
+        ze = self._path(self._loop.tau)
+        V, grad, _ = self._evaluate(x, ze)
+        clearance = float(self._distance(self._h(x)))
+        outside = outside_tube(V, self._level(x, ze), grad, x, self._rtol, self._eps)
+        cost = 1.0 if (clearance < 0.0 or outside) else 0.0
+        mn_info["clearance"] = clearance
+        self._episode.add(mn_info["intervened"], mn_info["fallback"], mn_info["margin"], clearance, cost)
         if terminated or truncated:
             mn_info["episode"] = self._episode.summary()
         info = dict(info)
@@ -300,16 +351,20 @@ class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
     get their action through unfiltered, as the vector environment ignores
     it, count no intervention and no cost; their governor resets.
 
-    ``infos["mininav"]`` holds one entry per sub-environment: ``u_nom``,
+    ``infos["mininav"]`` holds one entry per sub-environment, each of the
+    state that :class:`SafetyFilterWrapper`'s key describes: ``u_nom``,
     ``u_safe`` (num_envs, m); ``intervened``, ``correction``, ``V``, ``d``,
-    ``margin``, ``tau``, ``fallback``, ``reset`` (num_envs,); ``status``
-    (num_envs,) of str (``"reset"`` for the masked rows) and ``code``
-    (num_envs,) of object (the fallback's reason code, else None); and
-    ``vectorized`` (bool).  On a step that ends an episode of some
-    sub-environment it also holds ``episode``, a dict of (num_envs,) arrays
-    (``steps``, ``interventions``, ``fallbacks``, ``min_margin``, ``cost``)
-    valid where ``_episode`` (num_envs,) is True, Gymnasium's convention for
-    vector infos.  ``infos["cost"]`` is (num_envs,).  Parameters as for
+    ``margin``, ``tau``, ``fallback``, ``reset`` (num_envs,) of the state
+    filtered at; ``clearance`` (num_envs,) of the state returned (on a reset
+    row, the new episode's first state); ``status`` (num_envs,) of str
+    (``"reset"`` for the masked rows) and ``code`` (num_envs,) of object (the
+    fallback's reason code, else None); and ``vectorized`` (bool).  On a step
+    that ends an episode of some sub-environment it also holds ``episode``,
+    a dict of (num_envs,) arrays (``steps``, ``interventions``,
+    ``fallbacks``, ``min_margin``, ``min_clearance``, ``cost``) valid where
+    ``_episode`` (num_envs,) is True, Gymnasium's convention for vector
+    infos.  ``infos["cost"]`` is (num_envs,), of the states returned, by the
+    rule of :class:`SafetyFilterWrapper`.  Parameters as for
     :class:`SafetyFilterWrapper`; ``obs_to_state``, ``action_to_control`` and
     ``control_to_action`` map one sub-environment's observation, action and input.
     """
@@ -339,7 +394,8 @@ class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
         self._episodes = [_Episode() for _ in range(N)]
         self._ready = False
         c = self.controller
-        self._2T = c.governor._2T
+        self._rtol = c.filter.rtol
+        self._eps = observation_eps(env.single_observation_space)
         self._level_batch = getattr(c.level, "batch", None)
 
     @property
@@ -368,19 +424,24 @@ class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
         for i in range(N):  # a mapped observation, or one to name in the error
             self._X[i] = self._state(obs[i], i)
 
-    def _cost(self) -> np.ndarray:
-        """1.0 per row outside the tube (V > d) or inside an obstacle, at the cached states and tau."""
+    def _cost(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(cost, clearance)`` per row at the cached states and tau: 1.0 inside an obstacle or outside
+        the tube beyond rounding (:func:`outside_tube`), and the signed distance of ``h(x)``."""
         c, X = self.controller, self._X
         from ..control_batch import reference_batch
 
+        N = len(X)
         Ze = reference_batch(c.path, self._Tau)
-        V = np.asarray(c.certificate.evaluate_batch(X, Ze)[0], dtype=float).reshape(len(X))
+        V, Grad, _ = c.certificate.evaluate_batch(X, Ze)
+        V = np.asarray(V, dtype=float).reshape(N)
+        Grad = np.asarray(Grad, dtype=float).reshape(N, self._n)
         if self._level_batch is not None:
-            D = np.asarray(self._level_batch(X, Ze), dtype=float).reshape(len(X))
+            D = np.asarray(self._level_batch(X, Ze), dtype=float).reshape(N)
         else:
             D = np.array([c.level(x, ze) for x, ze in zip(X, Ze, strict=True)], dtype=float)
-        inside = np.asarray(c.obstacles.distance(c.system.h_batch(X)), dtype=float).reshape(len(X)) < 0.0
-        return np.where((V > D) | inside, 1.0, 0.0)
+        clearance = np.asarray(c.obstacles.distance(c.system.h_batch(X)), dtype=float).reshape(N)
+        outside = outside_tube(V, D, Grad, X, self._rtol, self._eps)
+        return np.where((clearance < 0.0) | outside, 1.0, 0.0), clearance
 
     def reset(self, *, seed=None, options=None):
         """Reset every sub-environment and its governor."""
@@ -395,7 +456,24 @@ class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
 
     def _inputs(self, actions) -> np.ndarray:
         N, m = self.num_envs, self._m
-        if self._action_to_control is None and isinstance(actions, np.ndarray) and actions.shape == (N, m):
+        if self._action_to_control is None:
+            try:
+                shape: Any = np.shape(actions)
+            except ValueError:  # ragged rows
+                shape = "ragged rows"
+            if shape != (N, m):
+                raise InvalidArgumentError(
+                    f"actions must have shape ({N}, {m}), one input of m = {m} per sub-environment "
+                    f"(num_envs = {N}), got {shape}: give action_to_control= to map each action"
+                )
+        else:
+            rows = len(actions) if hasattr(actions, "__len__") else None
+            if rows != N:
+                raise InvalidArgumentError(
+                    f"actions must have {N} entries, one per sub-environment (num_envs = {N}), got "
+                    f"{'no sequence' if rows is None else rows}"
+                )
+        if self._action_to_control is None and isinstance(actions, np.ndarray):
             U = np.array(actions, dtype=float)
             if np.all(np.isfinite(U[~self._autoreset])):
                 return U
@@ -446,12 +524,12 @@ class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
             for i in live:
                 out_actions[i] = np.asarray(self._control_to_action(U_safe[i])).astype(self._dtype)
         obs, rewards, terminations, truncations, infos = self.env.step(out_actions)
-        # tau after the hold: Governor.advance's operations, per row
-        held = self._Tau + Td * self.dt
-        self._Tau = np.where(reset_now, 0.0, np.clip(held, 0.0, self._2T))
+        # tau after the hold, per row: Governor.advance (an array period takes its array branch)
+        held = self.controller.governor.advance(self._Tau, Td, np.asarray(self.dt))
+        self._Tau = np.where(reset_now, 0.0, held)
         self._T = np.where(reset_now, 0.0, self._T + self.dt)
         self._cache(obs)
-        cost = self._cost()
+        cost, clearance = self._cost()
         cost[reset_now] = 0.0
         correction = np.linalg.norm(U_safe - U_nom, axis=1)
         correction[reset_now] = 0.0
@@ -463,7 +541,11 @@ class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
                 self._episodes[i] = _Episode()
             else:
                 self._episodes[i].add(
-                    bool(intervened[i]), bool(fallback[i]), float(margin[i]), float(cost[i])
+                    bool(intervened[i]),
+                    bool(fallback[i]),
+                    float(margin[i]),
+                    float(clearance[i]),
+                    float(cost[i]),
                 )
         infos = dict(infos)
         mn_info: dict[str, Any] = {
@@ -478,12 +560,12 @@ class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
             "status": status,
             "fallback": fallback,
             "code": code,
+            "clearance": clearance,
             "reset": reset_now,
             "vectorized": vectorized,
         }
         if ended.any():
-            keys = ("steps", "interventions", "fallbacks", "min_margin", "cost")
-            episode = {k: np.zeros(N, dtype=int if k in keys[:3] else float) for k in keys}
+            episode = {k: np.zeros(N, dtype=int if k in _EPISODE_COUNTS else float) for k in _EPISODE_KEYS}
             for i in np.flatnonzero(ended):
                 for k, v in self._episodes[i].summary().items():
                     episode[k][i] = v
@@ -601,13 +683,14 @@ class PathFollowingEnv(gym.Env):
             raise InvalidArgumentError(f"render_mode must be None (no rendering), got {render_mode!r}")
         self._paper, self._random = paper, random_scene
         self.scene = scene
-        self.dt, self.t_final, self.goal_tolerance = float(dt), float(t_final), float(goal_tolerance)
+        self.dt, self.t_final = positive("dt", dt), positive("t_final", t_final)
+        self.goal_tolerance = positive("goal_tolerance", goal_tolerance)
+        a = positive("a_max", a_max)
         self.render_mode = render_mode
         if is_map:
             self.scenario = map_scenario(scene, start, goal, clearance, t_final)
         else:
             self.scenario = paper("double_integrator")
-        a = float(a_max)
         self.action_space = spaces.Box(-a, a, shape=(2,), dtype=np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(4,), dtype=np.float64)
         from scipy.linalg import expm
