@@ -3,10 +3,41 @@
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import time
 
 __all__ = ["main"]
+
+#: What ``mininav --help`` says (the module docstring is reST, for the API pages).
+DESCRIPTION = (
+    "Safe navigation with Lyapunov guarantees: run a paper scene (demo), compare the QP backends "
+    "(bench), or plan and drive a map (navigate)."
+)
+
+#: Which certificate each demo scene runs (``scene.certificate``, or the system's default when it is None).
+_DEMO_PAIRS = {
+    "double_integrator": "the paper's pair, scene.certificate (LQR, Q = I, R = 1e-3 I), "
+    "not the system's default",
+    "extended_unicycle": "the system's default (the certified backstepping law, errata E5)",
+    "extended_unicycle_paper": "the paper's printed law (scene.certificate; not certified, errata E5)",
+}
+
+_ROLE = re.compile(r":[a-z]+(?::[a-z]+)?:`~?([^`<]*?)\s*(?:<[^`>]*>)?`")
+
+
+def _plain_text(doc: str) -> str:
+    """A docstring as a terminal shows it: reST roles and literals become their text.
+
+    ``:func:`~mininav.simulate``` becomes ``simulate``, ``:attr:`Trajectory.broken``` becomes
+    ``Trajectory.broken``, and a double-backquoted literal loses its backquotes.
+    """
+
+    def role(m: re.Match) -> str:
+        target = m[1]
+        return target.rsplit(".", 1)[-1] if m[0].split("`", 1)[1].startswith("~") else target
+
+    return re.sub(r"``(.+?)``", r"\1", _ROLE.sub(role, doc))
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -26,6 +57,7 @@ def _demo(args: argparse.Namespace) -> int:
         else f"{'naive nominal' if nominal else 'explicit law'} filtered by {solver}"
     )
     print(f"mininav demo: {sc.name} on the paper's scene (Fig. 1), {label}, t_final = {t_final:g} s")
+    print(f"  certificate:               {_DEMO_PAIRS[args.system]}")
     import warnings
 
     from ..errors import FallbackWarning, MininavWarning, OutsideTubeWarning
@@ -99,7 +131,12 @@ def _navigate(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="mininav", description=__doc__)
+    from .. import __version__
+
+    parser = argparse.ArgumentParser(prog="mininav", description=DESCRIPTION)
+    parser.add_argument(
+        "--version", action="version", version=f"mininav {__version__}", help="print the version and exit"
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser(
         "demo",
@@ -146,7 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     nav = sub.add_parser(
         "navigate",
         help="load a map, plan a safe path, drive it and print a summary",
-        description=nav_doc,
+        description=_plain_text(nav_doc or ""),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     nav_arguments(nav)

@@ -1,22 +1,22 @@
-"""``mininav navigate``: load a map, plan a path that keeps a clearance, drive it, and print a summary.
+"""mininav navigate: load a map, plan a path that keeps a clearance, drive it, and print a summary.
 
     mininav navigate                                   # a generated office floor plan (YAML + PGM)
     mininav navigate map.yaml --start 1 1 --goal 8 4   # a ROS map_server map
     mininav navigate map.yaml --start 1 1 --goal 8 4 --system extended_unicycle --plot run.png
 
 The robot is driven in the sampled loop, as a real one is: a zero-order hold of
-``--dt`` (default :data:`DEFAULT_DT`: 10 ms for the double integrator, 0.1 s
-for the extended unicycle), the controller designed for that period, which
-promises ``V <= d`` at every sampling instant and the clearance between them.
-``--continuous`` integrates the continuous-time loop instead (on a grid its
+--dt seconds (default: 10 ms for the double integrator, 0.1 s for the extended
+unicycle), the controller designed for that period, which promises V <= d at
+every sampling instant and the clearance between them.
+--continuous integrates the continuous-time loop instead (on a grid its
 adaptive integrator can step over the kinks of the level, and the run's
 checks then say so).
 
 The run is judged by what a navigation user needs: the goal reached to the
 tolerance (0.01 m for the double integrator, 0.05 m for the extended
-unicycle) within ``30 + 5 L`` or ``300 + 20 L`` seconds for a path of
-length ``L``, a positive clearance all along, and the run's promises kept
-(:attr:`mininav.Trajectory.broken` empty).
+unicycle) within 30 + 5 L or 300 + 20 L seconds for a path of length L, a
+positive clearance all along, and the run's promises kept (Trajectory.broken
+empty).
 """
 
 from __future__ import annotations
@@ -168,19 +168,20 @@ def run(args: argparse.Namespace) -> int:
         print(f"mininav navigate: a generated office floor plan, written to {map_path} (+ .pgm)")
     else:
         map_path = args.map
-        if args.start is None or args.goal is None:
-            print("mininav navigate: give --start X Y and --goal X Y for a map of your own")
-            return 2
-        start, goal = np.array(args.start), np.array(args.goal)
-        print(f"mininav navigate: {map_path}")
-    try:
+    try:  # the map first: a missing or bad file is named once, before anything else is asked
         grid = OccupancyGrid.from_ros(map_path, unknown=args.unknown)
     except MininavError as exc:
-        print(f"  error: {exc}")
+        print(f"mininav navigate: {exc}")
         return 2
     finally:
         if tmp is not None:
             tmp.cleanup()
+    if args.map is not None:
+        if args.start is None or args.goal is None:
+            print(f"mininav navigate: {map_path}: give --start X Y and --goal X Y for a map of your own")
+            return 2
+        start, goal = np.array(args.start), np.array(args.goal)
+        print(f"mininav navigate: {map_path}")
     R, C = grid.shape
     x1, y1 = grid.extent()[1]
     print(

@@ -353,7 +353,15 @@ def run_bench(
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the bench's options to the ``mininav bench`` subparser."""
-    parser.add_argument("--quick", action="store_true", help="the short profile (under 20 s)")
+    q, f = _QUICK, _FULL
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"the short profile: the paper's scene and {q['random_scenes']} random one, "
+        f"{q['qps']} QPs a stream, {q['reps']} timing repeats and shorter runs "
+        f"(the full profile: {f['random_scenes']} random scenes, {f['qps']} QPs, {f['reps']} repeats); "
+        "with --maps, --batch, --integrations or --motion, that mode's short profile",
+    )
     parser.add_argument(
         "--json",
         metavar="PATH",
