@@ -411,8 +411,23 @@ def test_loader_missing_files(tmp_path):
     assert isinstance(info.value, MininavError) and info.value.filename.endswith("nope.yaml")
     path = _write_map(tmp_path, PIX)
     (tmp_path / "m.pgm").unlink()
-    with pytest.raises(MapFileError, match=r"'m.pgm' named by .*m.yaml"):
+    with pytest.raises(MapFileError, match=r"'m.pgm' named by .*m.yaml") as info:
         mn.OccupancyGrid.from_ros(path)
+    assert info.value.filename == str(tmp_path / "m.pgm")
+
+
+def test_a_missing_map_file_is_named_once(tmp_path):
+    """``FileNotFoundError`` prints its filename itself: the message must not name it again."""
+    missing = tmp_path / "nope.yaml"
+    with pytest.raises(MapFileError, match="map YAML file not found") as info:
+        mn.OccupancyGrid.from_ros(missing)
+    assert str(info.value).count(str(missing)) == 1, str(info.value)
+    path = _write_map(tmp_path, PIX)
+    (tmp_path / "m.pgm").unlink()
+    with pytest.raises(MapFileError, match="not found") as info:
+        mn.OccupancyGrid.from_ros(path)
+    assert str(info.value).count(str(tmp_path / "m.pgm")) == 1, str(info.value)
+    assert str(info.value).count(str(path)) == 1, str(info.value)
 
 
 @pytest.mark.parametrize(

@@ -56,7 +56,8 @@ def _need(module: str):
 
 
 def _missing(path: _FsPath, what: str) -> MapFileError:
-    return MapFileError(errno.ENOENT, f"{what} not found: {os.fspath(path)!r}", os.fspath(path))
+    """Prints as ``[Errno 2] {what} not found: '{path}'``: the path once (``FileNotFoundError`` adds it)."""
+    return MapFileError(errno.ENOENT, f"{what} not found", os.fspath(path))
 
 
 def _number(src, key: str, value) -> float:
@@ -182,11 +183,8 @@ def read_ros(yaml_path) -> RosMap:
         raise InvalidArgumentError(f"{src}: image must be a file name, got {image!r}")
     img_path = _FsPath(image) if os.path.isabs(image) else src.parent / image
     if not img_path.is_file():
-        raise MapFileError(
-            errno.ENOENT,
-            f"the image {image!r} named by {os.fspath(src)!r} was not found at {os.fspath(img_path)!r}",
-            os.fspath(img_path),
-        )
+        named = "the image" if os.path.isabs(image) else f"the image {image!r}"
+        raise _missing(img_path, f"{named} named by {os.fspath(src)!r}")
     Image = _need("PIL")
     try:
         with Image.open(img_path) as im:
