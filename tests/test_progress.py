@@ -69,3 +69,59 @@ def test_simulate_batch_with_several_scenes_counts_every_group(ctrl, capsys):
     off = mn.simulate_batch(ctrls, _X0(), 1.0, 0.1, progress=False)
     assert capsys.readouterr().err == ""
     _same(on, off)
+
+
+def _cheap(case) -> dict:
+    """A task that costs nothing: the sweep's own machinery is what is tested."""
+    return {"label": case.label}
+
+
+SWEEP = dict(scenes=["paper", 1, 2], systems=["double_integrator"], backends=[None], task=_cheap)
+
+
+def test_sweep_draws_one_step_per_case_in_this_process_and_on_a_pool(capsys):
+    from concurrent.futures import ThreadPoolExecutor
+
+    serial = mn.sweep(**SWEEP, workers=1, progress=True)
+    err = capsys.readouterr().err
+    assert "sweep" in err and "3/3" in err
+    with ThreadPoolExecutor(2) as ex:
+        pooled = mn.sweep(**SWEEP, executor=ex, progress=True)
+    assert "3/3" in capsys.readouterr().err
+    quiet = mn.sweep(**SWEEP, workers=1, progress=False)
+    assert capsys.readouterr().err == ""
+    assert serial == pooled == quiet
+
+
+@pytest.mark.parametrize("tty", [True, False])
+def test_sweep_auto_follows_stderr_isatty(capsys, monkeypatch, tty):
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: tty)
+    mn.sweep(**SWEEP, workers=1)
+    err = capsys.readouterr().err
+    assert ("3/3" in err) is tty
+    if not tty:
+        assert err == ""
+
+
+def test_sweep_and_tune_refuse_a_bad_progress_naming_it():
+    with pytest.raises(mn.InvalidArgumentError, match="progress must be True"):
+        mn.sweep(**SWEEP, workers=1, progress="yes")
+    sc = mn.scenarios.paper("double_integrator")
+    with pytest.raises(mn.InvalidArgumentError, match="progress must be True"):
+        mn.tune(sc.system, sc.path, sc.obstacles, x0=sc.x0, workers=1, progress="yes")
+
+
+def test_tune_draws_each_candidate_run_and_the_verification(capsys):
+    # A 1 m path keeps the runs short: what is tested is the bar, not the search.
+    path = mn.Path(np.array([[0.0, 0.0], [1.0, 0.0]]))
+    obstacles = mn.Circles(np.array([[0.5, 1.0]]), np.array([0.2]))
+    grid = {"r": (0.0074,), "q_v": (1e-3,), "c": (3000.0,)}
+    kw = dict(x0=np.zeros(4), bounds=([-5.0, -5.0], [5.0, 5.0]), grid=grid, refine=0, modes=("explicit",))
+    kw.update(t_final=4.5, workers=1)
+    on = mn.tune(mn.DoubleIntegrator(), path, obstacles, progress=True, **kw)
+    err = capsys.readouterr().err
+    assert "tune" in err and "2/2" in err  # the candidate, then its run over the whole horizon
+    off = mn.tune(mn.DoubleIntegrator(), path, obstacles, progress=False, **kw)
+    assert capsys.readouterr().err == ""
+    assert on.candidates == off.candidates
+    assert (on.weights, on.c, on.time_to_goal) == (off.weights, off.c, off.time_to_goal)

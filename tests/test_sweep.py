@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import io
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
 import mininav as mn
-from mininav.tools.sweep import Case, ProgressBar, cases, run_cases
+from mininav.tools.sweep import Case, cases, run_cases
 
 GRID = dict(scenes=["paper", 2], systems=["double_integrator"], backends=["closed-form", None], t_final=3.0)
 
@@ -68,7 +67,7 @@ def test_any_executor_gives_the_serial_results(serial):
 
 
 @pytest.mark.parametrize("processes", [False, True], ids=["threads", "processes"])
-def test_a_dask_cluster_gives_the_serial_results(serial, processes):
+def test_a_dask_cluster_gives_the_serial_results(serial, processes, capsys):
     distributed = pytest.importorskip("distributed")
     with (
         distributed.LocalCluster(
@@ -76,8 +75,11 @@ def test_a_dask_cluster_gives_the_serial_results(serial, processes):
         ) as cluster,
         distributed.Client(cluster) as client,
     ):
-        by_client = mn.sweep(**GRID, client=client)
+        capsys.readouterr()
+        by_client = mn.sweep(**GRID, client=client, progress=True)  # a step per case as Dask returns it
+        err = capsys.readouterr().err
         as_executor = mn.sweep(**GRID, executor=client)
+    assert "sweep" in err and "4/4" in err
     assert _deterministic(by_client) == _deterministic(serial)
     assert _deterministic(as_executor) == _deterministic(serial)
 
@@ -129,14 +131,3 @@ def test_bad_arguments_name_the_argument(kwargs, match):
 def test_executor_and_client_are_exclusive():
     with ThreadPoolExecutor(1) as ex, pytest.raises(mn.InvalidArgumentError, match="at most one of executor"):
         mn.sweep(**GRID, executor=ex, scheduler="tcp://127.0.0.1:1")
-
-
-def test_the_progress_bar_reports_every_quarter_off_a_terminal():
-    out = io.StringIO()
-    bar = ProgressBar(4, "work", delay=0.0, stream=out)
-    for _ in range(4):
-        bar.update(note="x")
-    bar.close()
-    lines = out.getvalue().splitlines()
-    assert [line.split("]")[1].split()[0] for line in lines] == ["1/4", "2/4", "3/4", "4/4"]
-    assert lines[-1].startswith("work [" + "#" * 28 + "]")

@@ -16,16 +16,15 @@ import concurrent.futures as cf
 import math
 import numbers
 import os
-import sys
-import time
 import warnings
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass
 from functools import lru_cache
 
+from .._progress import check_progress, progress_bar
 from ..errors import ExtraNotInstalledError, InvalidArgumentError
 
-__all__ = ["Case", "cases", "run_case", "sweep", "ProgressBar", "SYSTEMS"]
+__all__ = ["Case", "cases", "run_case", "sweep", "SYSTEMS"]
 
 #: The systems a sweep can pair with a scene.
 SYSTEMS = ("double_integrator", "extended_unicycle")
@@ -201,62 +200,6 @@ def _run(task: Callable[[Case], dict], case: Case) -> dict:
 
 
 # ---------------------------------------------------------------------------
-# Progress
-# ---------------------------------------------------------------------------
-class ProgressBar:
-    """A small progress bar on stderr, drawn once the work has lasted ``delay`` seconds.
-
-    On a terminal it redraws one line in place; elsewhere (a log, a pipe) it
-    writes a line at each quarter.  ``ProgressBar(total, "bench")``, then
-    ``update()`` per finished item and ``close()``.
-    """
-
-    def __init__(
-        self, total: int, label: str = "", *, enabled: bool = True, delay: float = 1.0, stream=None
-    ) -> None:
-        self.total, self.label, self.enabled, self.delay = max(int(total), 1), label, enabled, delay
-        self.stream = sys.stderr if stream is None else stream
-        self.done = 0
-        self.start = time.perf_counter()
-        self._last_draw = 0.0
-        self._quarter = 0
-        self._shown = False
-        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
-
-    def update(self, n: int = 1, note: str = "") -> None:
-        self.done = min(self.done + n, self.total)
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if now - self.start < self.delay and self.done < self.total:
-            return
-        if self._tty:
-            if now - self._last_draw >= 0.1 or self.done == self.total:
-                self._last_draw = now
-                self._draw(now, note)
-        else:
-            quarter = 4 * self.done // self.total
-            if quarter > self._quarter:
-                self._quarter = quarter
-                self._draw(now, note)
-
-    def _draw(self, now: float, note: str) -> None:
-        frac = self.done / self.total
-        width = 28
-        fill = int(round(frac * width))
-        bar = "#" * fill + "-" * (width - fill)
-        text = f"{self.label} [{bar}] {self.done}/{self.total} {now - self.start:5.1f}s {note}"
-        self.stream.write(("\r" + text[:100].ljust(100)) if self._tty else text.rstrip() + "\n")
-        self.stream.flush()
-        self._shown = True
-
-    def close(self) -> None:
-        if self.enabled and self._shown and self._tty:
-            self.stream.write("\r" + " " * 100 + "\r")
-            self.stream.flush()
-
-
-# ---------------------------------------------------------------------------
 # Executors
 # ---------------------------------------------------------------------------
 def _dask_client(scheduler: str):
@@ -323,7 +266,7 @@ def sweep(
     client=None,
     scheduler: str | None = None,
     workers: int | None = None,
-    progress: bool = False,
+    progress: bool | None = None,
 ) -> list[dict]:
     """Run every case of ``scenes x systems x backends`` and return one dict per case, in grid order.
 
@@ -354,8 +297,9 @@ def sweep(
     workers : int, optional
         Size of the default local :class:`~concurrent.futures.ProcessPoolExecutor`
         (default: the CPU count); ``workers=1`` runs the cases in this process.
-    progress : bool
-        Draw a progress bar on stderr.
+    progress : bool or None
+        A progress bar on stderr, one step per case as it finishes (on a pool or Dask too): True
+        draws it, False does not, None (default) draws it when stderr is a terminal.
 
     Returns
     -------
@@ -384,31 +328,41 @@ def run_cases(
     client=None,
     scheduler=None,
     workers=None,
-    progress=False,
+    progress: bool | None = None,
     label: str = "sweep",
+    bar=None,
 ) -> list[dict]:
     """Run ``task`` on each :class:`Case` of ``grid`` (see :func:`sweep`); results in ``grid``'s order.
 
     Any frozen dataclass with a ``label`` serves as a case (:class:`mininav.tools.tune.Candidate`, say).
+    ``bar``: a progress bar of the caller's (:func:`mininav.tools.tune.tune` keeps one over its
+    stages), advanced once per case and left open; else one of ``len(grid)`` steps, labelled
+    ``label``, drawn as ``progress`` says (:func:`sweep`).
     """
+    enabled = check_progress(progress)
     task = run_case if task is None else task
     if not callable(task):
         raise InvalidArgumentError(f"task must be a callable task(case) -> dict, got {type(task).__name__}")
     ex, cleanup = _resolve(executor, client, scheduler, workers)
-    bar = ProgressBar(len(grid), label, enabled=progress)
+    own = bar is None
+    if own:
+        bar = progress_bar(len(grid), label, enabled, unit="case")
     results: list[dict | None] = [None] * len(grid)
     try:
         if ex is None:
             for i, case in enumerate(grid):
                 results[i] = _run(task, case)
-                bar.update(note=case.label)
+                bar.set_postfix_str(case.label, refresh=False)
+                bar.update()
         else:
             futures = {ex.submit(_run, task, case): i for i, case in enumerate(grid)}
             for fut in cf.as_completed(futures):
                 i = futures[fut]
                 results[i] = fut.result()
-                bar.update(note=grid[i].label)
+                bar.set_postfix_str(grid[i].label, refresh=False)
+                bar.update()
     finally:
-        bar.close()
+        if own:
+            bar.close()
         cleanup()
     return results  # type: ignore[return-value]

@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._progress import check_progress, progress_bar
 from .._validation import as_vector, positive
 from ..errors import CertificateWarning, InvalidArgumentError
 from ..geometry import Obstacles, Path
@@ -479,7 +480,7 @@ def tune(
     executor=None,
     client=None,
     workers: int | None = None,
-    progress: bool = False,
+    progress: bool | None = None,
 ) -> TuneResult:
     """Choose the certificate's weights and the governor gain ``c`` that arrive soonest, safely.
 
@@ -523,8 +524,10 @@ def tune(
         Run on this Dask cluster.
     workers : int, optional
         Size of the default process pool (default the CPU count); 1 runs in this process.
-    progress : bool
-        Draw a progress bar on stderr.
+    progress : bool or None
+        A progress bar on stderr, one step per candidate run (its total grows as each stage of the
+        search starts) and per verification run: True draws it, False does not, None (default)
+        draws it when stderr is a terminal.
 
     Returns
     -------
@@ -566,6 +569,7 @@ def tune(
     if isinstance(refine, bool) or not isinstance(refine, (int, np.integer)) or refine < 0:
         raise InvalidArgumentError(f"refine must be a non-negative integer (passes), got {refine!r}")
     refine = int(refine)
+    draw = check_progress(progress)
     dt = positive("dt", dt)
     goal_tol = positive("goal_tol", goal_tol)
     if t_final is None:
@@ -609,14 +613,20 @@ def tune(
                 f"or Dask, and it does not ({type(exc).__name__}: {exc}); give a module-level nominal, "
                 "or run in this process (workers=1) or on threads (executor=ThreadPoolExecutor())"
             ) from None
+    grid0 = [(m, p) for m in modes for p in _points(m, space)]
+    bar = progress_bar(len(grid0), "tune", draw, unit="run")
     try:
 
-        def stage(points: list[tuple[str, tuple]], number: int, cutoff: dict) -> None:
+        def stage(points: list[tuple[str, tuple]], number: int, cutoff: dict, counted: bool = False) -> None:
+            if not counted:  # the later stages' sizes are known as they start: the total grows
+                bar.total += len(points)
+                bar.refresh()
             todo = []
             for mode, params in points:
                 why = certified(params)
                 if why is not None:
                     rows.append(_row(mode, params, number, dict(status=why)))
+                    bar.update()
                 else:
                     todo.append(Candidate(mode, params, number, cutoff[mode], t_final))
             results = run_cases(
@@ -624,8 +634,7 @@ def tune(
                 task=functools.partial(run_candidate, scene=scene),
                 executor=ex,
                 workers=1 if ex is None else None,
-                progress=progress,
-                label=f"tune, stage {number}",
+                bar=bar,
             )
             for case, res in zip(todo, results, strict=True):
                 if res.get("error"):
@@ -634,9 +643,8 @@ def tune(
 
         # The grid, first with a short cutoff: a candidate that arrives by then beats every one cut
         # there; a mode where none arrives is run again over the whole horizon.
-        grid0 = [(m, p) for m in modes for p in _points(m, space)]
         short = t_final / 3.0
-        stage(grid0, 0, {m: short for m in modes})
+        stage(grid0, 0, {m: short for m in modes}, counted=True)
         late = [m for m in modes if _best(rows, m) is None]
         if late:
             rows[:] = [r for r in rows if r["mode"] not in late]
@@ -664,20 +672,25 @@ def tune(
                             refined.append((mode, params))
             if refined:
                 stage(refined, number, cutoff)
+        # Each mode's fastest candidate, run once more over the whole horizon (the next one if it fails).
+        tuned: dict[str, TunedPair] = {}
+        for mode in modes:
+            ranked = sorted(
+                (i for i, r in enumerate(rows) if r["mode"] == mode and r["status"] == "arrived"),
+                key=lambda i: (rows[i]["time_to_goal"], rows[i]["max_abs_u"], i),
+            )
+            for i in ranked:
+                bar.total += 1
+                bar.set_postfix_str(f"{mode}: the run over the whole horizon", refresh=False)
+                pair = _verify(scene, mode, rows[i]["params"], t_final)
+                bar.update()
+                if pair is not None:
+                    tuned[mode] = pair
+                    break
+                rows[i]["status"] = "failed its run over the whole horizon"
     finally:
+        bar.close()
         cleanup()
-    tuned: dict[str, TunedPair] = {}
-    for mode in modes:
-        ranked = sorted(
-            (i for i, r in enumerate(rows) if r["mode"] == mode and r["status"] == "arrived"),
-            key=lambda i: (rows[i]["time_to_goal"], rows[i]["max_abs_u"], i),
-        )
-        for i in ranked:
-            pair = _verify(scene, mode, rows[i]["params"], t_final)
-            if pair is not None:
-                tuned[mode] = pair
-                break
-            rows[i]["status"] = "failed its run over the whole horizon"
     if not tuned:
         reasons = "; ".join(f"{m}: {_common_reason(rows, m)}" for m in modes)
         raise InfeasibleError(

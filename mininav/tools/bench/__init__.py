@@ -38,8 +38,9 @@ from typing import Any
 
 import numpy as np
 
+from ..._progress import check_progress, progress_bar
 from ...errors import InvalidArgumentError, MininavError
-from ..sweep import ProgressBar, cases, run_cases
+from ..sweep import cases, run_cases
 from .measure import batch_rate, bench_case, hot_path_ratios, level_cost, record_stream, sim_ratio, stats
 from .report import format_table, plot_latencies, write_json
 
@@ -266,7 +267,7 @@ def run_bench(
     workers: int = 1,
     scheduler: str | None = None,
     executor=None,
-    progress: bool = True,
+    progress: bool | None = None,
     targets: bool = True,
 ) -> dict:
     """Run the benchmark and return the report (the ``--json`` content, plus latency samples).
@@ -282,13 +283,15 @@ def run_bench(
     workers, scheduler, executor
         Where the cases run (:func:`mininav.sweep.sweep`); ``workers=1`` (default) runs them here,
         which is what the timings want.
-    progress : bool
-        Progress bar on stderr.
+    progress : bool or None
+        Progress bars on stderr: one step per case, then one per target measurement.  True draws
+        them, False does not, None (default) draws them when stderr is a terminal.
     targets : bool
         Also measure the speed targets (100 s simulation, ``filter_batch``, cost of ``d``).
     """
     from ...solvers import available_solvers
 
+    draw = check_progress(progress)
     start = time.perf_counter()
     prof: dict[str, Any] = dict(_QUICK if quick else _FULL)
     n_random = prof["random_scenes"] if random_scenes is None else int(random_scenes)
@@ -307,21 +310,23 @@ def run_bench(
         workers=None if (executor or scheduler) else workers,
         executor=executor,
         scheduler=scheduler,
-        progress=progress,
+        progress=draw,
         label="mininav bench",
     )
     extra: dict = {}
     if targets:
-        bar = ProgressBar(4, "targets", enabled=progress)
-        extra["hot_path"] = hot_path_ratios(prof["stream_t"]["double_integrator"], prof["qps"])
-        bar.update(note="hot path against raw OSQP")
-        extra["sim_100s"] = sim_ratio(100.0)
-        bar.update(note="100 s simulations")
-        extra["batch"] = batch_rate(prof["batch_n"], seed)
-        bar.update(note="filter_batch")
-        extra["level_cost"] = level_cost(seed, prof["circles"], prof["points"])
-        bar.update(note="cost of d")
-        bar.close()
+        with progress_bar(4, "targets", draw, unit="target") as bar:
+            measures = [
+                ("hot_path", "hot path against raw OSQP",
+                 lambda: hot_path_ratios(prof["stream_t"]["double_integrator"], prof["qps"])),
+                ("sim_100s", "100 s simulations", lambda: sim_ratio(100.0)),
+                ("batch", "filter_batch", lambda: batch_rate(prof["batch_n"], seed)),
+                ("level_cost", "cost of d", lambda: level_cost(seed, prof["circles"], prof["points"])),
+            ]  # fmt: skip
+            for key, what, measure in measures:
+                bar.set_postfix_str(what)
+                extra[key] = measure()
+                bar.update()
     report = dict(
         mininav_bench=1,
         quick=bool(quick),
@@ -401,7 +406,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="comma-separated backends (default: every installed one)",
     )
     parser.add_argument("--no-targets", action="store_true", help="skip the targets' extra measurements")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    parser.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no progress bar on stderr (by default one is drawn when stderr is a terminal)",
+    )
     parser.add_argument(
         "--maps", action="store_true", help="measure maps instead: d per step, planning, time vs clearance"
     )
@@ -457,7 +466,7 @@ def run_from_args(args: argparse.Namespace) -> int:
             backends=backends,
             workers=args.workers,
             scheduler=args.scheduler,
-            progress=not args.no_progress,
+            progress=False if args.no_progress else None,
             targets=not args.no_targets,
         )
     except MininavError as exc:
