@@ -1,4 +1,4 @@
-"""The paper's scenes (Fig. 1-3) and seeded random clutter.
+"""The paper's scenes (Fig. 1-3), seeded random clutter, and BARN's worlds (:func:`barn`).
 
 ``paper("double_integrator")`` and ``paper("extended_unicycle")`` give the
 reconstructed Fig. 1 scene of NOTES: the zig-zag path of eq. (21), 13 circles
@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import scenarios_barn as _barn
 from .errors import InfeasibleError, InvalidArgumentError
 from .geometry import Circles, Obstacles, Path
 from .model.certificates import ExtendedUnicycleCertificate, QuadraticCertificate
@@ -20,6 +21,7 @@ from .model.systems import ControlAffineSystem, DoubleIntegrator, ExtendedUnicyc
 
 __all__ = [
     "Scenario",
+    "BarnScenario",
     "paper",
     "paper_obstacles",
     "random_scene",
@@ -27,6 +29,7 @@ __all__ = [
     "go_to_goal",
     "naive_nominal",
     "PAPER_SCENES",
+    "barn",
 ]
 
 #: (center, radius) of the reconstructed Fig. 1 obstacles (NOTES).
@@ -137,6 +140,61 @@ def paper(name: str = "double_integrator") -> Scenario:
             safe_level="sampled-raw",
         )
     raise InvalidArgumentError(f"name must be one of {', '.join(PAPER_SCENES)}, got {name!r}")
+
+
+@dataclass(frozen=True)
+class BarnScenario(Scenario):
+    """A BARN world's task (:func:`barn`): a :class:`Scenario` with BARN's goal and score.
+
+    Attributes
+    ----------
+    obstacles : Circles
+        The cylinders, exact (not inflated).
+    path : Path
+        What the controller follows: planned on the cylinders inflated by ``robot_radius``
+        (:func:`mininav.scenarios_barn.barn_path`).
+    goal : ndarray (2,)
+        ``(-2.25, 13)``.
+    robot_radius : float
+        The robot's disc [m], >= 0.2671 (it covers the Jackal's 0.42 m x 0.33 m footprint).
+    optimal_time : float or None
+        BARN's ``OT`` [s] (:func:`mininav.scenarios_barn.barn_optimal_time`); None without a path file.
+    world : str
+        The world file.
+    bounds : (lb, ub)
+        The input bounds of the task's robot.
+    planning_time : float
+        Seconds taken to plan ``path``.
+    """
+
+    goal: np.ndarray = field(default_factory=lambda: np.array(_barn.BARN_GOAL))
+    robot_radius: float = 0.27
+    optimal_time: float | None = None
+    world: str = ""
+    bounds: tuple = ()
+    planning_time: float = 0.0
+
+    def controller(self, **kwargs):
+        """The recommended controller (:func:`mininav.scenarios_barn.barn_controller`)."""
+        return _barn.barn_controller(self, **kwargs)
+
+    def score(self, traj) -> _barn.BarnScore:
+        """BARN's verdict on a run: ``.success``, ``.collided``, ``.time``, ``.metric``.
+
+        See :func:`mininav.scenarios_barn.barn_score`.
+        """
+        return _barn.barn_score(self, traj)
+
+
+def barn(world, system: str = "unicycle", **kwargs) -> BarnScenario:
+    """BARN's task on a world file (``BARN/world_N.world``), as its runner defines it.
+
+    Start ``(-2.25, 3)`` heading ``pi/2``, goal ``(-2.25, 13)``, ``t_final = 100`` s, the cylinders
+    as exact circles; ``system="unicycle"`` (``|v| <= 2``, ``|w| <= 4``) or ``"extended_unicycle"``
+    (``|a| <= 4``, ``|q| <= 8``).  ``robot_radius=`` (default 0.27 m) and ``optimal_time=``
+    (default: from ``path_files/path_N.npy``): see :func:`mininav.scenarios_barn.barn_task`.
+    """
+    return BarnScenario(**_barn.barn_task(world, system, **kwargs))
 
 
 # ---------------------------------------------------------------------------
