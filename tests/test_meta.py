@@ -8,6 +8,8 @@
 from __future__ import annotations
 
 import inspect
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -164,3 +166,32 @@ def test_errors_derive_from_the_matching_builtin():
     assert issubclass(mn.SolverNotInstalledError, ValueError)
     assert issubclass(mn.SolverError, mn.MininavError) and issubclass(mn.SolverError, RuntimeError)
     assert issubclass(mn.OutsideTubeWarning, mn.MininavWarning) and issubclass(mn.MininavWarning, UserWarning)
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _extras_table() -> dict[str, str]:
+    """Getting started's table of extras: name -> what the row says it installs."""
+    page = (ROOT / "docs" / "pages" / "getting-started.md").read_text()
+    section = page.split("## Extras", 1)[1].split("\n## ", 1)[0]
+    return {m[1]: m[2] for m in re.finditer(r"^\| `([\w-]+)` \| (.*?) \|", section, re.M)}
+
+
+def test_the_docs_table_of_extras_is_pyproject_s():
+    """Every extra of pyproject.toml (read now, so a new one shows) has its row, naming what it installs."""
+    try:
+        import tomllib
+    except ImportError:  # Python 3.10
+        tomllib = pytest.importorskip("tomli")
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    table = _extras_table()
+    assert sorted(table) == sorted(extras), "getting-started.md's extras table and pyproject.toml differ"
+    for name, requirements in extras.items():
+        if "..." in table[name]:
+            continue  # the row abbreviates a long list
+        for req in requirements:
+            package = re.match(r"[A-Za-z0-9_.-]+", req)[0]
+            inner = re.search(r"\[(.*?)\]", req) if package == "mininav" else None
+            for word in inner[1].split(",") if inner else [package]:
+                assert word.lower() in table[name].lower(), f"the row of {name!r} does not name {word!r}"
