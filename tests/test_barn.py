@@ -179,3 +179,69 @@ def test_every_barn_world_arrives_without_collision():
         if not (s.success and traj.success):
             failures.append((w.name, s))
     assert not failures
+
+
+# ---------------------------------------------------------------------------
+# mininav bench --barn
+# ---------------------------------------------------------------------------
+@pytest.fixture()
+def two_worlds(tmp_path):
+    (tmp_path / "path_files").mkdir()
+    for i in (1, 8):
+        (tmp_path / f"world_{i}.world").symlink_to(BARN / f"world_{i}.world")
+        (tmp_path / "path_files" / f"path_{i}.npy").symlink_to(BARN / "path_files" / f"path_{i}.npy")
+    return tmp_path
+
+
+def test_bench_barn_runs_every_world_and_sums_up(two_worlds):
+    from mininav.tools.bench.barn import format_barn, run_barn
+
+    report = run_barn(two_worlds, jobs=1, t_final=12.0, progress=False)
+    assert [r["world"] for r in report["worlds"]] == ["world_1", "world_8"]
+    s = report["summary"]
+    assert s["worlds"] == 2 and s["success"] == 2 and s["collisions"] == 0 and s["timeouts"] == 0
+    assert s["errors"] == 0 and s["promises_broken"] == 0
+    assert s["mean_metric"] == pytest.approx(0.5)
+    assert all(r["clearance"] > 0 and r["time"] < 2 * r["optimal_time"] for r in report["worlds"])
+    text = format_barn(report)
+    assert "world_8" in text and "2/2 arrived, 0 collided, 0 timed out" in text
+    assert "DWA in Gazebo (reference)" in text
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--barn", "nowhere"], "is not a folder of BARN worlds"),
+        (["--barn", "."], "no world_N.world file"),
+    ],
+)
+def test_bench_barn_bad_options(argv, message, capsys, tmp_path, monkeypatch):
+    from mininav.tools.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["bench", *argv]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_bench_barn_refuses_zero_jobs(two_worlds, capsys):
+    from mininav.tools.cli import main
+
+    assert main(["bench", "--barn", str(two_worlds), "--jobs", "0"]) == 2
+    assert "--jobs must be >= 1, got 0" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_bench_barn_command_on_two_worlds(two_worlds, tmp_path, capsys):
+    """The command as a user runs it: 100 s per world, --jobs 1, the JSON and the figure."""
+    import json
+
+    pytest.importorskip("matplotlib")
+    from mininav.tools.cli import main
+
+    out = tmp_path / "barn.json"
+    assert main(["bench", "--barn", str(two_worlds), "--jobs", "1", "--json", str(out),
+                 "--plot", str(tmp_path / "barn.png"), "--no-progress"]) == 0  # fmt: skip
+    report = json.loads(out.read_text())
+    assert report["summary"]["success"] == 2 and report["summary"]["collisions"] == 0
+    assert (tmp_path / "barn.png").stat().st_size > 0
+    assert "2/2 arrived" in capsys.readouterr().out

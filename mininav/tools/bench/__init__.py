@@ -427,6 +427,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="how the robot moves (time to goal, deadlock, clearance, max |u|) against a CLF-CBF-QP baseline",
     )
+    parser.add_argument(
+        "--barn",
+        metavar="DIR",
+        default=None,
+        help="run every BARN world (DIR/world_N.world) with scene.controller() and score it as BARN does "
+        "(--plot: the metric per world and the worst world's run)",
+    )
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        metavar="N",
+        help="with --barn: worlds run at once, in a process pool (default: every core; 1: in this process)",
+    )
+    parser.add_argument(
+        "--robot",
+        choices=("unicycle", "extended_unicycle"),
+        default="unicycle",
+        help="with --barn: the robot (default unicycle)",
+    )
+    parser.add_argument(
+        "--limit", type=int, default=None, metavar="N", help="with --barn: only the first N worlds (by N)"
+    )
 
 
 def run_from_args(args: argparse.Namespace) -> int:
@@ -435,6 +458,10 @@ def run_from_args(args: argparse.Namespace) -> int:
     Returns 0 on success, 1 when a case failed, 2 on a bad option (the
     message goes to stderr).
     """
+    if getattr(args, "barn", None):
+        from .barn import main as barn_main
+
+        return barn_main(args)
     if getattr(args, "maps", False):
         from .maps import main as maps_main
 
