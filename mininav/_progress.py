@@ -34,10 +34,10 @@ def check_progress(progress) -> bool:
     )
 
 
-class _Off:
+class NoBar:
     """The bar of a call with ``progress`` off: every method does nothing."""
 
-    total: int | None = None
+    total = 0
 
     def update(self, n: int = 1) -> None:
         pass
@@ -58,16 +58,16 @@ class _Off:
         pass
 
 
-def progress_bar(total: int | None, desc: str, enabled: bool, unit: str = "it"):
+def progress_bar(total: int, desc: str, enabled: bool, unit: str = "it"):
     """A tqdm bar on ``sys.stderr`` of ``total`` items, or a bar that does nothing when ``enabled`` is
-    False.  ``total`` may be None (unknown yet) and may be raised later (``bar.total += k``, then
-    ``bar.refresh()``), as :func:`mininav.tune` does when each stage of its search starts.
+    False.  ``total`` may be raised later (``bar.total += k``, then ``bar.refresh()``), as
+    :func:`mininav.tune` does when each stage of its search starts.
 
     The bar stays on screen when it closes, unless it is drawn below another one (a call inside a
     call: ``mininav bench --motion`` runs :func:`mininav.tune`), which then keeps the line.
     """
     if not enabled:
-        return _Off()
+        return NoBar()
     from tqdm import tqdm
 
     return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, leave=None, dynamic_ncols=True)

@@ -125,3 +125,65 @@ def test_tune_draws_each_candidate_run_and_the_verification(capsys):
     assert capsys.readouterr().err == ""
     assert on.candidates == off.candidates
     assert (on.weights, on.c, on.time_to_goal) == (off.weights, off.c, off.time_to_goal)
+
+
+@pytest.mark.parametrize(
+    "mode, module, name",
+    [
+        ([], "mininav.tools.bench", "run_bench"),
+        (["--motion"], "mininav.tools.bench.motion", "run_motion"),
+        (["--maps"], "mininav.tools.bench.maps", "run_maps"),
+        (["--batch"], "mininav.tools.bench.batch", "run"),
+        (["--integrations"], "mininav.tools.bench.integrations", "run"),
+    ],
+)
+def test_every_bench_mode_draws_on_a_terminal_unless_no_progress(monkeypatch, mode, module, name):
+    import importlib
+
+    from mininav.tools.cli import main
+
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def spy(*args, progress="missing", **kwargs):
+        seen.append(progress)
+        raise Stop
+
+    monkeypatch.setattr(importlib.import_module(module), name, spy)
+    for flags in ([], ["--no-progress"]):
+        with pytest.raises(Stop):
+            main(["bench", *mode, "--quick", *flags])
+    assert seen == [None, False]  # None: a bar when stderr is a terminal
+
+
+def test_bench_motion_draws_one_step_per_scene(capsys):
+    from mininav.tools.bench.motion import MotionScene, run_motion
+
+    tiny = MotionScene(
+        "tiny",
+        mn.Circles(np.array([[0.5, 1.0]]), np.array([0.2])),
+        mn.Path(np.array([[0.0, 0.0], [1.0, 0.0]])),
+        np.zeros(4),
+        2.0,
+    )
+    on = run_motion(quick=True, progress=True, scenes=[tiny])
+    err = capsys.readouterr().err
+    assert "bench --motion" in err and "1/1" in err
+    off = run_motion(quick=True, progress=False, scenes=[tiny])
+    assert capsys.readouterr().err == ""
+    keys = ("scene", "method", "pair", "reached", "t_goal", "min_clearance", "max_u")
+    np.testing.assert_equal(  # NaN (not reached) equals NaN here
+        [[r[k] for k in keys] for r in on["rows"]], [[r[k] for k in keys] for r in off["rows"]]
+    )
+
+
+def test_bench_batch_draws_one_step_per_row(capsys):
+    from mininav.tools.bench.batch import run
+
+    rows = run(sizes=(10,), designed=False, progress=True)
+    err = capsys.readouterr().err
+    assert len(rows) == 4 and "bench --batch" in err and "4/4" in err
+    run(sizes=(10,), designed=False, progress=False)
+    assert capsys.readouterr().err == ""

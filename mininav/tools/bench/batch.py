@@ -30,12 +30,15 @@ from typing import Any
 import numpy as np
 
 from ... import scenarios
+from ..._progress import check_progress, progress_bar
 from ...controller import PathFollowingController
 from ...model.discrete import zoh
 
 __all__ = ["floor_rate", "batch_rate", "run", "format_rows", "main"]
 
 SIZES = (100, 1_000, 4_000, 10_000, 100_000)
+#: The rows of :func:`mininav.simulate_batch` itself (system, N), explicit and filtered.
+_DESIGNED = (("double_integrator", 1000), ("double_integrator", 4000), ("extended_unicycle", 100))
 _DT = 0.01
 
 
@@ -137,17 +140,31 @@ def designed_rate(name: str, N: int, seed: int = 0, filtered: bool = False) -> f
     )
     ctrl = PathFollowingController(sc.system, sc.path, sc.obstacles, dt=0.1, **kw)
     X0 = _starts(sc, N, np.random.default_rng(seed))
-    bt = simulate_batch(ctrl, X0, 2.0, 0.1, record="summary")
+    bt = simulate_batch(ctrl, X0, 2.0, 0.1, record="summary", progress=False)  # the bench has its own
     return N * bt.steps / bt.wall_time
 
 
-def run(sizes=SIZES, seed: int = 0, designed: bool = True) -> list[dict]:
-    """The bench's rows: one per system, mode and N, with the floor timed right before it."""
+def run(sizes=SIZES, seed: int = 0, designed: bool = True, progress: bool | None = None) -> list[dict]:
+    """The bench's rows: one per system, mode and N, with the floor timed right before it.
+
+    ``progress``: a bar on stderr, one step per row; True draws it, False does not, None (default)
+    draws it when stderr is a terminal.
+    """
+    draw = check_progress(progress)
+    with progress_bar(
+        4 * len(sizes) + (2 * len(_DESIGNED) if designed else 0), "bench --batch", draw, unit="row"
+    ) as bar:
+        return _rows(sizes, seed, designed, bar)
+
+
+def _rows(sizes, seed: int, designed: bool, bar) -> list[dict]:
     rows = []
     for N in sizes:
+        bar.set_postfix_str(f"N = {N}: the numpy floor")
         floors = {"double_integrator": floor_rate(N, 4, seed), "extended_unicycle": floor_rate(N, 5, seed)}
         for name in ("double_integrator", "extended_unicycle"):
             for filtered in (False, True):
+                bar.set_postfix_str(f"N = {N}: {name}, {'filtered' if filtered else 'explicit'}")
                 rate = batch_rate(name, filtered, N, seed)
                 rows.append(
                     {
@@ -159,13 +176,16 @@ def run(sizes=SIZES, seed: int = 0, designed: bool = True) -> list[dict]:
                         "ratio": floors[name] / rate,
                     }
                 )
+                bar.update()
     if designed:
-        for name, N in (("double_integrator", 1000), ("double_integrator", 4000), ("extended_unicycle", 100)):
+        for name, N in _DESIGNED:
             for filtered in (False, True):
-                rate = designed_rate(name, N, seed, filtered)
                 mode = f"simulate_batch dt=0.1{' filt' if filtered else ''}"
+                bar.set_postfix_str(f"N = {N}: {name}, {mode}")
+                rate = designed_rate(name, N, seed, filtered)
                 nan = float("nan")
                 rows.append({"system": name, "mode": mode, "N": N, "rate": rate, "floor": nan, "ratio": nan})
+                bar.update()
     return rows
 
 
@@ -185,6 +205,11 @@ def format_rows(rows: list[dict]) -> str:
 def main(args) -> int:
     """``mininav bench --batch`` (``--quick``: N up to 1e4, no designed rows)."""
     quick = bool(getattr(args, "quick", False))
-    rows = run(SIZES[:4] if quick else SIZES, seed=getattr(args, "seed", 0) or 0, designed=not quick)
+    rows = run(
+        SIZES[:4] if quick else SIZES,
+        seed=getattr(args, "seed", 0) or 0,
+        designed=not quick,
+        progress=False if getattr(args, "no_progress", False) else None,
+    )
     print(format_rows(rows))
     return 0

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from ... import scenarios
+from ..._progress import check_progress, progress_bar
 from ...controller import PathFollowingController
 from .report import write_json
 
@@ -325,18 +326,28 @@ def _user_loop(ct, sc, shield, goal, dt):
     return ct.interconnect([plant, nominal, shield], inplist=[], outlist=xs)
 
 
-def run(calls: int = 50, blocks: int = 61, sizes=(8, 64)) -> list[dict]:
-    """The rows of the table (times in us per step; per sub-environment / row for N > 1)."""
+def run(calls: int = 50, blocks: int = 61, sizes=(8, 64), progress: bool | None = None) -> list[dict]:
+    """The rows of the table (times in us per step; per sub-environment / row for N > 1).
+
+    ``progress``: a bar on stderr, one step for the Gymnasium rows and one for python-control's;
+    True draws it, False does not, None (default) draws it when stderr is a terminal.
+    """
+    draw = check_progress(progress)
     sc, x, nu = _scene()
     rows = []
-    try:
-        rows += _gym_rows(sc, x, nu, calls, blocks, sizes)
-    except ImportError as exc:  # the gym extra is missing
-        print(f"skipped the Gymnasium rows: {exc}")
-    try:
-        rows += _control_rows(sc, x, nu, calls, blocks)
-    except ImportError as exc:  # the control extra is missing
-        print(f"skipped the python-control rows: {exc}")
+    with progress_bar(2, "bench --integrations", draw, unit="part") as bar:
+        bar.set_postfix_str("Gymnasium wrappers")
+        try:
+            rows += _gym_rows(sc, x, nu, calls, blocks, sizes)
+        except ImportError as exc:  # the gym extra is missing
+            print(f"skipped the Gymnasium rows: {exc}")
+        bar.update()
+        bar.set_postfix_str("python-control shield")
+        try:
+            rows += _control_rows(sc, x, nu, calls, blocks)
+        except ImportError as exc:  # the control extra is missing
+            print(f"skipped the python-control rows: {exc}")
+        bar.update()
     return rows
 
 
@@ -359,7 +370,11 @@ def format_rows(rows: list[dict]) -> str:
 def main(args) -> int:
     """``mininav bench --integrations`` (``--quick``: fewer blocks; ``--json PATH``: the rows)."""
     quick = bool(getattr(args, "quick", False))
-    rows = run(calls=50, blocks=9 if quick else 61)
+    rows = run(
+        calls=50,
+        blocks=9 if quick else 61,
+        progress=False if getattr(args, "no_progress", False) else None,
+    )
     print(format_rows(rows))
     path = getattr(args, "json", None)
     if path:

@@ -32,6 +32,7 @@ from ... import (
     plan_path,
     simulate,
 )
+from ..._progress import NoBar, check_progress, progress_bar
 from ...geometry import worlds
 from ...model import default_certificate
 from .report import write_json
@@ -129,9 +130,14 @@ def _drive(obstacles, start, goal, clearance, room):
     )
 
 
-def clearance_tradeoff(quick: bool = False) -> list[dict]:
-    """Time to the goal (DI, explicit law, to 0.01 m) against the planned path's clearance and room."""
+def clearance_tradeoff(quick: bool = False, bar=None) -> list[dict]:
+    """Time to the goal (DI, explicit law, to 0.01 m) against the planned path's clearance and room.
+
+    ``bar``: a progress bar (:func:`run_maps`'s) that gains a step per drive.
+    """
     from ... import scenarios
+
+    bar = NoBar() if bar is None else bar
 
     scenes = {
         "office": worlds.office(),
@@ -148,24 +154,37 @@ def clearance_tradeoff(quick: bool = False) -> list[dict]:
     clearances = (0.1, 0.25, 0.4) if quick else (0.1, 0.15, 0.25, 0.35, 0.5)
     factors = (1.0, 2.0) if quick else (1.0, 1.5, 2.0, 3.0)
     rows = []
+    bar.total += len(scenes) * len(clearances) * len(factors)
+    bar.refresh()
     for name, w in scenes.items():
         for c in clearances:
             for f in factors:
+                bar.set_postfix_str(f"{name}, clearance {c:g}, room {f * c:g}")
                 try:
                     r = _drive(w.obstacles, w.start, w.goal, c, f * c)
                 except ValueError as exc:  # InfeasibleError: wider than the map allows
                     r = dict(clearance=c, room=f * c, error=str(exc).split(":")[0])
                 rows.append(dict(scene=name, **r))
+                bar.update()
     return rows
 
 
-def run_maps(quick: bool = False) -> dict:
-    """All three measurements, as one report."""
-    return dict(
-        level_costs=level_costs(500 if quick else 3000),
-        planning=planning_time(1 if quick else 3),
-        tradeoff=clearance_tradeoff(quick),
-    )
+def run_maps(quick: bool = False, progress: bool | None = None) -> dict:
+    """All three measurements, as one report.
+
+    ``progress``: a bar on stderr, a step for the cost of ``d``, one for planning, then one per
+    drive of the trade-off; True draws it, False does not, None (default) draws it when stderr is
+    a terminal.
+    """
+    with progress_bar(2, "bench --maps", check_progress(progress), unit="step") as bar:
+        bar.set_postfix_str("d per control step")
+        costs = level_costs(500 if quick else 3000)
+        bar.update()
+        bar.set_postfix_str("planning")
+        planning = planning_time(1 if quick else 3)
+        bar.update()
+        tradeoff = clearance_tradeoff(quick, bar=bar)
+    return dict(level_costs=costs, planning=planning, tradeoff=tradeoff)
 
 
 def format_maps(report: dict) -> str:
@@ -209,7 +228,10 @@ def format_maps(report: dict) -> str:
 
 def main(args) -> int:
     """``mininav bench --maps [--quick] [--json PATH]``: print the tables (and write the JSON)."""
-    report = run_maps(quick=bool(getattr(args, "quick", False)))
+    report = run_maps(
+        quick=bool(getattr(args, "quick", False)),
+        progress=False if getattr(args, "no_progress", False) else None,
+    )
     print(format_maps(report))
     if getattr(args, "json", None):
         write_json(report, args.json)

@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from ... import scenarios
+from ..._progress import check_progress, progress_bar
 from ...baselines.cbf_qp import CBFQP, held_clearance, simulate_cbf
 from ...controller import PathFollowingController
 from ...errors import InfeasibleError, InvalidArgumentError
@@ -192,7 +193,7 @@ def _fixed_pair():
     return cert, float(FIXED_PAIR["c"])
 
 
-def _tuned_pairs(scene: MotionScene, quick: bool) -> tuple[dict, str]:
+def _tuned_pairs(scene: MotionScene, quick: bool, progress: bool = False) -> tuple[dict, str]:
     """``({"explicit": kw, "filtered": kw}, how)``: each mode's tuned controller options.
 
     ``kw`` holds ``certificate`` and ``c`` (and ``sigma`` for the filtered mode when
@@ -208,7 +209,14 @@ def _tuned_pairs(scene: MotionScene, quick: bool) -> tuple[dict, str]:
         return {m: dict(certificate=cert, c=c) for m in ("explicit", "filtered")}, how
     box = (-BOX * np.ones(2), BOX * np.ones(2))
     tn = tune(
-        DoubleIntegrator(), scene.path, scene.obstacles, x0=scene.x0, bounds=box, dt=DT, goal_tol=GOAL_TOL
+        DoubleIntegrator(),
+        scene.path,
+        scene.obstacles,
+        x0=scene.x0,
+        bounds=box,
+        dt=DT,
+        goal_tol=GOAL_TOL,
+        progress=progress,
     )
     out = {}
     for mode in ("explicit", "filtered"):
@@ -280,46 +288,55 @@ def _run_mininav(scene: MotionScene, nominal: str | None, pair: dict) -> dict:
 
 def run_motion(
     quick: bool = False,
-    progress: bool = True,
+    progress: bool | None = None,
     n_random: int | None = None,
     scenes: list[MotionScene] | None = None,
 ) -> dict:
     """Every method on every scene (the module's table), the summary, and the wall time [s].
 
-    ``scenes``: these instead of :func:`motion_scenes` ``(quick, n_random)``.
+    ``scenes``: these instead of :func:`motion_scenes` ``(quick, n_random)``.  ``progress``: a bar
+    on stderr, one step per scene, naming the run in progress (and :func:`mininav.tune`'s own bar
+    below it while a scene is tuned); True draws it, False does not, None (default) draws it when
+    stderr is a terminal.
     """
+    draw = check_progress(progress)
     start = time.perf_counter()
     rows: list[dict] = []
     tuning: dict[str, dict] = {}
-    for scene in motion_scenes(quick, n_random) if scenes is None else scenes:
-        cases: list[tuple[str, str, Any]] = [
-            ("cbf-qp", f"box {BOX:g}", lambda s=scene: _run_baseline(s, BOX)),
-            ("cbf-qp", f"box {PEER_BOX:g}", lambda s=scene: _run_baseline(s, PEER_BOX)),
-        ]
-        t0 = time.perf_counter()
-        tuned, how = _tuned_pairs(scene, quick)
-        tuning[scene.name] = dict(
-            how=how,
-            seconds=time.perf_counter() - t0,
-            **{
-                mode: dict(c=kw["c"], sigma=kw.get("sigma"), P=np.asarray(kw["certificate"].P).tolist())
-                for mode, kw in tuned.items()
-            },
-        )
-        default = dict(certificate=scene.certificate)
-        for nominal, label, mode in ((None, "explicit", "explicit"), ("pd", "filtered PD", "filtered")):
-            cases.append((label, "default", lambda s=scene, f=nominal, d=default: _run_mininav(s, f, d)))
-            cases.append((label, "tuned", lambda s=scene, f=nominal, k=tuned[mode]: _run_mininav(s, f, k)))
-        cases.append(
-            ("filtered path", "tuned", lambda s=scene, k=tuned["filtered"]: _run_mininav(s, "path", k))
-        )
-        for method, pair, fn in cases:
+    todo = motion_scenes(quick, n_random) if scenes is None else list(scenes)
+    with progress_bar(len(todo), "bench --motion", draw, unit="scene") as bar:
+        for scene in todo:
+            cases: list[tuple[str, str, Any]] = [
+                ("cbf-qp", f"box {BOX:g}", lambda s=scene: _run_baseline(s, BOX)),
+                ("cbf-qp", f"box {PEER_BOX:g}", lambda s=scene: _run_baseline(s, PEER_BOX)),
+            ]
             t0 = time.perf_counter()
-            row = dict(scene=scene.name, method=method, pair=pair, **fn())
-            row["wall_s"] = time.perf_counter() - t0
-            rows.append(row)
-            if progress:
-                print(f"  {scene.name:<10} {method:<12} {pair:<8} {row['wall_s']:.1f} s", file=sys.stderr)
+            bar.set_postfix_str(f"{scene.name}: tuning")
+            tuned, how = _tuned_pairs(scene, quick, draw)
+            tuning[scene.name] = dict(
+                how=how,
+                seconds=time.perf_counter() - t0,
+                **{
+                    mode: dict(c=kw["c"], sigma=kw.get("sigma"), P=np.asarray(kw["certificate"].P).tolist())
+                    for mode, kw in tuned.items()
+                },
+            )
+            default = dict(certificate=scene.certificate)
+            for nominal, label, mode in ((None, "explicit", "explicit"), ("pd", "filtered PD", "filtered")):
+                cases.append((label, "default", lambda s=scene, f=nominal, d=default: _run_mininav(s, f, d)))
+                cases.append(
+                    (label, "tuned", lambda s=scene, f=nominal, k=tuned[mode]: _run_mininav(s, f, k))
+                )
+            cases.append(
+                ("filtered path", "tuned", lambda s=scene, k=tuned["filtered"]: _run_mininav(s, "path", k))
+            )
+            for method, pair, fn in cases:
+                bar.set_postfix_str(f"{scene.name}: {method}, {pair}")
+                t0 = time.perf_counter()
+                row = dict(scene=scene.name, method=method, pair=pair, **fn())
+                row["wall_s"] = time.perf_counter() - t0
+                rows.append(row)
+            bar.update()
     return dict(
         mininav_bench_motion=1,
         quick=bool(quick),
@@ -461,7 +478,7 @@ def main(args) -> int:
         return 2
     report = run_motion(
         quick=bool(getattr(args, "quick", False)),
-        progress=not getattr(args, "no_progress", False),
+        progress=False if getattr(args, "no_progress", False) else None,
         n_random=n,
     )
     print(format_motion(report))
