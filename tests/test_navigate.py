@@ -77,7 +77,8 @@ def test_navigate_reports_what_went_wrong(tmp_path, capsys):
     assert "missing.yaml" in capsys.readouterr().out
     yaml_path = worlds.write_office(tmp_path)
     assert main(["navigate", str(yaml_path), "--start", "0.1", "0.1", "--goal", "5", "5"]) == 2
-    assert "cannot plan: the start [0.1, 0.1] lies inside an obstacle" in capsys.readouterr().out
+    # [0.1, 0.1] is in the band of unknown cells round the building (issue 19, item 8)
+    assert "cannot plan: the start [0.1, 0.1] lies in unknown cells" in capsys.readouterr().out
     assert main(["navigate", str(yaml_path)]) == 2
     assert "--start" in capsys.readouterr().out
 

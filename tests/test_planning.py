@@ -4,10 +4,12 @@ and closed loops on maps reach the goal without touching an occupied cell."""
 from __future__ import annotations
 
 import math
+import re
 import warnings
 
 import numpy as np
 import pytest
+from scipy.ndimage import distance_transform_edt, label
 
 import mininav as mn
 from mininav.errors import InfeasibleError
@@ -121,13 +123,147 @@ def test_no_path_raises_and_says_whether_the_clearance_is_the_cause():
     door = mn.OccupancyGrid(occ, 0.1)
     path = mn.plan_path(door, [1.0, 2.0], [5.0, 2.0], clearance=0.1)
     assert independent_clearance(door, path) >= 0.1
-    with pytest.raises(InfeasibleError, match=r"keeps clearance = 0.3: a path with less clearance exists"):
+    with pytest.raises(InfeasibleError, match=r"found at this resolution .* keeps clearance = 0.3;") as err:
         mn.plan_path(door, [1.0, 2.0], [5.0, 2.0], clearance=0.3)
+    narrowest = float(re.search(r"the narrowest passage found is ([0-9.e-]+)", str(err.value)).group(1))
+    assert narrowest == pytest.approx(0.2, abs=0.01)  # the door's half width
     ring = mn.Circles(
         [[2 * math.cos(a), 2 * math.sin(a)] for a in np.linspace(0, 2 * math.pi, 40)], [0.2] * 40
     )
     with pytest.raises(InfeasibleError, match="separate free regions"):
         mn.plan_path(ring, [0.0, 0.0], [4.0, 0.0], clearance=0.05)
+
+
+# ----------------------------------------------------------------------- narrow rooms (issue 19, items 7-8)
+def narrow_room(seed: int, feasible: bool = True):
+    """A grid room split by a wall with one door; the clearance asked is 1-8 % below the door's half
+    width (barely feasible) or 20 % above it (infeasible).  Start and goal lie on either side."""
+    rng = np.random.default_rng(seed)
+    res = float(rng.choice([0.05, 0.1]))
+    R, C = int(rng.integers(30, 50)), int(rng.integers(50, 80))
+    occ = np.zeros((R, C), bool)
+    t = int(rng.integers(1, 4))  # the wall's thickness [cells]
+    j0 = C // 2 - t // 2 + int(rng.integers(-3, 4))
+    occ[:, j0 : j0 + t] = True
+    k = int(rng.integers(3, 7))  # the door's width [cells]
+    i0 = int(rng.integers(4, R - 4 - k))
+    occ[i0 : i0 + k, j0 : j0 + t] = False
+    for _ in range(int(rng.integers(0, 4))):  # a few boxes, away from the door
+        bi, bj = int(rng.integers(0, R - 3)), int(rng.integers(0, C - 3))
+        if abs(bj - j0) > 6:
+            occ[bi : bi + int(rng.integers(1, 4)), bj : bj + int(rng.integers(1, 4))] = True
+    origin = (float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2)))
+    half = 0.5 * k * res
+    c = half * (1 - rng.uniform(0.01, 0.08)) if feasible else half * 1.2
+    grid = mn.OccupancyGrid(occ, res, origin)
+    ends = []
+    for lo, hi in ((2, j0 - 2), (j0 + t + 2, C - 2)):  # a point on each side, well clear
+        while True:
+            z = np.array([origin[0] + rng.uniform(lo, hi) * res, origin[1] + rng.uniform(2, R - 2) * res])
+            if exact_to_cells(grid, z[None])[0] >= c + 2 * res:
+                ends.append(z)
+                break
+    return grid, ends[0], ends[1], c
+
+
+def exact_on_fine_lattice(grid: mn.OccupancyGrid, n: int = 10) -> np.ndarray:
+    """The exact distance to the occupied squares (and the outside) at every vertex of the grid refined
+    n times: the squares are unions of fine squares, so the nearest point to a fine vertex is a fine
+    vertex, and a Euclidean distance transform over the fine vertices is exact (checked below)."""
+    occ = np.repeat(np.repeat(grid.occupied, n, 0), n, 1)
+    pad = np.pad(occ, 1, constant_values=True)
+    touch = pad[:-1, :-1] | pad[1:, :-1] | pad[:-1, 1:] | pad[1:, 1:]
+    return distance_transform_edt(~touch) * (grid.resolution / n)
+
+
+def feasible_by_flood_fill(grid: mn.OccupancyGrid, start, goal, c: float, n: int = 10) -> bool:
+    """The reference: fine lattice points whose exact distance is >= c, 8-connected from start to goal."""
+    lab, _ = label(exact_on_fine_lattice(grid, n) >= c, structure=np.ones((3, 3)))
+    s = grid.resolution / n
+
+    def at(z):
+        return lab[int(round((z[1] - grid.origin[1]) / s)), int(round((z[0] - grid.origin[0]) / s))]
+
+    return bool(at(start) > 0 and at(start) == at(goal))
+
+
+def test_the_fine_reference_is_exact_against_brute_force():
+    grid, *_ = narrow_room(3)
+    E, n = exact_on_fine_lattice(grid), 10
+    rng = np.random.default_rng(0)
+    ii, jj = rng.integers(0, E.shape[0], 400), rng.integers(0, E.shape[1], 400)
+    Z = np.column_stack(
+        [grid.origin[0] + jj * grid.resolution / n, grid.origin[1] + ii * grid.resolution / n]
+    )
+    assert np.allclose(E[ii, jj], exact_to_cells(grid, Z), rtol=0, atol=1e-12 * grid.resolution)
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_every_certified_feasible_narrow_room_gets_a_path_that_keeps_the_clearance(seed):
+    """Doors 1-8 % wider than twice the clearance: the grid's own distance falls short there by up to a
+    cell diagonal, and a lattice node misses the door's middle line; both used to make the planner
+    call these rooms infeasible (30 of 30 before, 0 after)."""
+    grid, start, goal, c = narrow_room(seed)
+    assert feasible_by_flood_fill(grid, start, goal, c)  # every room of the generator is feasible
+    path = mn.plan_path(grid, start, goal, clearance=c)
+    assert np.array_equal(path.points[0], start) and np.array_equal(path.points[-1], goal)
+    _, pts = path.sample(1e-3)
+    assert np.min(exact_to_cells(grid, pts)) >= c - 5e-4 - 1e-9  # exact, every mm (less half of it)
+    assert grid.path_clearance(path).clearance > 0  # the controller accepts it
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_door_too_narrow_for_the_clearance_raises_and_gives_the_narrowest_passage(seed):
+    grid, start, goal, c = narrow_room(seed, feasible=False)
+    assert not feasible_by_flood_fill(grid, start, goal, c)
+    with pytest.raises(
+        InfeasibleError, match=r"found at this resolution .*the narrowest passage found is"
+    ) as e:
+        mn.plan_path(grid, start, goal, clearance=c)
+    narrowest = float(re.search(r"narrowest passage found is ([0-9.e-]+)", str(e.value)).group(1))
+    assert c / 1.2 - grid.resolution <= narrowest <= c / 1.2 + 1e-9  # the door's half width, or less
+
+
+def test_the_grid_exact_distance_matches_brute_force_and_never_overstates():
+    grid, *_ = narrow_room(5)
+    lo, hi = grid.extent()
+    Z = np.random.default_rng(1).uniform(lo - 0.2, hi + 0.2, size=(3000, 2))
+    exact, ref = grid.exact_distance(Z), exact_to_cells(grid, Z)
+    free = grid.distance(Z) >= 0
+    assert np.allclose(exact[free], ref[free], rtol=0, atol=1e-12)
+    assert np.all(exact <= np.where(free, ref, 0.0) + 1e-12)
+    assert np.max(ref[free] - grid.distance(Z)[free]) > 0.5 * grid.resolution  # what it sharpens
+
+
+@pytest.mark.parametrize("dim, equal", [(2, True), (2, False), (3, False)])
+def test_the_circles_batch_distance_is_exact_on_large_batches(dim, equal):
+    rng = np.random.default_rng(dim)
+    circles = mn.Circles(
+        rng.uniform(0, 5, (300, dim)), np.full(300, 0.345) if equal else rng.uniform(0.02, 0.6, 300)
+    )
+    Z = rng.uniform(-1, 6, (5000, dim))
+    ref = np.min(np.linalg.norm(Z[:, None] - circles.centers[None], axis=2) - circles.radii[None], axis=1)
+    assert np.allclose(circles.distance(Z), ref, rtol=0, atol=1e-12)
+
+
+def test_start_and_goal_say_whether_they_lie_outside_the_map_in_unknown_cells_or_in_an_obstacle(tmp_path):
+    grid = mn.OccupancyGrid.from_ros(worlds.write_office(tmp_path, width=10.0, height=8.0, resolution=0.1))
+    w = small_office()
+    assert grid.unknown is not None and grid.unknown[1, 1]  # the unknown band round the building
+    wall = [0.55, 2.0]  # the building's outer wall (0.5-0.65 m), known and occupied
+    for where, z in (
+        ("outside the map", [-1.0, 2.0]),
+        ("in unknown cells", [0.1, 2.0]),
+        ("inside an obstacle", wall),
+    ):
+        assert grid.locate(z) == where
+        with pytest.raises(InfeasibleError, match=rf"the start \[{z[0]}, {z[1]}\] lies {where}"):
+            mn.plan_path(grid, z, w.goal)
+        with pytest.raises(InfeasibleError, match=rf"the goal \[{z[0]}, {z[1]}\] lies {where}"):
+            mn.plan_path(grid, w.start, z)
+    assert grid.locate(w.start) is None
+    with pytest.raises(InfeasibleError, match=r"the goal .* lies within 0.3 of an obstacle"):
+        mn.plan_path(grid.inflate(0.3), w.start, [0.8, 2.0], clearance=0.05)
 
 
 def test_bad_arguments():

@@ -68,6 +68,8 @@ class OccupancyGrid(Obstacles):
         The map YAML it was read from (:meth:`from_ros`), else None.
     unknown_cells : int
         How many cells of that file were neither free nor occupied (they follow ``unknown=``).
+    unknown : bool array (rows, cols) or None
+        Which cells of that file were unknown (None for a grid not read from a file).
 
     Notes
     -----
@@ -111,6 +113,7 @@ class OccupancyGrid(Obstacles):
         self._F: np.ndarray | None = None  # distance from each vertex to the free cells, on first need
         self.source: str | None = None  # the map file it was read from, if any
         self.unknown_cells = 0  # cells that were unknown in that file
+        self.unknown: np.ndarray | None = None  # which cells were unknown in that file, if read from one
 
     # ------------------------------------------------------------------ basics
     @classmethod
@@ -146,6 +149,8 @@ class OccupancyGrid(Obstacles):
         grid = cls(occupied, m.resolution, m.origin, outside=unknown)
         grid.source = m.source
         grid.unknown_cells = int(np.count_nonzero(~known))
+        grid.unknown = ~known
+        grid.unknown.setflags(write=False)
         return grid
 
     def __len__(self) -> int:
@@ -235,6 +240,53 @@ class OccupancyGrid(Obstacles):
             out[occ] = -(Fi + off[occ])  # the depth is at most the way to the nearest free corner
         return out
 
+    def exact_distance(self, z) -> np.ndarray:
+        """The exact distance from each free point of ``z`` (N, 2) to the occupied squares (and the
+        outside, when it is occupied); at occupied points, the same (negative) bound as :meth:`distance`.
+
+        Local and vectorized: the cone bound of the four corners caps the true distance from above
+        (``min E(v) + |z - v|``), so only the occupied cells within that reach are measured, each as a
+        closed square.  Used by :func:`plan_path` near a bottleneck, where :meth:`distance` may fall
+        short by up to a cell diagonal.
+        """
+        Z = np.asarray(z, dtype=float).reshape(-1, 2)
+        out = self._batch(Z)
+        res, (ox, oy) = self.resolution, (self._ox, self._oy)
+        inside = (Z[:, 0] >= ox) & (Z[:, 0] < self._hi[0]) & (Z[:, 1] >= oy) & (Z[:, 1] < self._hi[1])
+        todo = np.flatnonzero(inside & (out >= 0.0))
+        if len(todo) == 0:
+            return out
+        P = Z[todo]
+        j = np.minimum(((P[:, 0] - ox) / res).astype(np.intp), self._C - 1)
+        i = np.minimum(((P[:, 1] - oy) / res).astype(np.intp), self._R - 1)
+        fu, fw = P[:, 0] - (ox + j * res), P[:, 1] - (oy + i * res)
+        up = np.full(len(P), np.inf)
+        for di, dj, a, b in (
+            (0, 0, fu, fw),
+            (0, 1, res - fu, fw),
+            (1, 0, fu, res - fw),
+            (1, 1, res - fu, res - fw),
+        ):
+            up = np.minimum(up, self._E[i + di, j + dj] + np.hypot(a, b))
+        reach = np.ceil(np.minimum(up, 1e9) / res).astype(np.intp) + 1  # cells either side
+        fill = self.outside == "occupied"
+        for W in np.unique(reach).tolist():
+            sel = np.flatnonzero(reach == W)
+            pad = np.pad(self.occupied, W, constant_values=fill)
+            off = np.arange(-W, W + 1)
+            for s in range(0, len(sel), max(1, 400_000 // (2 * W + 1) ** 2)):
+                k = sel[s : s + max(1, 400_000 // (2 * W + 1) ** 2)]
+                ci = i[k, None, None] + off[None, :, None]  # cell rows and columns of the window
+                cj = j[k, None, None] + off[None, None, :]
+                occ = pad[ci + W, cj + W]
+                x0, y0 = ox + cj * res, oy + ci * res
+                px, py = P[k, 0, None, None], P[k, 1, None, None]
+                dx = np.maximum(0.0, np.maximum(x0 - px, px - (x0 + res)))
+                dy = np.maximum(0.0, np.maximum(y0 - py, py - (y0 + res)))
+                d = np.where(occ, np.hypot(dx, dy), np.inf)
+                out[todo[k]] = np.min(d.reshape(len(k), -1), axis=1)
+        return out
+
     def path_clearance(self, path: Path, spacing: float | None = None) -> PathClearance:
         """A lower bound of the clearance: samples every quarter cell (or ``spacing``), minus half of it."""
         if len(self) == 0:
@@ -248,6 +300,21 @@ class OccupancyGrid(Obstacles):
         dist = self._batch(np.asarray(pts, float))
         k = int(np.argmin(dist))
         return PathClearance(float(dist[k]) - 0.5 * h, float(t[k]), self.nearest_cell(pts[k]))
+
+    def locate(self, z) -> str | None:
+        """``"outside the map"`` (when the outside is occupied), ``"in unknown cells"`` (a cell the map
+        file left unknown, read as occupied), ``"inside an obstacle"`` (an occupied cell), else None."""
+        z = np.asarray(z, dtype=float)
+        res = self.resolution
+        u, w = (float(z[0]) - self._ox) / res, (float(z[1]) - self._oy) / res
+        if not (0.0 <= u <= self._C and 0.0 <= w <= self._R):
+            return "outside the map" if self.outside == "occupied" else None
+        j, i = min(int(u), self._C - 1), min(int(w), self._R - 1)
+        if not self.occupied[i, j]:
+            return None
+        if self.unknown is not None and self.unknown[i, j]:
+            return "in unknown cells"
+        return "inside an obstacle"
 
     def nearest_cell(self, z) -> int:
         """The index (for :meth:`describe`) of the occupied cell nearest to ``z``; ``len(self) - 1``

@@ -118,6 +118,20 @@ class Obstacles:
         """``(lo, hi)``: a box holding every obstacle, or None for an unbounded or empty set."""
         return None
 
+    def exact_distance(self, z) -> np.ndarray | None:
+        """A tighter lower bound of the distance at the points ``z`` (N, p): exact outside the set.
+
+        For sets whose :meth:`distance` is conservative (an occupancy grid's falls short by up to a
+        cell diagonal); the planner asks for it near a bottleneck.  None (the default) when the
+        set's :meth:`distance` is already as good as it knows.
+        """
+        return None
+
+    def locate(self, z) -> str | None:
+        """Where the point ``z`` lies, for messages: ``"inside an obstacle"`` (or, for a map,
+        ``"outside the map"`` / ``"in unknown cells"``), None when it is outside the set."""
+        return "inside an obstacle" if float(self.distance(np.asarray(z, dtype=float))) < 0 else None
+
     def draw(self, ax, *, label: str | None = None, **style) -> None:
         """Draw the set on matplotlib axes (planar sets); ``label`` names it in a legend."""
         raise InvalidArgumentError(f"obstacles of type {type(self).__name__} cannot be drawn")
@@ -187,6 +201,16 @@ class Union(Obstacles):
             index -= len(p)
         return super().describe(-1)
 
+    def exact_distance(self, z):
+        exact = [p.exact_distance(z) for p in self.parts]
+        if all(e is None for e in exact):
+            return None
+        ds = [p.distance(z) if e is None else e for p, e in zip(self.parts, exact, strict=True)]
+        return np.min(np.asarray(ds, dtype=float).reshape(len(ds), -1), axis=0)
+
+    def locate(self, z):
+        return next((w for w in (p.locate(z) for p in self.parts) if w is not None), None)
+
     def boundary_samples(self, points_per_unit: int):
         parts = []
         for p in self.parts:
@@ -243,6 +267,16 @@ class Inflated(Obstacles):
 
     def describe(self, index: int) -> str:
         return f"{self.base.describe(index)} inflated by {self.radius:g}"
+
+    def exact_distance(self, z):
+        e = self.base.exact_distance(z)
+        return None if e is None else e - self.radius
+
+    def locate(self, z):
+        where = self.base.locate(z)
+        if where is None and float(self.distance(np.asarray(z, dtype=float))) < 0:
+            return f"within {self.radius:g} of an obstacle (inside the inflated set)"
+        return where
 
     def extent(self):
         box = self.base.extent()

@@ -1,19 +1,25 @@
 """``plan_path``: a polyline from a start to a goal that keeps a clearance from any obstacle set.
 
-How it works, in four steps, with only the set's own ``distance`` (a lower
-bound of the true distance, which is 1-Lipschitz):
+How it works, with the set's ``distance`` (a lower bound of the true
+distance, which is 1-Lipschitz) and, where the set has one, its
+``exact_distance`` (an occupancy grid's ``distance`` falls short by up to a
+cell diagonal; the exact distance to its squares is cheap near a wall):
 
-1. **A lattice of nodes** over the map (a grid's extent) or, for sets
-   without one, the bounding box of the start, the goal and the obstacles
-   grown by ``margin``.  A node is free when its distance is at least
-   ``clearance + h sqrt(p) / 2`` (``h`` the spacing): then every edge to a
-   free neighbour (8 in the plane, 26 in R^3) keeps ``clearance``, since no
-   point of an edge is farther than half its length from an end.
-2. **A shortest path** (``scipy.sparse.csgraph.dijkstra``) whose edge cost
+1. **A lattice of nodes** over the map (a grid's extent, with nodes on its
+   cell corners or on a refinement of them, where the middle of every
+   passage between cells lies) or, for sets without one, the bounding box of
+   the start, the goal and the obstacles grown by ``margin``.  A node is free
+   when its distance is at least ``clearance``: exactly so near the
+   obstacles, where the distance is sharpened.
+2. **Edges** (8 neighbours in the plane, 26 in R^3) between free nodes.  An
+   edge of length ``l`` between nodes at distances ``d1, d2`` keeps
+   ``(d1 + d2 - l) / 2`` (the Lipschitz bound); the few edges near a wall
+   that this does not settle are certified by bisection, all at once.
+3. **A shortest path** (``scipy.sparse.csgraph.dijkstra``) whose edge cost
    prefers room, like Nav2's inflation cost: length times
-   ``1 + weight * ((room - d) / (room - clearance))^2`` below ``room``.
-3. **Start and goal** are joined to nearby free nodes by segments that are
-   certified (below).
+   ``1 + weight * ((room - d) / (room - clearance))^2`` below ``room``: the
+   path runs through the middle of a passage narrower than ``2 room``.
+   Start and goal are joined to nearby free nodes by certified segments.
 4. **Shortcut smoothing**: a vertex is skipped when the straight segment
    that replaces the stretch is certified to keep ``clearance`` and as much
    room as the stretch had (up to ``room``).
@@ -21,9 +27,12 @@ bound of the true distance, which is 1-Lipschitz):
 A segment is *certified* at a level ``c`` by sampling it and bisecting: on a
 piece of length ``l`` between samples with bounds ``d1, d2``, the true
 distance is at least ``(d1 + d2 - l) / 2``.  So the returned path keeps at
-least ``clearance`` by the set's own distance, everywhere, not only at
-samples.  In R^3 the same algorithm runs on a voxel lattice (26
-neighbours); it is coarser for the same ``max_nodes``.
+least ``clearance`` everywhere, not only at samples.  When no path is found,
+the lattice is refined (up to twice) and then the message gives the
+narrowest passage of the widest route found, which is what is known: a
+passage narrower than the lattice can resolve may exist.  In R^3 the same
+algorithm runs on a voxel lattice (26 neighbours); it is coarser for the
+same ``max_nodes``.
 """
 
 from __future__ import annotations
@@ -32,6 +41,7 @@ import itertools
 import math
 
 import numpy as np
+from scipy.ndimage import label
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
@@ -50,20 +60,45 @@ DEFAULT_CLEARANCE = 0.25
 #: circles); a larger clearance than 0.25 lengthened the office's path through its doors and was slower.
 DEFAULT_ROOM = 3.0
 _WEIGHT = 4.0
+_DEPTH = 8  # bisections of a lattice edge near a wall (pieces down to 1/256 of it)
+
+
+class _Sharp:
+    """The set's distance, sharpened by its ``exact_distance`` (when it has one) below a level."""
+
+    def __init__(self, obstacles: Obstacles) -> None:
+        self.obstacles = obstacles
+        p = obstacles.dim
+        self.exact = obstacles.exact_distance(np.zeros((0, p))) is not None
+
+    def __call__(self, Z: np.ndarray, below: float = math.inf) -> np.ndarray:
+        d = np.asarray(self.obstacles.distance(Z), dtype=float).reshape(-1)
+        if self.exact:
+            near = np.flatnonzero((d >= 0.0) & (d < below))
+            if len(near):
+                e = np.asarray(self.obstacles.exact_distance(Z[near]), dtype=float).reshape(-1)
+                d[near] = np.maximum(d[near], e)
+        return d
 
 
 def certify_segment(obstacles: Obstacles, a, b, level: float, *, spacing: float, depth: int = 14) -> bool:
     """Whether the segment ``a b`` keeps at least ``level`` from ``obstacles``, certified.
 
     Samples every ``spacing``, then bisects the pieces whose Lipschitz bound
-    ``(d1 + d2 - l) / 2`` falls below ``level``, up to ``depth`` times.
+    ``(d1 + d2 - l) / 2`` falls below ``level``, up to ``depth`` times.  The
+    distance is the set's own, sharpened by its ``exact_distance`` where it has one.
     False means "not certified" (it may still be clear by a hair).
     """
+    return _certify(_Sharp(obstacles), a, b, level, spacing=spacing, depth=depth)
+
+
+def _certify(dist: _Sharp, a, b, level: float, *, spacing: float, depth: int = 14) -> bool:
     a, b = np.asarray(a, float), np.asarray(b, float)
     length = float(np.linalg.norm(b - a))
     n = max(1, int(math.ceil(length / spacing)))
     t = np.linspace(0.0, 1.0, n + 1)
-    d = np.asarray(obstacles.distance(a + t[:, None] * (b - a)), dtype=float).reshape(-1)
+    band = level + spacing
+    d = dist(a + t[:, None] * (b - a), band)
     if np.any(d < level):
         return False
     t0, t1, d0, d1 = t[:-1], t[1:], d[:-1], d[1:]
@@ -73,50 +108,114 @@ def certify_segment(obstacles: Obstacles, a, b, level: float, *, spacing: float,
             return True
         t0, t1, d0, d1 = t0[bad], t1[bad], d0[bad], d1[bad]
         tm = 0.5 * (t0 + t1)
-        dm = np.asarray(obstacles.distance(a + tm[:, None] * (b - a)), dtype=float).reshape(-1)
+        dm = dist(a + tm[:, None] * (b - a), band)
         if np.any(dm < level):
             return False
         t0, t1, d0, d1 = (
             np.concatenate([t0, tm]),
             np.concatenate([tm, t1]),
             np.concatenate([d0, dm]),
-            (np.concatenate([dm, d1])),
+            np.concatenate([dm, d1]),
         )
     return bool(np.all(0.5 * (d0 + d1 - (t1 - t0) * length) >= level))
 
 
+def _certify_many(dist: _Sharp, A, B, dA, dB, level: float, depth: int = _DEPTH) -> np.ndarray:
+    """For each segment ``A[k] B[k]`` (ends at distances ``dA, dB >= level``), whether it is certified
+    to keep ``level``: the bisection of :func:`certify_segment`, run on every segment at once."""
+    L = np.linalg.norm(B - A, axis=1)
+    ok = np.ones(len(A), bool)
+    e = np.arange(len(A))
+    t0, t1, d0, d1 = np.zeros(len(A)), np.ones(len(A)), dA, dB
+    band = level + float(np.max(L, initial=0.0))
+    for _ in range(depth):
+        bad = (0.5 * (d0 + d1 - (t1 - t0) * L[e]) < level) & ok[e]
+        if not np.any(bad):
+            return ok
+        e, t0, t1, d0, d1 = e[bad], t0[bad], t1[bad], d0[bad], d1[bad]
+        tm = 0.5 * (t0 + t1)
+        dm = dist(A[e] + tm[:, None] * (B[e] - A[e]), band)
+        ok[e[dm < level]] = False
+        live = ok[e]
+        e, t0, tm, t1, d0, dm, d1 = e[live], t0[live], tm[live], t1[live], d0[live], dm[live], d1[live]
+        e, t0, t1, d0, d1 = (
+            np.concatenate([e, e]),
+            np.concatenate([t0, tm]),
+            np.concatenate([tm, t1]),
+            np.concatenate([d0, dm]),
+            np.concatenate([dm, d1]),
+        )
+    ok[e[0.5 * (d0 + d1 - (t1 - t0) * L[e]) < level]] = False
+    return ok
+
+
 def _lattice(lo, hi, h):
-    axes = [
-        np.linspace(l, l + h * max(1, math.ceil((u - l) / h)), max(1, math.ceil((u - l) / h)) + 1)
+    return [
+        np.linspace(
+            l, l + h * max(1, math.ceil((u - l) / h - 1e-9)), max(1, math.ceil((u - l) / h - 1e-9)) + 1
+        )
         for l, u in zip(lo, hi, strict=True)
     ]
-    return axes
+
+
+def _offsets(p):
+    return [o for o in itertools.product((-1, 0, 1), repeat=p) if o > (0,) * p]
 
 
 def _edges(shape, free, D, clearance, room, h):
-    """Undirected lattice edges between free nodes (full-grid ids) with their room-preferring weights."""
-    p = len(shape)
+    """Undirected lattice edges between free nodes (full-grid ids) that the Lipschitz bound certifies
+    to keep ``clearance``, with their room-preferring weights; and the edges it leaves unsure (near a
+    wall), as ``(a, b, length)``, for :func:`_certify_many`."""
     ids = np.arange(int(np.prod(shape))).reshape(shape)
-    rows, cols, wts = [], [], []
-    offsets = [o for o in itertools.product((-1, 0, 1), repeat=p) if o > (0,) * p]
-    for o in offsets:
+    rows, cols, wts, unsure = [], [], [], []
+    for o in _offsets(len(shape)):
         src = tuple(slice(max(0, -k), n - max(0, k)) for k, n in zip(o, shape, strict=True))
         dst = tuple(slice(max(0, k), n - max(0, -k)) for k, n in zip(o, shape, strict=True))
         ok = free[src] & free[dst]
         a, b = ids[src][ok], ids[dst][ok]
-        dmin = np.minimum(D[src][ok], D[dst][ok])
+        da, db = D[src][ok], D[dst][ok]
         length = h * math.sqrt(sum(k * k for k in o))
-        pen = np.clip((room - dmin) / (room - clearance), 0.0, None) ** 2 if room > clearance else 0.0
-        rows.append(a)
-        cols.append(b)
-        wts.append(np.broadcast_to(length * (1.0 + _WEIGHT * pen), a.shape))
-    return np.concatenate(rows), np.concatenate(cols), np.concatenate(wts)
+        sure = 0.5 * (da + db - length) >= clearance
+        unsure.append((a[~sure], b[~sure], np.full(int(np.count_nonzero(~sure)), length)))
+        rows.append(a[sure])
+        cols.append(b[sure])
+        wts.append(_weight(np.minimum(da, db)[sure], length, clearance, room))
+    edges = np.concatenate(rows), np.concatenate(cols), np.concatenate(wts)
+    return edges, tuple(np.concatenate([u[k] for u in unsure]) for k in range(3))
+
+
+def _weight(dmin, length, clearance, room):
+    pen = np.clip((room - dmin) / (room - clearance), 0.0, None) ** 2 if room > clearance else 0.0
+    return np.broadcast_to(length * (1.0 + _WEIGHT * pen), np.shape(dmin))
 
 
 def _where(obstacles: Obstacles, z, d: float) -> str:
+    where = obstacles.locate(z) if d < 0 else None
+    if where is not None:
+        return where
     if d < 0:
         return "inside an obstacle"
     return f"{d:.4g} from the nearest obstacle"
+
+
+def _cell_lattice(obstacles: Obstacles):
+    """``(origin, resolution)`` of the cell lattice the set is made of (an occupancy grid, grown or in a
+    union), when there is exactly one; else None."""
+    found = set()
+    stack = [obstacles]
+    while stack:
+        o = stack.pop()
+        stack.extend(getattr(o, "parts", ()))
+        base = getattr(o, "base", None)
+        if base is not None:
+            stack.append(base)
+        res, origin = getattr(o, "resolution", None), getattr(o, "origin", None)
+        if isinstance(res, float) and origin is not None and np.shape(origin) == (obstacles.dim,):
+            found.add((tuple(np.asarray(origin, float).tolist()), res))
+    if len(found) != 1:
+        return None
+    origin, res = found.pop()
+    return np.array(origin), res
 
 
 def plan_path(
@@ -138,15 +237,17 @@ def plan_path(
         Any obstacle set (circles, polygons, points, grids, unions, inflated sets), in R^2 or R^3.
     start, goal : array (p,)
     clearance : float
-        The smallest distance the path keeps [m], > 0, by the set's own
-        (conservative) distance, certified between samples.
+        The smallest distance the path keeps [m], > 0, certified between samples: by the set's
+        exact distance where it has one (:meth:`Obstacles.exact_distance`: an occupancy grid's
+        squares), else by its own (conservative) distance.
     room : float, optional
         The clearance the path prefers where there is space (the cost grows
         below it, as Nav2's inflation cost); default ``3 * clearance`` (measured: see ``DEFAULT_ROOM``).  A
         wider path gives a larger safe level, so the governor moves faster.
     spacing : float, optional
-        The lattice spacing ``h``; default ``max(clearance / 2, (volume / max_nodes)^(1/p))``,
-        halved up to twice when a path with less clearance exists but none was found with it.
+        The lattice spacing ``h``; default ``max(clearance / 2, (volume / max_nodes)^(1/p))`` (for a
+        grid, the cell side times the power of two at or below it), halved up to twice when a path
+        with less clearance exists but none was found with it.
     margin : float, optional
         For sets with no extent of their own, the search box is the bounding
         box of the start, the goal and the obstacles, grown by ``margin``
@@ -163,8 +264,10 @@ def plan_path(
     ------
     InfeasibleError
         The start or the goal lies closer than ``clearance`` to an obstacle
-        (the message names which), or no path keeps ``clearance`` (the
-        message says whether a path with less clearance exists).
+        (the message names which, and whether it lies outside the map, in
+        unknown cells or inside an obstacle), or no path was found that keeps
+        ``clearance`` (the message says whether the two lie in separate free
+        regions, or gives the narrowest passage of the widest route found).
     """
     obstacles = _check_obstacles("obstacles", obstacles)
     p = obstacles.dim if len(obstacles) else np.size(start)
@@ -179,117 +282,142 @@ def plan_path(
         raise InvalidArgumentError(f"start and goal must differ, both are {start.tolist()}")
     if len(obstacles) == 0:
         return Path.polyline(np.array([start, goal]))
+    dist = _Sharp(obstacles)
     for name, z in (("start", start), ("goal", goal)):
-        dz = float(obstacles.distance(z))
+        dz = float(dist(z[None], clearance)[0])
         if dz < clearance:
+            where = _where(obstacles, z, dz)
+            if where.endswith("from the nearest obstacle"):
+                raise InfeasibleError(
+                    f"the {name} {z.tolist()} lies {where}, closer than clearance = {clearance:g}: "
+                    "no path from it can keep that clearance"
+                )
             raise InfeasibleError(
-                f"the {name} {z.tolist()} lies {_where(obstacles, z, dz)}, closer than "
-                f"clearance = {clearance:g}: no path from it can keep that clearance"
+                f"the {name} {z.tolist()} lies {where}: no path from it can keep clearance = {clearance:g}"
             )
     box = obstacles.extent()
     own = box is not None and getattr(obstacles, "outside", None) == "occupied"
     pts = [start, goal] + ([np.asarray(box[0], float), np.asarray(box[1], float)] if box is not None else [])
     lo, hi = np.min(pts, axis=0), np.max(pts, axis=0)
     vol = float(np.prod(np.maximum(hi - lo, 1e-9)))
-    h = (
-        positive("spacing", spacing)
-        if spacing is not None
-        else max(0.5 * clearance, (vol / max(1, int(max_nodes))) ** (1.0 / p))
-    )
+    cells = _cell_lattice(obstacles)
+    if spacing is not None:
+        h = positive("spacing", spacing)
+    else:
+        h = max(0.5 * clearance, (vol / max(1, int(max_nodes))) ** (1.0 / p))
+        if cells is not None:  # the cell side times a power of two: passages' middles are nodes
+            h = cells[1] * 2.0 ** math.floor(math.log2(h / cells[1]) + 1e-9)
     if not own:
         m = (2.0 * room + 4.0 * h) if margin is None else positive("margin", margin, allow_zero=True)
         lo, hi = lo - m, hi + m
+    if cells is not None:  # nodes on the cell corners (or their refinement)
+        lo = cells[0] + np.floor((lo - cells[0]) / h + 1e-9) * h
     tries = 1 if spacing is not None else 3
-    last = None
+    why = ""
     for attempt in range(tries):
-        path, last = _search(obstacles, start, goal, clearance, room, h, lo, hi)
+        path, why, kind = _search(obstacles, dist, start, goal, clearance, room, h, lo, hi)
         if path is not None:
             return path
-        if attempt + 1 < tries and "clearance is what" in last:  # a finer lattice may find the gap
+        if attempt + 1 < tries and kind == "clearance":  # a finer lattice may find the gap
             n_next = float(np.prod(np.ceil((hi - lo) / (h / 2)) + 1))
             if n_next > 4 * max_nodes:
                 break
             h = h / 2
-    raise InfeasibleError(last)
+    raise InfeasibleError(why)
 
 
-def _search(obstacles, start, goal, clearance, room, h, lo, hi):
+def _search(obstacles, dist, start, goal, clearance, room, h, lo, hi):
     p = len(start)
     axes = _lattice(lo, hi, h)
     shape = tuple(len(a) for a in axes)
     mesh = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, p)
-    D = np.asarray(obstacles.distance(mesh), dtype=float).reshape(shape)
     slack = 0.5 * h * math.sqrt(p)
-    free = D >= clearance + slack
+    D = dist(mesh, clearance + slack).reshape(shape)  # sharp near the clearance, where it decides
+    free = D >= clearance
     flatfree = free.ravel()
-    r, c, w = _edges(shape, free, D, clearance, room, h)
+    (r, c, w), (ua, ub, ul) = _edges(shape, free, D, clearance, room, h)
     n = mesh.shape[0]
     s_id, g_id = n, n + 1
     check = 0.25 * h
+    ds, dg = (float(v) for v in dist(np.array([start, goal]), clearance + check))
     extra = []
-    for z, zid, name in ((start, s_id, "start"), (goal, g_id, "goal")):
+    for z, dz, zid, name in ((start, ds, s_id, "start"), (goal, dg, g_id, "goal")):
         joined = False
         for reach in (1.5, 3.0, 6.0):
             cand = np.flatnonzero(flatfree & (np.linalg.norm(mesh - z, axis=1) <= reach * h * math.sqrt(p)))
             cand = cand[np.argsort(np.linalg.norm(mesh[cand] - z, axis=1))][:24]
-            for k in cand.tolist():
-                if certify_segment(obstacles, z, mesh[k], clearance, spacing=check):
-                    length = float(np.linalg.norm(mesh[k] - z))
-                    extra.append((zid, k, max(length, 1e-12)))
-                    joined = True
-            if joined:
+            Z = np.broadcast_to(z, (len(cand), p))
+            good = cand[
+                _certify_many(dist, Z, mesh[cand], np.full(len(cand), dz), D.ravel()[cand], clearance)
+            ]
+            for k in good.tolist():
+                extra.append((zid, k, max(float(np.linalg.norm(mesh[k] - z)), 1e-12)))
+            if len(good):
+                joined = True
                 break
         if not joined:
-            return None, (
-                f"the {name} {z.tolist()} keeps clearance = {clearance:g} but cannot be joined to the search "
-                f"lattice (spacing {h:.3g}) with it; lower the clearance or pass a smaller spacing"
+            return (
+                None,
+                f"the {name} {z.tolist()} keeps clearance = {clearance:g} but cannot be joined to the "
+                f"search lattice (spacing {h:.3g}) with it; lower the clearance or pass a smaller spacing",
+                "clearance",
             )
-    direct = certify_segment(
-        obstacles,
-        start,
-        goal,
-        min(room, float(obstacles.distance(start)), float(obstacles.distance(goal))),
-        spacing=check,
-    )
-    if direct:
-        return Path.polyline(np.array([start, goal])), None
-    if extra:
-        e = np.array(extra)
-        r = np.concatenate([r, e[:, 0].astype(np.intp)])
-        c = np.concatenate([c, e[:, 1].astype(np.intp)])
-        w = np.concatenate([w, e[:, 2]])
+    if _certify(dist, start, goal, min(room, ds, dg), spacing=check):
+        return Path.polyline(np.array([start, goal])), None, None
+    e = np.array(extra)
+    r = np.concatenate([r, e[:, 0].astype(np.intp)])
+    c = np.concatenate([c, e[:, 1].astype(np.intp)])
+    w = np.concatenate([w, e[:, 2]])
     graph = coo_matrix((w, (r, c)), shape=(n + 2, n + 2)).tocsr()
-    dist, pred = dijkstra(graph, directed=False, indices=s_id, return_predecessors=True)
-    if not math.isfinite(dist[g_id]):
-        loose = D >= slack  # the same lattice with (almost) no clearance
-        rr, cc, _ = _edges(shape, loose, D, 0.0, 0.0, h)
-        gl = coo_matrix((np.ones(len(rr)), (rr, cc)), shape=(n, n)).tocsr()
-        ks = int(np.argmin(np.linalg.norm(mesh - start, axis=1)))
-        kg = int(np.argmin(np.linalg.norm(mesh - goal, axis=1)))
-        reach = dijkstra(gl, directed=False, indices=ks, unweighted=True)[kg]
-        if math.isfinite(reach):
-            why = (
-                f"no path from the start {start.tolist()} to the goal {goal.tolist()} keeps "
-                f"clearance = {clearance:g}: a path with less clearance exists, so the clearance is what "
-                "makes the plan infeasible"
-            )
-        else:
-            why = (
-                f"no path from the start {start.tolist()} to the goal {goal.tolist()}: they lie in "
-                f"separate free regions (searched at spacing {h:.3g})"
-            )
-        return None, why
+    cost, pred = dijkstra(graph, directed=False, indices=s_id, return_predecessors=True)
+    if not math.isfinite(cost[g_id]) and len(ua):  # then the edges near the walls, certified at once
+        Df = D.ravel()
+        good = _certify_many(dist, mesh[ua], mesh[ub], Df[ua], Df[ub], clearance)
+        ua, ub = ua[good], ub[good]
+        r, c = np.concatenate([r, ua]), np.concatenate([c, ub])
+        w = np.concatenate([w, _weight(np.minimum(Df[ua], Df[ub]), ul[good], clearance, room)])
+        graph = coo_matrix((w, (r, c)), shape=(n + 2, n + 2)).tocsr()
+        cost, pred = dijkstra(graph, directed=False, indices=s_id, return_predecessors=True)
+    if not math.isfinite(cost[g_id]):
+        return (None, *_diagnose(D, mesh, shape, start, goal, clearance, h, slack))
     chain = [g_id]
     while chain[-1] != s_id:
         chain.append(int(pred[chain[-1]]))
     chain = chain[::-1]
     P = np.array([start] + [mesh[k] for k in chain[1:-1]] + [goal])
-    dv = np.array(
-        [float(obstacles.distance(start))]
-        + [D.ravel()[k] for k in chain[1:-1]]
-        + [float(obstacles.distance(goal))]
+    dv = np.array([ds] + [D.ravel()[k] for k in chain[1:-1]] + [dg])
+    path = _shortcut(dist, P, dv, clearance, room, check, slack)
+    return Path.polyline(_collinear(path)), None, None
+
+
+def _diagnose(D, mesh, shape, start, goal, clearance, h, slack):
+    """Why no path was found: separate free regions, or the narrowest passage of the widest route."""
+    p = len(start)
+    near_s = np.linalg.norm(mesh - start, axis=1) <= 1.5 * h * math.sqrt(p)
+    near_g = np.linalg.norm(mesh - goal, axis=1) <= 1.5 * h * math.sqrt(p)
+    structure = np.ones((3,) * p, bool)
+
+    def joined(level):
+        lab, _ = label(D >= level, structure=structure)
+        ls, lg = set(lab.ravel()[near_s].tolist()) - {0}, set(lab.ravel()[near_g].tolist()) - {0}
+        return bool(ls & lg)
+
+    ends = f"from the start {start.tolist()} to the goal {goal.tolist()}"
+    if not joined(slack):  # on the lattice with (almost) no clearance
+        return (
+            f"no path {ends}: they lie in separate free regions (searched at spacing {h:.3g})",
+            "separate",
+        )
+    lo, hi = slack, clearance
+    for _ in range(14):  # the widest route's narrowest node, by bisection
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if joined(mid) else (lo, mid)
+    return (
+        f"no path {ends} found at this resolution (lattice spacing {h:.3g}) that keeps clearance = "
+        f"{clearance:g}; the narrowest passage found is {lo:.3g} (the least distance to the obstacles "
+        "along the widest route on the lattice): lower the clearance below it, or pass a smaller spacing",
+        "clearance",
     )
-    return Path.polyline(_collinear(_shortcut(obstacles, P, dv, clearance, room, check, slack))), None
 
 
 def _collinear(P: np.ndarray) -> np.ndarray:
@@ -304,7 +432,7 @@ def _collinear(P: np.ndarray) -> np.ndarray:
     return P[keep]
 
 
-def _shortcut(obstacles, P, dv, clearance, room, check, slack):
+def _shortcut(dist, P, dv, clearance, room, check, slack):
     """Greedy string pulling: from each kept vertex, the farthest vertex joined by a certified segment.
 
     The segment must keep ``clearance`` and the room the stretch it replaces had, less the lattice's
@@ -317,7 +445,7 @@ def _shortcut(obstacles, P, dv, clearance, room, check, slack):
         if j == i + 1:
             return True  # a lattice edge, or a certified join: clear by construction
         level = max(clearance, min(room, float(np.min(dv[i : j + 1]))) - slack)
-        return certify_segment(obstacles, P[i], P[j], level, spacing=check)
+        return _certify(dist, P[i], P[j], level, spacing=check)
 
     while i < n - 1:
         step, good = 1, i + 1

@@ -141,6 +141,9 @@ def office(unknown: str = "occupied", **kwargs) -> World:
     cells, start, goal = office_cells(**kwargs)
     occ = (cells == 100) | ((cells == -1) if unknown == "occupied" else False)
     grid = OccupancyGrid(occ, kwargs.get("resolution", 0.05), (0.0, 0.0), outside=unknown)
+    grid.unknown = cells == -1  # as from_ros records it: messages say "in unknown cells"
+    grid.unknown.setflags(write=False)
+    grid.unknown_cells = int(np.count_nonzero(grid.unknown))
     return World(grid, start, goal, "office")
 
 
