@@ -25,6 +25,8 @@ __all__ = ["plot_trajectory", "plot_comparison", "plot_scene", "plot_level_sets"
 
 #: Colours of the paper's figures.
 OBSTACLE, PATH, TRAJECTORY, LEVEL_SET = "black", "tab:red", "tab:blue", "c"
+#: The cells a map file left unknown: neither wall (black) nor free (white).
+UNKNOWN = "0.6"
 
 #: Input labels [units] of the shipped systems, by class name.
 _INPUT_LABELS = {
@@ -63,16 +65,49 @@ def _bounds(path, obstacles, z=None, margin: float = 0.35):
     return lo, hi
 
 
+def _unknown_cells(obstacles):
+    """The grids inside ``obstacles`` (through unions and inflations) that know their unknown cells."""
+    unknown = getattr(obstacles, "unknown", None)
+    if isinstance(unknown, np.ndarray) and unknown.shape == getattr(obstacles, "shape", None):
+        yield obstacles
+    for part in getattr(obstacles, "parts", ()):
+        yield from _unknown_cells(part)
+    base = getattr(obstacles, "base", None)
+    if base is not None:
+        yield from _unknown_cells(base)
+
+
+def _draw_unknown(ax, obstacles, label: bool) -> None:
+    """Shade the cells a map file left unknown (:data:`UNKNOWN`, over the walls' black)."""
+    from matplotlib.colors import ListedColormap
+
+    for k, grid in enumerate(g for g in _unknown_cells(obstacles) if g.unknown.any()):
+        (x0, y0), (x1, y1) = grid.extent()
+        ax.imshow(
+            grid.unknown.astype(float),
+            origin="lower",
+            extent=(x0, x1, y0, y1),
+            cmap=ListedColormap([(1, 1, 1, 0), UNKNOWN]),
+            vmin=0.0,
+            vmax=1.0,
+            interpolation="nearest",
+            zorder=3.1,
+        )
+        if label and k == 0:
+            ax.plot([], [], "s", color=UNKNOWN, label=f"unknown cells (counted as {grid.outside})")
+
+
 def plot_scene(ax, path, obstacles, *, label: bool = True, bounds=None) -> None:
-    """Draw the obstacles (black discs), the path (red) and its endpoint ``s*`` (Fig. 1).
+    """Draw the obstacles (black; a map's unknown cells grey), the path (red) and its endpoint ``s*``.
 
     Parameters
     ----------
     ax : matplotlib Axes
     path : Path
         Planar (p = 2).
-    obstacles : Circles
-        Planar discs.
+    obstacles : Obstacles
+        A planar set: discs (Fig. 1), polygons, points, or an occupancy grid, whose cells the map
+        file left unknown are shaded :data:`UNKNOWN` with their own legend entry.
     label : bool
         Add legend labels.
     bounds : ((xmin, ymin), (xmax, ymax)), optional
@@ -84,6 +119,7 @@ def plot_scene(ax, path, obstacles, *, label: bool = True, bounds=None) -> None:
         obstacles.draw(
             ax, facecolor=OBSTACLE, edgecolor=OBSTACLE, zorder=3, label="obstacles" if label else None
         )
+    _draw_unknown(ax, obstacles, label)
     ax.plot(
         path.points[:, 0],
         path.points[:, 1],

@@ -163,3 +163,32 @@ def test_bad_arguments_are_refused(di_run):
         plot_comparison([(traj, ctrl)], labels=["a", "b"])
     with pytest.raises(mn.InvalidArgumentError, match="runs must hold at least one"):
         plot_comparison([])
+
+
+def _pixel(fig, ax, x, y):
+    """The RGB colour [0, 1] that the rendered figure shows at data point (x, y)."""
+    fig.canvas.draw()
+    rgba = np.asarray(fig.canvas.buffer_rgba())
+    px, py = ax.transData.transform((x, y))
+    return rgba[int(round(rgba.shape[0] - py)), int(round(px)), :3] / 255.0
+
+
+@pytest.mark.parametrize("unknown", ["occupied", "free"])
+def test_unknown_map_cells_are_drawn_in_their_own_shade_with_a_legend_entry(tmp_path, unknown):
+    """Walls black, unknown cells grey (whatever they count as), free cells white, and a legend says so."""
+    cells = np.zeros((20, 30), dtype=int)
+    cells[:, :4] = 100  # a wall on the left
+    cells[:, -6:] = -1  # an unexplored band on the right
+    from mininav.geometry.maps import write_ros
+
+    grid = mn.OccupancyGrid.from_ros(write_ros(tmp_path / "u.yaml", cells, 0.1), unknown=unknown)
+    path = mn.Path.polyline([[0.8, 1.0], [2.0, 1.0]])
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
+    plot_scene(ax, path, grid.inflate(0.05))  # drawn through the inflation too
+    ax.legend()
+    wall, unexplored, free = _pixel(fig, ax, 0.2, 1.5), _pixel(fig, ax, 2.7, 1.5), _pixel(fig, ax, 1.5, 1.5)
+    assert np.all(wall < 0.1), wall
+    assert np.ptp(unexplored) < 0.05 and 0.3 < unexplored.mean() < 0.9, unexplored  # a grey, not black
+    assert np.all(free > 0.95), free
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any(lab.startswith("unknown cells") and unknown in lab for lab in labels), labels
