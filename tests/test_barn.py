@@ -245,3 +245,26 @@ def test_bench_barn_command_on_two_worlds(two_worlds, tmp_path, capsys):
     assert report["summary"]["success"] == 2 and report["summary"]["collisions"] == 0
     assert (tmp_path / "barn.png").stat().st_size > 0
     assert "2/2 arrived" in capsys.readouterr().out
+
+
+def test_the_unicycle_hold_is_its_exact_arc():
+    """The sampled design predicts a held (v, w) in closed form (the speed change for BARN's 20 Hz
+    hold): it agrees with a tight DOP853 integration, straight runs (w = 0) and tiny turns included."""
+    from scipy.integrate import solve_ivp
+
+    from mininav.model.discrete import HoldModel
+
+    system = mn.Unicycle()
+    hold = HoldModel(system, 0.05)
+    rng = np.random.default_rng(0)
+    for k in range(60):
+        x = rng.normal(size=3) * 3.0
+        u = rng.uniform(-1.0, 1.0, 2) * [2.0, 4.0]
+        if k % 3 == 0:
+            u[1] = (0.0, 1e-7, -3e-5)[k % 9 // 3]
+        X = hold.states(x, u)
+        ref = solve_ivp(
+            lambda t, y, u=u: system.f(y) + system.g(y) @ u, (0.0, 0.05), x,
+            method="DOP853", rtol=1e-12, atol=1e-13, t_eval=hold.offsets,
+        ).y.T  # fmt: skip
+        np.testing.assert_allclose(X, ref, rtol=0, atol=1e-11 * (1.0 + np.abs(x).max()))

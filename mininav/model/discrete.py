@@ -29,7 +29,7 @@ import numpy as np
 import scipy.linalg
 from scipy.integrate import solve_ivp
 
-from .._validation import positive, positive_definite
+from .._validation import inherits, positive, positive_definite
 from ..errors import InfeasibleError, InvalidArgumentError
 from .certificates.quadratic import QuadraticCertificate
 from .certificates.unicycle import ExtendedUnicycleCertificate, UnicycleCertificate, unicycle_radial_level
@@ -192,9 +192,10 @@ def hold_margin_table(radial, speed, h: float, r_max: float, points: int = 2001)
 class HoldModel:
     """The held interval ``[t_k, t_k + h]`` from ``(x_k, u_k)``: states on a grid, and the clearance along it.
 
-    Linear plants are propagated exactly (:func:`zoh` on each grid step);
-    others by :func:`scipy.integrate.solve_ivp` (DOP853, ``rtol = 1e-9``), as
-    :func:`~mininav.sim.simulate_sampled` integrates them.
+    Linear plants are propagated exactly (:func:`zoh` on each grid step), the kinematic unicycle
+    exactly too (a held ``(v, w)`` drives it along a circular arc); others by
+    :func:`scipy.integrate.solve_ivp` (DOP853, ``rtol = 1e-9``), as :func:`~mininav.sim.simulate_sampled`
+    integrates them.
 
     Parameters
     ----------
@@ -233,11 +234,36 @@ class HoldModel:
             nA = float(np.linalg.norm(system.A, 2))
             self._speed_growth = math.exp(nA * self.h / self.points)
         self._unicycle = isinstance(system, (Unicycle, ExtendedUnicycle))
+        # The kinematic unicycle under a held (v, w) moves on a circular arc: exact in closed form.
+        self._arc = isinstance(system, Unicycle) and inherits(system, Unicycle, "f", "g")
+
+    def _arc_states(self, x: np.ndarray, u: np.ndarray) -> np.ndarray | None:
+        """The unicycle's held interval, exactly: ``theta = theta_k + w t`` and
+        ``p = p_k + v t [sinc-like terms]`` (eq. 6 with ``u`` constant)."""
+        v, w = float(u[0]), float(u[1])
+        t = self.offsets
+        th = x[2] + w * t
+        wt = w * t
+        # (sin(th) - sin(th0)) / w = t [cos(th0) S(wt) - sin(th0) C(wt)], with S = sin(a)/a,
+        # C = (1 - cos a)/a; their series near a = 0 keep the arc exact as w -> 0.
+        small = np.abs(wt) < 1e-4
+        safe = np.where(small, 1.0, wt)
+        a2 = wt * wt
+        S = np.where(small, 1.0 - a2 / 6.0, np.sin(safe) / safe)
+        C = np.where(small, wt / 2.0 - wt * a2 / 24.0, (1.0 - np.cos(safe)) / safe)
+        c0, s0 = math.cos(x[2]), math.sin(x[2])
+        out = np.empty((len(t), 3))
+        out[:, 0] = x[0] + v * t * (c0 * S - s0 * C)
+        out[:, 1] = x[1] + v * t * (s0 * S + c0 * C)
+        out[:, 2] = th
+        return out if np.all(np.isfinite(out)) else None
 
     def states(self, x: np.ndarray, u: np.ndarray) -> np.ndarray | None:
         """The states at the grid's offsets, ``(J + 1, n)``; None when the integration fails."""
         if self.linear:
             return self._Phi @ x + self._Gam @ u
+        if self._arc:
+            return self._arc_states(np.asarray(x, dtype=float), np.asarray(u, dtype=float))
         f, g = self.system.f, self.system.g
 
         def plant(t, y):
