@@ -228,8 +228,9 @@ def test_step_batch_bad_input():
 
 
 def test_unicycle_radial_level_on_arrays_is_the_scalar_one():
-    """The heading-free level over an array (the batched safe level) equals the scalar Newton bit
-    for bit, from r = 0 to 1e6, and is increasing."""
+    """The heading-free level over an array (the batched safe level) equals the scalar Newton to
+    rounding, from r = 0 to 1e6, and is increasing.  (Bit for bit held on one numpy and not on
+    numpy 1.23: the tolerance is a few ulps of the value.)"""
     from mininav.model.certificates.unicycle import _radial_scalar, unicycle_radial_level
 
     rng = np.random.default_rng(0)
@@ -237,7 +238,7 @@ def test_unicycle_radial_level_on_arrays_is_the_scalar_one():
         [[0.0, -1.0, 1e-300, 1e-8, 0.3, 1e6], rng.uniform(0.0, 3.0, 2000), 10 ** rng.uniform(-6, 4, 2000)]
     )
     got = unicycle_radial_level(r.reshape(2, -1)).reshape(-1)
-    assert np.array_equal(got, [_radial_scalar(float(v)) for v in r])
+    np.testing.assert_allclose(got, [_radial_scalar(float(v)) for v in r], rtol=1e-14, atol=0.0)
     assert abs(unicycle_radial_level(0.3) - 0.0184) < 1e-4
     s = np.sort(r[r > 0])
     assert np.all(np.diff(unicycle_radial_level(s)) >= 0.0)

@@ -34,21 +34,33 @@ DEFAULT_CLARABEL_SETTINGS = dict(
     iterative_refinement_abstol=1e-14,
 )
 
+# Clarabel's statuses by name; a status a release does not have (CallbackTerminated came after 0.10)
+# cannot be returned by it, so the table holds those this release defines.
+_STATUS_NAMES = {
+    "Solved": "solved",
+    "AlmostSolved": "almost_solved",
+    "PrimalInfeasible": "primal_infeasible",
+    "DualInfeasible": "dual_infeasible",
+    "AlmostPrimalInfeasible": "almost_primal_infeasible",
+    "AlmostDualInfeasible": "almost_dual_infeasible",
+    "MaxIterations": "max_iterations",
+    "MaxTime": "max_time",
+    "NumericalError": "numerical_error",
+    "InsufficientProgress": "insufficient_progress",
+    "CallbackTerminated": "callback_terminated",
+    "Unsolved": "unsolved",
+}
 _STATUS = {
-    clarabel.SolverStatus.Solved: "solved",
-    clarabel.SolverStatus.AlmostSolved: "almost_solved",
-    clarabel.SolverStatus.PrimalInfeasible: "primal_infeasible",
-    clarabel.SolverStatus.DualInfeasible: "dual_infeasible",
-    clarabel.SolverStatus.AlmostPrimalInfeasible: "almost_primal_infeasible",
-    clarabel.SolverStatus.AlmostDualInfeasible: "almost_dual_infeasible",
-    clarabel.SolverStatus.MaxIterations: "max_iterations",
-    clarabel.SolverStatus.MaxTime: "max_time",
-    clarabel.SolverStatus.NumericalError: "numerical_error",
-    clarabel.SolverStatus.InsufficientProgress: "insufficient_progress",
-    clarabel.SolverStatus.CallbackTerminated: "callback_terminated",
-    clarabel.SolverStatus.Unsolved: "unsolved",
+    getattr(clarabel.SolverStatus, name): text
+    for name, text in _STATUS_NAMES.items()
+    if hasattr(clarabel.SolverStatus, name)
 }
 _SOLVED = clarabel.SolverStatus.Solved
+
+# Clarabel 0.10 has in-place updates but no input_sparse_dropzeros setting (0.11 added it, to keep
+# explicit zeros, which 0.10 never drops): our default is left out there, a user's is still refused.
+_ABSENT_DEFAULTS = {k for k in ("input_sparse_dropzeros",) if not hasattr(clarabel.DefaultSettings(), k)}
+_DEFAULTS = {k: v for k, v in DEFAULT_CLARABEL_SETTINGS.items() if k not in _ABSENT_DEFAULTS}
 
 
 def _settings(opts: dict):
@@ -108,17 +120,14 @@ class ClarabelBackend(Backend):
             self._b[r : r + nb_u] = self.ub[self._iub]
         if nb_l:
             self._b[r + nb_u :] = -self.lb[self._ilb]
-        opts = dict(DEFAULT_CLARABEL_SETTINGS)
-        opts.update(options)
+        opts = {**_DEFAULTS, **options}
         if opts.get("time_limit") is None:
             opts.pop("time_limit", None)
         try:
             settings = _settings(opts)
         except (TypeError, ValueError, OverflowError) as exc:
             user = {k: v for k, v in options.items() if not (k == "time_limit" and v is None)}
-            raise option_error(
-                "Clarabel", user, lambda o: _settings({**DEFAULT_CLARABEL_SETTINGS, **o}), exc
-            ) from None
+            raise option_error("Clarabel", user, lambda o: _settings({**_DEFAULTS, **o}), exc) from None
         self.settings = opts
         Pu = sp.triu(sp.csc_matrix(self.P), format="csc")
         self._solver = clarabel.DefaultSolver(

@@ -24,9 +24,7 @@ __all__ = ["QpSolversBackend", "qpsolvers_names", "QPSOLVERS_OPTIONS"]
 #: duality-gap tolerances of its own: its defaults left errors of 1e-6 relative on a unit problem.
 #: HiGHS prints a banner from C (past ``sys.stdout``) unless ``output_flag`` is off.
 QPSOLVERS_OPTIONS: dict[str, dict] = {
-    "osqp": dict(
-        eps_abs=1e-9, eps_rel=1e-9, polishing=True, polish_refine_iter=3, max_iter=10000, raise_error=False
-    ),
+    "osqp": dict(eps_abs=1e-9, eps_rel=1e-9, polishing=True, polish_refine_iter=3, max_iter=10000),
     "clarabel": dict(tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12),
     "daqp": dict(primal_tol=1e-10),
     "proxqp": dict(
@@ -39,6 +37,11 @@ QPSOLVERS_OPTIONS: dict[str, dict] = {
     "ecos": dict(abstol=1e-12, reltol=1e-12, feastol=1e-12),
     "highs": dict(primal_feasibility_tolerance=1e-10, dual_feasibility_tolerance=1e-10, output_flag=False),
 }
+
+# osqp 1.1 warns (PendingDeprecationWarning) on every solve() without an explicit raise_error; qpsolvers
+# hands raise_error to solve() from 4.13 on, and to setup() before, where osqp refuses it.
+if tuple(int(p) for p in qpsolvers.__version__.split(".")[:2]) >= (4, 13):
+    QPSOLVERS_OPTIONS["osqp"]["raise_error"] = False
 
 #: The solvers whose time limit qpsolvers passes through under this keyword.
 _TIME_LIMIT_KEY = {
