@@ -94,7 +94,7 @@ def _draw_unknown(ax, obstacles, label: bool) -> None:
             zorder=3.1,
         )
         if label and k == 0:
-            ax.plot([], [], "s", color=UNKNOWN, label=f"unknown cells (counted as {grid.outside})")
+            ax.plot([], [], "s", color=UNKNOWN, label=f"unknown (as {grid.outside})")
 
 
 def plot_scene(ax, path, obstacles, *, label: bool = True, bounds=None) -> None:

@@ -191,4 +191,4 @@ def test_unknown_map_cells_are_drawn_in_their_own_shade_with_a_legend_entry(tmp_
     assert np.ptp(unexplored) < 0.05 and 0.3 < unexplored.mean() < 0.9, unexplored  # a grey, not black
     assert np.all(free > 0.95), free
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert any(lab.startswith("unknown cells") and unknown in lab for lab in labels), labels
+    assert any(lab.startswith("unknown") and unknown in lab for lab in labels), labels
