@@ -268,3 +268,18 @@ def test_the_unicycle_hold_is_its_exact_arc():
             method="DOP853", rtol=1e-12, atol=1e-13, t_eval=hold.offsets,
         ).y.T  # fmt: skip
         np.testing.assert_allclose(X, ref, rtol=0, atol=1e-11 * (1.0 + np.abs(x).max()))
+
+
+def test_the_extended_unicycle_controller_keeps_its_limits_and_the_cylinders():
+    scene = mn.scenarios.barn(BARN / "world_8.world", system="extended_unicycle")
+    ctrl = scene.controller()
+    assert ctrl.dt >= 0.05
+    np.testing.assert_allclose(ctrl.filter.ub, [4.0, 8.0])
+    np.testing.assert_allclose(ctrl.filter.lb, [-4.0, -8.0])
+    traj = mn.simulate(ctrl, scene.x0, 4.0, sample_dt=0.01)
+    assert traj.success, traj.message
+    assert np.max(np.abs(traj.u[:, 0])) <= 4.0 + 1e-9 and np.max(np.abs(traj.u[:, 1])) <= 8.0 + 1e-9
+    assert np.max(np.abs(traj.x[:, 3])) <= 2.0  # its speed, a state
+    s = scene.score(traj)
+    assert not s.collided and s.clearance > 0
+    assert traj.z[-1, 1] > scene.x0[1]  # it moves toward the goal
