@@ -12,9 +12,9 @@ agreement between solvers).  A block's documented output is checked against what
 
 The comparison (:func:`output_problems`) is the text with whitespace runs alike and ``...`` matching
 anything, and each documented number equal to the printed one to the digits documented: ``0.361``
-matches a printed 0.3605-0.3615 (one unit of its last digit either way), an integer exactly.  A
-``print(...)`` whose trailing comment holds a number but no ``->`` is refused: a number shown next to
-a print is the output it claims, so it is checked.
+matches a printed 0.360 to 0.362 (one unit of its last digit either way), an integer exactly.  A
+``print(...)`` whose trailing comment holds a number (or True, False, None) but no ``->`` is refused:
+a value shown next to a print is the output it claims, so it is checked.
 
 The examples are run in their quick mode, in a subprocess, as ``python examples/NAME.py --quick``.
 """
@@ -87,10 +87,10 @@ def _squeeze(s: str) -> str:
 
 
 def _unit(literal: str) -> float:
-    """One unit of the last digit of a number as written (0 for an integer: integers match exactly)."""
+    """One unit of the last digit of a number as written (0 for an integer or ``21.``: they match exactly)."""
     mantissa, _, exponent = literal.lower().partition("e")
-    if "." not in mantissa and not exponent:
-        return 0.0
+    if ("." not in mantissa and not exponent) or mantissa.endswith("."):
+        return 0.0  # numpy prints "21." for 21.0 exactly
     decimals = len(mantissa.partition(".")[2])
     return 10.0 ** (int(exponent or 0) - decimals)
 
@@ -173,12 +173,13 @@ def test_docs_code_runs(page, tmp_path, monkeypatch, capsys):
     assert not wrong, "\n".join(wrong)
 
 
-_COMMENTED_PRINT = re.compile(r"^\s*print\(.*#(?!\s*->)(.*\d.*)$", re.M)
+_COMMENTED_PRINT = re.compile(r"^\s*print\(.*#(?!\s*->)(.*(?:\d|\bTrue\b|\bFalse\b|\bNone\b).*)$", re.M)
 
 
 @pytest.mark.parametrize("page", _documents(), ids=_name)
 def test_numbers_beside_prints_are_checked_outputs(page):
-    """A number in a print's comment is a claimed output: it must be a checked ``# ->`` comment."""
+    """A number (or True, False, None) in a print's comment is a claimed output: it must be a checked
+    ``# ->`` comment."""
     loose = [
         f"line {b.line}: {m[0].strip()}"
         for b in doc_blocks(page.read_text())
@@ -215,6 +216,7 @@ def test_output_check_accepts_what_agrees(documented, printed):
         ("fallbacks: 0", "fallbacks: 1\n", "documented 0, printed 1"),  # integers exactly
         ("True True", "True False\n", "differs"),
         ("0.5", "", "differs"),
+        ("[21. 3.]", "[21.5 3.]\n", "documented 21., printed 21.5"),
     ],
 )
 def test_output_check_refuses_what_does_not(documented, printed, match):
