@@ -160,7 +160,11 @@ def test_docs_code_runs(page, tmp_path, monkeypatch, capsys):
         if block.lang == "python":
             exec(compile(block.code, f"{page.name}[line {block.line}]", "exec"), namespace)  # noqa: S102
         else:
-            main(shlex.split(block.code)[1:])
+            try:
+                status = main(shlex.split(block.code)[1:])
+            except SystemExit as done:  # --help, --version
+                status = done.code or 0
+            assert status == 0, f"{page.name}, line {block.line}: `{block.code}` exited with {status}"
         printed = capsys.readouterr().out
         if block.expected is not None:
             wrong += [
