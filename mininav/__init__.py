@@ -16,6 +16,7 @@ from .errors import (
     ExtraNotInstalledError,
     FallbackWarning,
     InfeasibleError,
+    InputChatterWarning,
     InvalidArgumentError,
     MapFileError,
     MininavError,
@@ -61,10 +62,29 @@ from .nominals import PathNominal
 from .safety import QuadraticLevel, RadialLevel, SafeLevel, SampledLevel, make_safe_level
 from .sim import BatchTrajectory, Trajectory, simulate, simulate_batch
 from .solvers import available_solvers
-from .tools.sweep import sweep  # the function; its module is mininav.tools.sweep
-from .tools.tune import TuneResult, tune
 
 _install_aliases()
+
+#: The tools reachable from the package root, loaded on first use (``import mininav`` loads none of
+#: mininav.tools): the name -> the module that defines it.
+_LAZY = {"sweep": "mininav.tools.sweep", "tune": "mininav.tools.tune", "TuneResult": "mininav.tools.tune"}
+
+
+def __getattr__(name: str):
+    """``mn.sweep``, ``mn.tune`` and ``mn.TuneResult``: imported from mininav.tools when first asked for."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'mininav' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __version__ = "0.2.0"
 
@@ -82,6 +102,7 @@ __all__ = [
     "Governor",
     "Inflated",
     "InfeasibleError",
+    "InputChatterWarning",
     "InvalidArgumentError",
     "MapFileError",
     "LinearSystem",

@@ -4,7 +4,7 @@
 ``mn.systems``, ``mn.certificates`` stay attributes (``mn.simulate`` and
 ``mn.sweep`` are the functions, as before).  The
 modules that ``import mininav`` loads anyway are registered at once; the
-tooling (``mininav.bench``, ``mininav.cli``) is resolved on first import, so
+tooling (``mininav.sweep``, ``mininav.bench``, ``mininav.cli``) is resolved on first import, so
 that ``import mininav`` does not load it.
 """
 
@@ -14,6 +14,7 @@ import importlib
 import importlib.abc
 import importlib.util
 import sys
+import types
 
 __all__ = ["install"]
 
@@ -23,9 +24,9 @@ EAGER = {
     "mininav.simulate": "mininav.sim.continuous",
     "mininav.sampled": "mininav.sim.sampled",
     "mininav.batch": "mininav.filter.batch",
-    "mininav.sweep": "mininav.tools.sweep",
 }
 LAZY = {
+    "mininav.sweep": "mininav.tools.sweep",
     "mininav.bench": "mininav.tools.bench",
     "mininav.cli": "mininav.tools.cli",
 }
@@ -52,9 +53,26 @@ class _AliasFinder(importlib.abc.MetaPathFinder):
         return importlib.util.spec_from_loader(fullname, _AliasLoader(new))
 
 
+#: Names of the package root that are functions and also old module paths: importing the module
+#: (``import mininav.sweep``) must not rebind the function (the import system sets the parent's
+#: attribute to a submodule it loads).
+FUNCTIONS = frozenset({"simulate", "sweep"})
+
+
+class _Package(types.ModuleType):
+    """The class of the ``mininav`` module: ``mn.sweep`` stays the function after ``import mininav.sweep``."""
+
+    def __setattr__(self, name, value) -> None:
+        if name in FUNCTIONS and isinstance(value, types.ModuleType):
+            return  # the old module path resolves through sys.modules; the name stays the function
+        super().__setattr__(name, value)
+
+
 def install() -> None:
     """Register the old paths (idempotent)."""
     package = sys.modules["mininav"]
+    if type(package) is types.ModuleType:
+        package.__class__ = _Package
     for old, new in EAGER.items():
         module = sys.modules.setdefault(old, importlib.import_module(new))
         short = old.rpartition(".")[2]

@@ -237,7 +237,7 @@ def step_batch(ctrl, t, X, Tau, Nu=None):
     path = design.path
     fin = finish_batch(
         design, ctrl.governor, ctrl.level, X, Tau, U, info.V, info.d, info.z_e, Uze, checked,
-        info.tau_dot, lambda T: reference_batch(path, T), box,
+        lambda T: reference_batch(path, T), box,
     )  # fmt: skip
     if filt is None:
         return fin.U, fin.tau_dot, replace(info, tau_dot=fin.tau_dot)
@@ -281,8 +281,12 @@ def _continuous(ctrl, t, X, Tau, Nu):
         Nu = np.array(Uze, dtype=float)
     else:
         Nu, codes, details, vec = _nominal_rows(ctrl, t, X, Uze)
-    U, fi = filter_batch_prepared(filt, X, Nu, V, G, Uze, relaxation_batch(ctrl, V, D))
+    box = ctrl._nu_box  # a controller designed for a period saturates the nominal to its box (control())
+    Nf = Nu if box is None else np.clip(Nu, *box)
+    U, fi = filter_batch_prepared(filt, X, Nf, V, G, Uze, relaxation_batch(ctrl, V, D))
     status, active, fallback = fi.status.astype("<U9"), fi.active.copy(), fi.fallback.copy()
+    if box is not None:
+        status[np.any(Nf != Nu, axis=1) & (status == "unchanged")] = "modified"
     code, reason = fi.code.copy(), fi.reason.copy()
     st, slack, res = np.array(fi.solve_time, float), np.array(fi.slack, float), np.array(fi.residual, float)
     bad = None if codes is None else np.not_equal(codes, None)  # (one C loop, not a Python one)

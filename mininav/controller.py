@@ -171,7 +171,10 @@ class PathFollowingController:
     dt : float, optional
         The sampling period [s] the controller is designed for, under a
         zero-order hold: safe *between* samples (Concepts, "Sampled data";
-        :meth:`for_period`).  None (default): continuous time.
+        :meth:`for_period`).  With ``bounds`` and a QP, the nominal is
+        saturated to the box before the filter (the constraints are the
+        same; ``StepInfo.nominal`` keeps the nominal as given).  None
+        (default): continuous time.
     check_certificate : bool
         True (default): a user's certificate (``certified = False``, the
         default of a subclass) is checked at construction
@@ -341,10 +344,17 @@ class PathFollowingController:
         self._shape_u = (system.m,)
         self._evaluate = self.certificate.evaluate
         self.clearance = clearance
+        #: A controller designed for a period with bounds saturates the nominal to the box before the filter
+        #: (:meth:`for_period`; Concepts, "Sampled data", item 5); None otherwise.
+        self._nu_box: tuple[np.ndarray, np.ndarray] | None = None
+        self._nu_box_lists: tuple[list, list] = ([], [])
         if self._design is not None:
             self._design.floor = self._floor
             self._design.sigma = self.filter.sigma if self.filter is not None else 1.0
             self.control = self._control_held  # type: ignore[method-assign]
+            if self.filter is not None and self.filter.lb is not None and self.filter.ub is not None:
+                self._nu_box = (self.filter.lb, self.filter.ub)
+                self._nu_box_lists = (self.filter.lb.tolist(), self.filter.ub.tolist())
 
     def _nominal(self, t, x, u_ze):
         """``nu(t, x)``, checked.  Returns ``(nu, failure_code, failure_detail)``."""
@@ -425,8 +435,30 @@ class PathFollowingController:
                     u_fb = filt.fallback_input(u_ze)  # in the box, with bounds
                     out = FilterOutcome(u_fb, "fallback", False, True, detail, code, 0.0, 0.0, _NAN, None)
                     return ControlOutcome(u_fb, tau_dot, V, d, ze, nu, out)
-        out = filt.filter_prepared(x, nu, V, grad, u_ze, self.floor_relaxation(V, d))
+        if self._nu_box is None:
+            out = filt.filter_prepared(x, nu, V, grad, u_ze, self.floor_relaxation(V, d))
+            return _new(ControlOutcome, (out[0], tau_dot, V, d, ze, nu, out))
+        nu_box = self._saturate(nu)
+        out = filt.filter_prepared(x, nu_box, V, grad, u_ze, self.floor_relaxation(V, d))
+        if nu_box is not nu and out.status == "unchanged":  # the saturated nominal, not the nominal itself
+            out = out._replace(status="modified")
         return _new(ControlOutcome, (out[0], tau_dot, V, d, ze, nu, out))
+
+    def _saturate(self, nu: np.ndarray) -> np.ndarray:
+        """``nu`` clipped to the box of a controller designed for a period (``nu`` itself when inside).
+
+        Why (Concepts, "Sampled data", item 5): the QP's answer to a nominal far outside the box is its
+        part along the CLF row, which moves by up to ``|nu|`` times the row's turn from one sample to the
+        next; held over a period, that swung the input back and forth at every sample.
+        Inside the box this changes nothing (the QP's answer is the clipped nominal whenever the row is
+        inactive), and the constraints, hence the guarantee, are the same.
+        """
+        lo, hi = self._nu_box_lists
+        for v, a, b in zip(nu.tolist(), lo, hi, strict=False):
+            if not a <= v <= b:
+                assert self._nu_box is not None
+                return np.clip(nu, *self._nu_box)
+        return nu
 
     def floor_relaxation(self, V: float, d: float) -> float:
         """How much the filter's CLF row is loosened at ``(V, d)``: ``floor_rate (phi d - V)`` inside

@@ -19,6 +19,7 @@ __all__ = [
     "MininavWarning",
     "OutsideTubeWarning",
     "ChatterWarning",
+    "InputChatterWarning",
     "FallbackWarning",
     "SimulationCheckWarning",
     "CertificateWarning",
@@ -98,6 +99,16 @@ class ChatterWarning(MininavWarning):
     """The continuous closed loop chattered, and part of it was simulated with a held input.
 
     See the ``rhs_budget`` argument of :func:`mininav.simulate`.
+    """
+
+
+class InputChatterWarning(ChatterWarning):
+    """The sampled loop's held input reversed direction at most samples of a window: it chattered.
+
+    The rule (:func:`mininav.sim.checks.input_chatter`): a component that reverses sign at more than
+    half the samples of some 20 consecutive ones, counting only values above a tenth of its largest
+    magnitude in the run.  The message names the component and the counts; :attr:`Trajectory.chatter`
+    records them.  A :class:`ChatterWarning`, so one filter covers both loops.
     """
 
 

@@ -36,11 +36,25 @@ def _bisect(lo: float, hi: float, accept) -> float:
     return lo
 
 
+def _off_the_ends(lo: float, hi: float, mid: float) -> float:
+    """The point tried when the secant ``mid`` is not inside ``(lo, hi)``: the next float past the end it
+    rounded onto (the root is within a float of it, so one more evaluation closes the bracket), else the
+    midpoint (a margin that is not finite)."""
+    if mid <= lo:
+        nxt = math.nextafter(lo, hi)
+    elif mid >= hi:
+        nxt = math.nextafter(hi, lo)
+    else:
+        return 0.5 * (lo + hi)
+    return nxt if lo < nxt < hi else 0.5 * (lo + hi)
+
+
 def _illinois(lo: float, g_lo: float, hi: float, g_hi: float, margin) -> float:
     """``[lo (margin >= 0), hi (margin < 0)]`` narrowed by regula falsi (Illinois); its passing end.
 
-    Falls back to the midpoint where the secant leaves the bracket (a margin
-    that is not finite, or a kink).  ``sampled_batch`` runs the same steps over
+    Where the secant rounds onto an end (the root within a float of it) the next
+    float past that end is tried, and where it is not a number (a margin that is
+    not finite) the midpoint.  ``sampled_batch`` runs the same steps over
     N rows.
     """
     side = 0
@@ -49,7 +63,7 @@ def _illinois(lo: float, g_lo: float, hi: float, g_hi: float, margin) -> float:
             break
         mid = lo + g_lo * (hi - lo) / (g_lo - g_hi)
         if not (lo < mid < hi):
-            mid = 0.5 * (lo + hi)
+            mid = _off_the_ends(lo, hi, mid)
         g = margin(mid)
         if g >= 0.0:
             lo, g_lo = mid, g
@@ -106,40 +120,71 @@ class Governor:
     ) -> float:
         """``tau_{k+1}`` of the discrete-time governor of a controller designed for the period ``h``.
 
-        The largest ``tau`` in ``[tau_k, tau_k + h c (d - V)]`` (clipped to
-        ``2T``) that passes the controller's test ``V_{s(tau)}(x_{k+1}) <=
-        d_h(s(tau))`` at the *predicted* next sample: ``accept(tau)`` (a
-        bool), or ``margin(tau) >= 0`` with ``margin = d_h - V`` (a float).
-        The top of the interval is tried first; when it fails, the step is
-        halved until a candidate passes (``tries`` times at most), and the
-        bracket between the first passed and the last failed candidates is
-        then narrowed to a relative width of ``REFINE_TOL`` (at most ``REFINE``
-        evaluations): by regula falsi (Illinois) on ``margin``, or by
-        bisection with ``accept``, keeping the largest candidate that passes.
-        Without that refinement ``tau_{k+1}`` jumps by powers of two as ``x_k``
-        moves across a test's threshold, and two runs that differ by rounding
-        (a batch and a single run) part by the step's size.  ``tau_k`` itself
-        when no candidate passes (it passes whenever V does not increase over
-        the hold).  Only tested candidates are returned, so the guarantee is
-        that of the test.
+        With ``margin`` (the controller's test, ``margin(tau) = d_h(s(tau)) - V_{s(tau)}(x_{k+1})``
+        at the *predicted* next sample): eq. (19) taken at the end of the step (backward Euler),
+
+        ``tau_{k+1} - tau_k <= h c margin(tau_{k+1})``, i.e. ``margin(tau) - (tau - tau_k) / (c h) >= 0``,
+
+        for the largest ``tau`` the search finds in ``[tau_k, tau_k + h (2T - tau_k)]`` (the rate cap
+        of eq. (19), clipped to ``2T``), while the state is in the tube (``V <= d`` at the sample;
+        outside it the reference waits, as eq. (19)'s rate is 0).  The top is tried first; when it
+        fails, the step is halved until a candidate passes (``tries`` times at most; then ``tau_k``
+        is the passing end), and the bracket between it and the last failed candidate is narrowed
+        by regula falsi (Illinois) to a relative width of ``REFINE_TOL`` (at most ``REFINE``
+        evaluations), keeping its passing end.  Every
+        returned ``tau`` passes ``margin >= (tau - tau_k) / (c h) >= 0``, so the guarantee is that
+        of the test ``V <= d_h`` at the next sample; ``tau_k`` when ``tau_k`` itself fails it.
+
+        Why not eq. (19) at the sample (forward Euler, the top ``tau_k + h c (d - V)``): the test at
+        the next sample then lands ``tau_{k+1}`` on the tube's edge, ``V = d_h``, where the next
+        forward rate is 0, so the reference moved every other sample and the input reversed
+        direction at each (on the paper's double integrator at ``dt = 0.1`` inside ``|u_i| <= 3``:
+        a reversal at nearly every sample, ``tests/test_chatter.py``).  The backward step leaves
+        the margin ``(tau_{k+1} - tau_k) / (c h)`` that keeps the reference moving.
+
+        With ``accept`` (a bool test, kept for users' own tests): the forward-Euler step, the largest
+        ``tau`` in ``[tau_k, tau_k + h c (d - V)]`` that passes, by halving the step (``tries``
+        times at most) and bisecting between the first passed and the last failed candidate.
+        Only tested candidates are returned.
         """
         if (accept is None) == (margin is None):
             raise InvalidArgumentError("Governor.step needs exactly one of accept= and margin=")
+        if accept is not None:
+            return self._step_forward(tau, V, d, h, accept, tries)
+        if not V <= d:  # outside the tube (or NaN): the reference waits
+            return tau
+        cap = self._2T - tau
+        top = self.advance(tau, cap if cap > 0.0 else 0.0, h)
+        if not top > tau:
+            return tau
+        lead = 1.0 / (self.c * h)
+
+        def test(tc: float) -> float:
+            return margin(tc) - (tc - tau) * lead
+
+        cand, hi, g_hi = top, math.nan, math.nan
+        for _ in range(tries):  # halve the step until a candidate passes
+            g = test(cand)
+            if g >= 0.0:
+                return cand if cand == top else _illinois(cand, g, hi, g_hi, test)
+            hi, g_hi = cand, g
+            cand = tau + 0.5 * (cand - tau)
+            if not cand > tau:
+                break
+        g_lo = margin(tau)  # none passed: the bracket [tau_k, the smallest failed candidate]
+        return _illinois(tau, g_lo, hi, g_hi, test) if g_lo >= 0.0 else tau
+
+    def _step_forward(self, tau: float, V: float, d: float, h: float, accept, tries: int) -> float:
+        """The forward-Euler step with a bool test (see :meth:`step`)."""
         top = self.advance(tau, self.rate(V, d, tau), h)
         cand = top
-        g_hi = math.nan
         for _ in range(tries):
             if cand <= tau:
                 break
-            g = margin(cand) if margin is not None else (1.0 if accept(cand) else -1.0)
-            if g >= 0.0:
+            if accept(cand):
                 if cand == top:
                     return cand
-                hi = tau + 2.0 * (cand - tau)
-                if margin is None:
-                    return _bisect(cand, hi, accept)
-                return _illinois(cand, g, hi, g_hi, margin)
-            g_hi = g
+                return _bisect(cand, tau + 2.0 * (cand - tau), accept)
             cand = tau + 0.5 * (cand - tau)
         return tau
 

@@ -158,7 +158,7 @@ def hold_check_batch(design, X, U, Ze, V, D, Uze, rows):
 
 
 def finish_batch(
-    design, governor, level, X, Tau, U, V, D, Ze, Uze, checked, rate, reference, fallback_box=None
+    design, governor, level, X, Tau, U, V, D, Ze, Uze, checked, reference, fallback_box=None
 ) -> FinishBatch:
     """:meth:`SampledDesign.finish` over N rows (a design for which :func:`vectorizes` holds).
 
@@ -169,8 +169,6 @@ def finish_batch(
         certificate's explicit law (unclipped).
     checked : ndarray (N,) of bool
         The rows whose input is the filter's answer (no fallback): the hold check runs on them.
-    rate : ndarray (N,)
-        The continuous governor's rate per row (eq. 19), the top of the discrete governor's step.
     reference : callable
         ``reference(Tau) -> (N, p)``, the path's points ``s(tau)`` per row.
     fallback_box : (lb, ub), optional
@@ -185,37 +183,42 @@ def finish_batch(
     todo = ~ok
     if todo.any():
         Xn[todo] = _next(hold, X[todo], U_out[todo])
-    # The discrete governor (Governor.step): the largest tau in [tau_k, tau_k + h c (d - V)] that passes
-    # V_{s(tau)}(x_{k+1}) <= d_h(s(tau)) at the predicted next sample, by halving the step 12 times,
-    # then narrowing the bracket between the first passed candidate and the last failed one.
-    tau_next = Tau.copy()
-    top = np.clip(Tau + rate * h, 0.0, governor._2T)
-    cand = top
-    g_lo = np.full(N, np.nan)
-    g_hi = np.full(N, np.nan)
-    pending = np.all(np.isfinite(Xn), axis=1)
+    # The discrete governor (Governor.step): eq. (19) at the end of the step (backward Euler), the largest
+    # tau in [tau_k, tau_k + h (2T - tau_k)] with margin(tau) - (tau - tau_k) / (c h) >= 0 at the predicted
+    # next sample, for the rows in the tube (V <= d): halving from the top, then the bracket narrowed.
+    lead = 1.0 / (governor.c * h)
+    top = np.clip(Tau + h * np.maximum(governor._2T - Tau, 0.0), 0.0, governor._2T)
+    live = (V <= D) & (top > Tau) & np.all(np.isfinite(Xn), axis=1)
 
     def margin(rows, tc):
         Zc = reference(tc)
         d_next = np.asarray(level.batch(Xn[rows], Zc), dtype=float)
-        return d_next - design.certificate.evaluate_batch(Xn[rows], Zc)[0]
+        return d_next - design.certificate.evaluate_batch(Xn[rows], Zc)[0] - (tc - Tau[rows]) * lead
 
-    for _ in range(12):
-        pending &= cand > Tau
+    lo = Tau.copy()
+    hi = np.full(N, np.nan)
+    g_lo = np.full(N, np.nan)
+    g_hi = np.full(N, np.nan)
+    cand = top.copy()
+    pending = live.copy()
+    for _ in range(12):  # halve the step until a candidate passes (Governor.step's tries)
         p = np.flatnonzero(pending)
         if not len(p):
             break
         g = margin(p, cand[p])
         acc = g >= 0.0
-        tau_next[p[acc]] = cand[p[acc]]
-        g_lo[p[acc]] = g[acc]
-        g_hi[p[~acc]] = g[~acc]
+        lo[p[acc]], g_lo[p[acc]] = cand[p[acc]], g[acc]
+        hi[p[~acc]], g_hi[p[~acc]] = cand[p[~acc]], g[~acc]
         pending[p[acc]] = False
+        won = p[acc]
+        live[won[cand[won] == top[won]]] = False  # the top passed: no bracket to narrow
         cand = np.where(pending, Tau + 0.5 * (cand - Tau), cand)
-    # narrow the bracket [first passed, last failed] by regula falsi (Illinois), as Governor.step does
-    lo = tau_next.copy()
-    hi = np.where(tau_next < top, Tau + 2.0 * (tau_next - Tau), tau_next)
-    live = (tau_next > Tau) & (tau_next < top)
+        pending &= cand > Tau
+    # none passed: the bracket [tau_k, the smallest failed candidate], if tau_k passes
+    p = np.flatnonzero(live & np.isnan(g_lo))
+    if len(p):
+        g_lo[p] = margin(p, Tau[p])
+        live[p[~(g_lo[p] >= 0.0)]] = False
     side = np.zeros(N, dtype=int)
     for _ in range(REFINE):
         half = 0.5 * (lo + hi)
@@ -227,7 +230,10 @@ def finish_batch(
         l, u, gl, gu = lo[p], hi[p], g_lo[p], g_hi[p]
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
             mid = l + gl * (u - l) / (gl - gu)
-        mid = np.where((l < mid) & (mid < u), mid, 0.5 * (l + u))
+        # where the secant rounds onto an end, the next float past it (Governor.step's _off_the_ends)
+        nxt = np.where(mid <= l, np.nextafter(l, u), np.where(mid >= u, np.nextafter(u, l), np.nan))
+        off = np.where((l < nxt) & (nxt < u), nxt, 0.5 * (l + u))
+        mid = np.where((l < mid) & (mid < u), mid, off)
         g = margin(p, mid)
         acc = g >= 0.0
         sp = side[p]

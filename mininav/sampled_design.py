@@ -9,14 +9,18 @@ What changes when the controller is designed for a zero-order hold of period ``h
    (:class:`~mininav.safety.SampledDataLevel`): the held interval's ellipse
    for linear plants, a Lipschitz margin on the output's travel for the
    unicycles.
-3. **The governor steps in discrete time**: ``tau_{k+1}`` is the largest
-   value in ``[tau_k, tau_k + h c (d - V)]`` with
-   ``V_{s(tau_{k+1})}(x_{k+1}) <= d_h(s(tau_{k+1}))`` at the predicted next
-   state (:meth:`~mininav.Governor.step`).
+3. **The governor steps in discrete time**, with eq. (19) at the end of the
+   step (backward Euler): ``tau_{k+1} - tau_k <= h c (d_h - V)`` at the
+   predicted next state and the new reference, so that
+   ``V_{s(tau_{k+1})}(x_{k+1}) <= d_h(s(tau_{k+1}))`` with a margin to spare
+   (:meth:`~mininav.Governor.step`).
 4. **The filter's answer is checked over the held interval**
    (:meth:`SampledDesign.hold_check`): the clearance along the whole interval
    and the decrease of ``V`` at the next sample (``z_e`` fixed).  A failure
    falls back to the explicit law, with the reason code ``"hold_check_failed"``.
+5. **With bounds, the nominal is saturated to the box** before the filter
+   (:class:`~mininav.PathFollowingController`), so that the QP's answer does
+   not swing with the CLF row from sample to sample.
 
 The Concepts page ("Sampled data") states the guarantee and its assumptions.
 """

@@ -148,3 +148,43 @@ def test_import_mininav_does_not_load_the_tooling():
     res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr
     assert res.stdout.split() == ["False", "False"]
+
+
+def test_import_mininav_changes_no_global_state_and_loads_no_tool():
+    """``import mininav`` leaves sys.stdout alone and loads none of mininav.tools (DESIGN.md); the
+    tools' names at the root load on first use, and the stdout guard arrives with the first solve."""
+    probe = (
+        "import sys\n"
+        "before, meta = sys.stdout, list(sys.meta_path)\n"
+        "import mininav as mn\n"
+        "assert sys.stdout is before, sys.stdout\n"
+        "tools = sorted(m for m in sys.modules if m.startswith('mininav.tools'))\n"
+        "assert not tools, tools\n"
+        "assert mn.tune.__module__ == 'mininav.tools.tune' and mn.TuneResult.__name__ == 'TuneResult'\n"
+        "import mininav.sweep\n"
+        "assert callable(mn.sweep) and mn.sweep.__module__ == 'mininav.tools.sweep'\n"
+        "import numpy as np\n"
+        "f = mn.MinimallyInvasiveFilter(mn.DoubleIntegrator(), solver='osqp')\n"
+        "f.solve(np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(2), np.array([5.0, 0.0]))\n"
+        "from mininav.solvers.quiet import StdoutGuard\n"
+        "assert isinstance(sys.stdout, StdoutGuard) and sys.stdout.stream is before\n"
+        "print('ok')\n"
+    )
+    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "ok"
+
+
+@pytest.mark.parametrize(
+    "module",
+    sorted(
+        ".".join(p.relative_to(ROOT.parent).with_suffix("").parts).removesuffix(".__init__")
+        for p in (ROOT / "tools").rglob("*.py")
+    ),
+)
+def test_every_tool_module_imports_on_its_own(module):
+    """Each module under mininav/tools imports in a fresh interpreter (none relies on another load)."""
+    res = subprocess.run(
+        [sys.executable, "-c", f"import {module}"], capture_output=True, text=True, timeout=60
+    )
+    assert res.returncode == 0, res.stderr

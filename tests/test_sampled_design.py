@@ -262,7 +262,8 @@ def test_the_discrete_governor_takes_the_largest_step_that_passes():
 
     tau = gov.step(1.0, 0.1, 0.2, 0.1, accept=once)
     assert tau == next(s for s in seen if s <= 1.03) == pytest.approx(1.025) and len(seen) > 3
-    # with the margin d - V, regula falsi: a smooth margin's root in a few evaluations, from below
+    # with the margin d - V: eq. (19) at the end of the step (backward Euler), the root of
+    # margin(t) - (t - tau_k) / (c h) by regula falsi in a few evaluations, from below
     calls = []
 
     def margin(t):
@@ -270,7 +271,13 @@ def test_the_discrete_governor_takes_the_largest_step_that_passes():
         return (1.03 - t) * (1.0 + 5.0 * (t - 1.0))
 
     tau = gov.step(1.0, 0.1, 0.2, 0.1, margin=margin)
-    assert margin(tau) >= 0.0 and tau == pytest.approx(1.03, abs=1e-14) and len(calls) < 20
+    lead = (tau - 1.0) / (10.0 * 0.1)
+    assert 1.0 < tau < 1.03 and margin(tau) >= lead and margin(tau) - lead == pytest.approx(0.0, abs=1e-13)
+    assert len(calls) < 20
+    # a margin that never passes keeps tau; one that always passes takes the rate cap h (2T - tau)
+    assert gov.step(1.0, 0.1, 0.2, 0.1, margin=lambda t: -1.0) == 1.0
+    assert gov.step(1.0, 0.1, 0.2, 0.1, margin=lambda t: math.inf) == pytest.approx(1.0 + 0.1 * 9.0)
+    assert gov.step(1.0, 0.3, 0.2, 0.1, margin=lambda t: math.inf) == 1.0  # V > d: it waits
     with pytest.raises(mn.MininavError, match="exactly one of accept= and margin="):
         gov.step(1.0, 0.1, 0.2, 0.1)
     assert gov.step(1.0, 0.1, 0.2, 0.1, accept=lambda t: False) == 1.0

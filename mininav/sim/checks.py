@@ -25,9 +25,18 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import FallbackWarning, SimulationCheckWarning
+from ..errors import FallbackWarning, InputChatterWarning, SimulationCheckWarning
 
-__all__ = ["BrokenPromise", "check_promises", "warn_broken", "warn_fallbacks", "TUBE_RTOL"]
+__all__ = [
+    "BrokenPromise",
+    "Chatter",
+    "check_promises",
+    "input_chatter",
+    "warn_broken",
+    "warn_chatter",
+    "warn_fallbacks",
+    "TUBE_RTOL",
+]
 
 #: ``V <= d (1 + TUBE_RTOL)`` counts as in the tube: the integrator's own error at the tube's edge.
 TUBE_RTOL = 1e-4
@@ -168,5 +177,94 @@ def warn_fallbacks(reasons: Counter, stacklevel: int | None = None, mode: str = 
         f"{total} control step(s) fell back to the explicit law; top reasons: {top}. "
         f"Trajectory.fallback_reasons counts them all; StepInfo.reason has each step's detail.{hint}",
         FallbackWarning,
+        stacklevel or user_stacklevel(),
+    )
+
+
+#: The chatter rule of the sampled loop (:func:`input_chatter`): windows of this many consecutive
+#: intervals between sampling instants ...
+CHATTER_WINDOW = 20
+#: ... in which an input component reverses direction at more than this fraction of them ...
+CHATTER_FRACTION = 0.5
+#: ... counting only reversals between values above this fraction of the component's largest ``|u|``.
+CHATTER_FLOOR = 0.1
+
+
+class Chatter(NamedTuple):
+    """An input component that chattered in a sampled run (:func:`input_chatter`).
+
+    Attributes
+    ----------
+    component : int
+        Which input (the index into ``u``).
+    time : float
+        The first sampling instant of the window with the most reversals [s].
+    reversals : int
+        Reversals in that window.
+    window : int
+        Intervals in the window (:data:`CHATTER_WINDOW`).
+    total : int
+        Reversals of that component over the run.
+    samples : int
+        Sampling instants in the run.
+    """
+
+    component: int
+    time: float
+    reversals: int
+    window: int
+    total: int
+    samples: int
+
+
+def input_chatter(
+    t, U, window: int = CHATTER_WINDOW, fraction: float = CHATTER_FRACTION, floor: float = CHATTER_FLOOR
+) -> list[Chatter]:
+    """The input components that chattered, from the held inputs ``U`` (K, m) at the sampling instants ``t``.
+
+    Component ``j`` *reverses* between instants ``k - 1`` and ``k`` when ``u_{k-1,j}`` and ``u_{k,j}``
+    have opposite signs and both exceed ``floor * max_k |u_{k,j}|`` in magnitude: the rule is
+    relative to each component's own scale, and a negligible input (rounding near the goal, a
+    component that stays near 0) does not count.  It *chattered* when it reverses at more than
+    ``fraction * window`` of some ``window`` consecutive intervals: with the defaults, more than 10
+    reversals in 20 intervals, a sustained oscillation with a period under 4 samples, at the loop's
+    own rate.  A maneuver (braking, a turn, an oscillation slower than that) is not flagged.
+
+    Returns one :class:`Chatter` per component that chattered (empty for a sound run, and for runs
+    shorter than ``window + 1`` instants).
+    """
+    U = np.asarray(U, dtype=float)
+    t = np.asarray(t, dtype=float)
+    if U.ndim != 2 or len(U) < window + 1:
+        return []
+    found = []
+    for j in range(U.shape[1]):
+        u = U[:, j]
+        big = np.abs(u) > floor * float(np.max(np.abs(u)))
+        rev = (np.sign(u[1:]) * np.sign(u[:-1]) < 0.0) & big[1:] & big[:-1]
+        counts = np.convolve(rev.astype(int), np.ones(window, dtype=int), mode="valid")
+        k = int(np.argmax(counts))
+        if counts[k] > fraction * window:
+            found.append(Chatter(j, float(t[k]), int(counts[k]), window, int(rev.sum()), len(u)))
+    return found
+
+
+def warn_chatter(chatter: list[Chatter], stacklevel: int | None = None) -> None:
+    """One :class:`~mininav.InputChatterWarning` naming each component that chattered and its counts."""
+    if not chatter:
+        return
+    what = "; ".join(
+        f"u[{c.component}] reversed direction {c.reversals} times in {c.window} samples from "
+        f"t = {c.time:.6g} s ({c.total} times in the run's {c.samples} samples)"
+        for c in chatter
+    )
+    warnings.warn(
+        f"the held input chattered: {what}. Trajectory.chatter records it; StepInfo.status, .fallback and "
+        ".code per sample show which stage switched. Seen causes: a nominal whose gains are too high for "
+        "the period (lower them or shorten dt); a nominal far larger than the explicit law, whose part "
+        "along the CLF row swings as the row turns (saturate it, e.g. PathNominal(..., bounds=...), or "
+        "give the controller bounds=); a certificate too stiff for the period (the paper's "
+        "double-integrator pair, |K| ~ 32, at dt >= 0.05 s: the system's default pair is gentler)",
+        InputChatterWarning,
         stacklevel or user_stacklevel(),
     )

@@ -76,7 +76,7 @@ from scipy.integrate import solve_ivp
 from .._validation import as_vector, positive
 from ..model.discrete import zoh
 from ..model.systems import LinearSystem
-from .checks import check_promises, warn_broken, warn_fallbacks
+from .checks import check_promises, input_chatter, warn_broken, warn_chatter, warn_fallbacks
 from .loop import ClosedLoop, designed_for
 from .trajectory import Trajectory
 
@@ -271,6 +271,7 @@ def simulate_sampled(
     # V <= d is promised at the sampling instants t_k = k dt (the first row of each hold).
     instants = np.flatnonzero(np.isclose(t / dt, np.round(t / dt), rtol=0.0, atol=1e-9))
     broken = check_promises(t, V, D, tau_arr, clearance, tube_rows=instants)
+    chatter = input_chatter(t[instants], U[instants])  # the held inputs, one per sampling instant
     if broken:
         success = False
         message = f"{message}; broken: {', '.join(b.promise for b in broken)}"
@@ -296,7 +297,9 @@ def simulate_sampled(
         path_length=controller.path.length,
         mode="sampled",
         broken=tuple(broken),
+        chatter=tuple(chatter),
     )
     warn_broken(broken, "sampled")
     warn_fallbacks(reasons)
+    warn_chatter(chatter)
     return traj

@@ -53,6 +53,11 @@ class Trajectory:
         ``T``.
     mode : str
         ``"continuous"``, or ``"sampled"`` for ``simulate(..., dt=...)``.
+    chatter : tuple of Chatter
+        The input components that chattered in a sampled run
+        (:func:`mininav.sim.checks.input_chatter`: reversals of direction at more
+        than half the samples of some 20 consecutive ones), with their counts;
+        empty for a sound run, and for a continuous one (see ``held_windows``).
     between_clearance : float
         The smallest clearance on the finer check grid between the samples
         (``check_dt`` of :func:`simulate`; ``inf`` where none was checked).
@@ -88,6 +93,7 @@ class Trajectory:
     path_length: float = float("nan")
     mode: str = "continuous"
     held_windows: tuple = ()
+    chatter: tuple = ()
     between_clearance: float = float("inf")
     broken: tuple = ()
 

@@ -9,7 +9,7 @@ import osqp
 import scipy.sparse as sp
 
 from .base import Backend, BackendResult, option_error
-from .quiet import call_muted, install
+from .quiet import call_muted
 
 __all__ = ["OSQPBackend", "DEFAULT_OSQP_SETTINGS"]
 
@@ -44,9 +44,9 @@ _OK = 1  # OSQP_SOLVED
 # solve(raise_error=False) is explicit: osqp 1.1 warns (PendingDeprecationWarning) on every call
 # without it, which also costs ~1 us.
 
-# osqp 1.1 prints "Polishing not needed" to sys.stdout even with verbose=False: every solve runs
-# through call_muted(), which drops this thread's writes through the one guard installed here (quiet.py).
-install()
+# osqp 1.1 prints "Polishing not needed" to sys.stdout even with verbose=False (osqp/osqp#785): every
+# solve runs through call_muted(), which drops this thread's writes through the one guard it installs
+# on the first solve (quiet.py); importing this module changes nothing.
 
 #: OSQP_INFTY: OSQP's public update() clips l and u to it; the lean calls do the same.
 _INFTY = float(osqp.constant("OSQP_INFTY"))

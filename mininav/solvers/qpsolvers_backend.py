@@ -14,7 +14,7 @@ import qpsolvers
 import scipy.sparse as sp
 
 from .base import Backend, BackendResult, option_error
-from .quiet import install, muted
+from .quiet import muted
 
 __all__ = ["QpSolversBackend", "qpsolvers_names", "QPSOLVERS_OPTIONS"]
 
@@ -52,7 +52,8 @@ _TIME_LIMIT_KEY = {
 }
 
 
-install()  # osqp (through qpsolvers) prints "Polishing not needed" to sys.stdout: see quiet.py
+# osqp (through qpsolvers) prints "Polishing not needed" to sys.stdout (osqp/osqp#785): each solve
+# runs muted(), which installs the one guard on first use (quiet.py), not at import.
 
 
 def qpsolvers_names() -> list[str]:

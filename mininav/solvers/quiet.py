@@ -1,12 +1,13 @@
 """One thread-safe guard on ``sys.stdout``, for the solvers that print from inside a solve.
 
 osqp 1.1 prints "Polishing not needed" to ``sys.stdout`` even with
-``verbose=False``.  Swapping ``sys.stdout`` for a sink around each solve is not
+``verbose=False`` (upstream: osqp/osqp#785, an unguarded ``c_print`` in
+``polish.c``).  Swapping ``sys.stdout`` for a sink around each solve is not
 thread-safe: two threads that save and restore it interleave, and the process
 is left writing into the sink.  So instead a :class:`StdoutGuard` is installed
-*once*, when a backend that needs it is imported (``import mininav`` imports
-them): a proxy in ``sys.stdout`` that forwards every write to the real stream,
-unless the writing thread is inside :func:`muted` or :func:`call_muted` (a set
+*once*, on the first muted solve (``import mininav`` changes nothing): a proxy
+in ``sys.stdout`` that forwards every write to the real stream, unless the
+writing thread is inside :func:`muted` or :func:`call_muted` (a set
 of thread ids).  No solve rebinds ``sys.stdout``; other threads' output is never
 swallowed.
 
