@@ -7,6 +7,7 @@ is accepted, and never modifies the caller's data.
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any
 
 import numpy as np
@@ -87,6 +88,25 @@ def positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
         bound = ">= 0" if allow_zero else "> 0"
         raise InvalidArgumentError(f"{name} must be a finite number {bound}, got {value!r}")
     return v
+
+
+def real(name: str, value: Any, unit: str = "") -> float:
+    """``value`` as a float, refusing what only converts to one: a string, bytes or a bool.
+
+    ``float("10")`` is 10.0 and ``float(True)`` is 1.0, so the plain conversion of
+    :func:`positive` lets ``t_final="10"`` through; a public numeric argument
+    goes through this check first.  Accepted: Python and numpy real numbers,
+    and 0-d numeric arrays.  ``unit`` (e.g. ``"s"``) is named in the message.
+    """
+    ok = isinstance(value, numbers.Real) or (
+        isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf"
+    )
+    if not ok or isinstance(value, (bool, np.bool_)):
+        what = f" [{unit}]" if unit else ""
+        raise InvalidArgumentError(
+            f"{name} must be a real number{what}, got {type(value).__name__} {value!r}"
+        )
+    return float(value)
 
 
 def in_range(name: str, value: Any, low: float, high: float, *, low_open: bool = True) -> float:

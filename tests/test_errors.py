@@ -9,6 +9,7 @@ accepted.  Every error is a :class:`mininav.MininavError` and a ``ValueError``
 from __future__ import annotations
 
 import math
+import re
 import warnings
 
 import numpy as np
@@ -97,6 +98,59 @@ BAD_INPUTS = [
         "simulate-not-a-controller",
         lambda c: mn.simulate("ctrl", X0, 1.0),
         r"controller must be a mininav.Path",
+    ),
+    # --- numbers given as strings or bools (float("10") is 10.0, float(True) is 1.0; issue 19, item 8)
+    ("t_final-str", lambda c: mn.simulate(c, X0, "10"), r"t_final must be a real number \[s\], got str '10'"),
+    (
+        "t_final-bool",
+        lambda c: mn.simulate(c, X0, True),
+        r"t_final must be a real number \[s\], got bool True",
+    ),
+    ("dt-str", lambda c: mn.simulate(c, X0, 1.0, dt="0.1"), r"dt must be a real number \[s\], got str '0.1'"),
+    (
+        "sample_dt-str",
+        lambda c: mn.simulate(c, X0, 1.0, sample_dt="0.01"),
+        r"sample_dt must be a real number \[s\], got str",
+    ),
+    (
+        "sampled-sample_dt-bool",
+        lambda c: mn.simulate(c, X0, 1.0, dt=0.1, sample_dt=True),
+        r"sample_dt must be a real number \[s\], got bool",
+    ),
+    ("tau0-str", lambda c: mn.simulate(c, X0, 1.0, tau0="0"), r"tau0 must be a real number, got str '0'"),
+    ("window-str", lambda c: mn.simulate(c, X0, 1.0, window="1"), r"window must be a real number \[s\]"),
+    ("max_step-str", lambda c: mn.simulate(c, X0, 1.0, max_step="0.1"), r"max_step must be a real number"),
+    ("rtol-bool", lambda c: mn.simulate(c, X0, 1.0, rtol=True), r"rtol must be a real number, got bool"),
+    (
+        "batch-t_final-str",
+        lambda c: mn.simulate_batch(c, np.tile(X0, (2, 1)), "10", 0.1),
+        r"t_final must be a real number \[s\], got str '10'",
+    ),
+    (
+        "batch-dt-bool",
+        lambda c: mn.simulate_batch(c, np.tile(X0, (2, 1)), 1.0, True),
+        r"dt must be a real number \[s\], got bool",
+    ),
+    (
+        "batch-sample_dt-str",
+        lambda c: mn.simulate_batch(c, np.tile(X0, (2, 1)), 1.0, 0.1, sample_dt="0.01"),
+        r"sample_dt must be a real number \[s\], got str",
+    ),
+    # --- simulate_batch's tau0: a number, or one per robot
+    (
+        "batch-tau0-length",
+        lambda c: mn.simulate_batch(c, np.tile(X0, (2, 1)), 1.0, 0.1, tau0=[0.0, 0.0, 0.0]),
+        r"tau0 must be a number or an array of length N = 2 \(one per robot, a row of X0\), got shape \(3,\)",
+    ),
+    (
+        "batch-scenes-tau0-length",
+        lambda c: mn.simulate_batch([c, c, c], np.tile(X0, (3, 1)), 1.0, 0.1, tau0=np.zeros(2)),
+        r"tau0 must be a number or an array of length N = 3",
+    ),
+    (
+        "batch-tau0-str",
+        lambda c: mn.simulate_batch(c, np.tile(X0, (2, 1)), 1.0, 0.1, tau0="0"),
+        r"tau0 must be a real number or an array of N = 2 of them, got str '0'",
     ),
     # --- bad geometry
     ("radius-zero", lambda c: mn.Circles([[0, 0]], [0.0]), r"radii must be finite and > 0, got radii\[0\]"),
@@ -474,6 +528,26 @@ def test_start_outside_the_tube_warns_in_sampled_mode_too():
     entered = traj.first_in_tube()
     assert 0.0 < entered < 1.5
     assert np.all(traj.tau[traj.t < entered] == 0.0)
+
+
+@pytest.mark.parametrize("dt", [None, 0.05])
+def test_a_start_inside_an_obstacle_is_named_at_the_start(ctrl, dt):
+    """x0 in the circle at (1, 0), radius 0.3: one warning at the start names x0 and its clearance, and
+    the run's failure names the broken promise, without blaming the integrator (issue 19, item 8)."""
+    x0 = np.array([1.0, 0.0, 0.0, 0.0])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        traj = mn.simulate(ctrl, x0, 0.3, dt=dt)
+    checks = [str(w.message) for w in caught if issubclass(w.category, mn.SimulationCheckWarning)]
+    assert checks and re.match(
+        r"x0 = \[1.0, 0.0, 0.0, 0.0\] starts inside an obstacle: its output z = h\(x0\) = \[1.0, 0.0\] has "
+        r"clearance -0.3 < 0",
+        checks[0],
+    ), checks
+    assert not any("non-solution" in m or "integrat" in m for m in checks), checks
+    assert not traj.success
+    assert traj.broken[0].promise == "clearance" and traj.broken[0].time == 0.0
+    assert traj.broken[0].detail.startswith("the start x0 is inside an obstacle at t = 0 s")
 
 
 def test_start_inside_the_tube_does_not_warn():

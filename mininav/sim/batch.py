@@ -34,7 +34,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .._progress import check_progress, progress_bar
-from .._validation import as_float_array, positive
+from .._validation import as_float_array, positive, real
 from ..errors import FallbackWarning, InvalidArgumentError, SimulationCheckWarning
 from ..model.systems import LinearSystem
 from .checks import TUBE_RTOL, user_stacklevel
@@ -204,6 +204,12 @@ def simulate_batch(
         Once, when controller steps fell back to the explicit law: how many, of how many robots,
         and the top reason codes.
     """
+    # Every number is a real number (a string such as t_final="10" is refused, naming it).
+    t_final, dt = positive("t_final", real("t_final", t_final, "s")), positive("dt", real("dt", dt, "s"))
+    sample_dt = None if sample_dt is None else positive("sample_dt", real("sample_dt", sample_dt, "s"))
+    goal_tol = positive("goal_tol", real("goal_tol", goal_tol))
+    divergence = positive("divergence", real("divergence", divergence))
+    rtol, atol = positive("rtol", real("rtol", rtol)), positive("atol", real("atol", atol))
     options = dict(
         record=record, every=every, goal_tol=goal_tol, sample_dt=sample_dt, rtol=rtol, atol=atol,
         divergence=divergence,
@@ -241,8 +247,7 @@ def _simulate(
         raise InvalidArgumentError(f"nominal must be a callable nominal(t, X) -> (N, m), got {nominal!r}")
     if nominal is not None and ctrl.filter is None:
         raise InvalidArgumentError("nominal needs a QP: the controller has solver=None (the explicit law)")
-    Tau = np.empty(N)
-    Tau[:] = tau0
+    Tau = _tau0(tau0, N)
     Tau = np.array([ctrl.governor.check(float(v), "tau0") for v in Tau]) if N else Tau
     goal_tol = positive("goal_tol", goal_tol)
     sub = 1 if sample_dt is None else max(1, int(math.ceil(dt / positive("sample_dt", sample_dt) - 1e-9)))
@@ -430,6 +435,23 @@ def _simulate(
     )
 
 
+def _tau0(tau0, N: int) -> np.ndarray:
+    """``tau0`` of :func:`simulate_batch` as an array (N,): a number for every robot, or one per robot."""
+    arr = np.asarray(tau0)
+    if arr.dtype.kind not in "iuf":
+        raise InvalidArgumentError(
+            f"tau0 must be a real number or an array of N = {N} of them, got {type(tau0).__name__} {tau0!r}"
+        )
+    if arr.ndim == 0:
+        return np.full(N, float(arr))
+    if arr.shape != (N,):
+        raise InvalidArgumentError(
+            f"tau0 must be a number or an array of length N = {N} (one per robot, a row of X0), "
+            f"got shape {arr.shape}"
+        )
+    return arr.astype(float)
+
+
 def _clearance_seen(idx, clear, t, min_clear, t_hit) -> None:
     """Fold one check of the clearance (rows ``idx`` at time ``t``) into the per-robot records."""
     min_clear[idx] = np.minimum(min_clear[idx], clear)
@@ -505,8 +527,7 @@ def _scenes(ctrls: list, X0, t_final, dt, nominal, tau0, options, draw: bool = F
                 f"controller {i} is for a system with (n, m) = {(c.system.n, c.system.m)}, controller 0 "
                 f"for {(system.n, system.m)}: one batch holds one kind of robot"
             )
-    Tau0 = np.empty(N)
-    Tau0[:] = tau0
+    Tau0 = _tau0(tau0, N)
     groups: dict[int, list[int]] = {}
     for i, c in enumerate(ctrls):
         groups.setdefault(id(c), []).append(i)

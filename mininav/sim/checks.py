@@ -35,6 +35,7 @@ __all__ = [
     "warn_broken",
     "warn_chatter",
     "warn_fallbacks",
+    "warn_start",
     "TUBE_RTOL",
 ]
 
@@ -81,12 +82,16 @@ def check_promises(
     hit = np.flatnonzero(clr < 0.0)
     if len(hit):
         k = hit[np.argmin(times[hit])]
+        where = (
+            f"{_AT_START} at t = {times[k]:.6g} s"
+            if len(clearance) and clearance[0] < 0.0 and times[k] <= t[0]
+            else f"the output is inside an obstacle at t = {times[k]:.6g} s"
+        )
         broken.append(
             BrokenPromise(
                 "clearance",
                 float(times[k]),
-                f"the output is inside an obstacle at t = {times[k]:.6g} s "
-                f"(clearance {float(np.min(clr)):.3g} at the worst point)",
+                f"{where} (clearance {float(np.min(clr)):.3g} at the worst point)",
             )
         )
     if len(tau) > 1:
@@ -124,6 +129,35 @@ def check_promises(
     return broken
 
 
+#: The start of a broken clearance promise's detail when the run started inside an obstacle.
+_AT_START = "the start x0 is inside an obstacle"
+
+
+def warn_start(controller, x0: np.ndarray, stacklevel: int | None = None) -> float:
+    """Warn (:class:`~mininav.SimulationCheckWarning`) when ``x0``'s output lies inside an obstacle.
+
+    The run cannot keep its no-collision promise from its first sample: the
+    warning says so at the start, naming ``x0`` and its clearance, instead of
+    leaving the end-of-run check to look like an integration problem.  Returns
+    the clearance (``inf`` with no obstacles).
+    """
+    obstacles = controller.obstacles
+    if not len(obstacles):
+        return float("inf")
+    z = controller.system.h_batch(np.asarray(x0, dtype=float)[None, :])
+    c = float(np.asarray(obstacles.distance(z), dtype=float)[0])
+    if c < 0.0:
+        warnings.warn(
+            f"x0 = {np.asarray(x0).tolist()} starts inside an obstacle: its output z = h(x0) = "
+            f"{z[0].tolist()} has clearance {c:.4g} < 0, so the run breaks its no-collision promise at "
+            "t = 0 (Trajectory.success will be False, Trajectory.broken names 'clearance'); move x0 out of "
+            "the obstacles",
+            SimulationCheckWarning,
+            stacklevel or user_stacklevel(),
+        )
+    return c
+
+
 _PACKAGE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -142,8 +176,11 @@ def warn_broken(broken: list[BrokenPromise], mode: str, stacklevel: int | None =
     if not broken:
         return
     lines = "; ".join(f"{b.promise}: {b.detail}" for b in broken)
+    at_start = all(b.detail.startswith(_AT_START) for b in broken)
     hint = (
-        " A continuous-time run whose right-hand side switches (fallbacks, held windows) can be a "
+        " The run started there: move x0 out of the obstacles."
+        if at_start
+        else " A continuous-time run whose right-hand side switches (fallbacks, held windows) can be a "
         "non-solution: simulate the sampled loop instead, mininav.simulate(ctrl, x0, t_final, dt=...)."
         if mode == "continuous"
         else ""

@@ -11,10 +11,10 @@ from typing import Any, Literal, get_args
 import numpy as np
 from scipy.integrate import OdeSolver, solve_ivp
 
-from .._validation import as_vector, positive
+from .._validation import as_vector, positive, real
 from ..errors import ChatterWarning, InvalidArgumentError, OutsideTubeWarning, SimulationCheckWarning
-from .checks import check_promises, warn_broken, warn_fallbacks
-from .loop import ClosedLoop, designed_for
+from .checks import check_promises, warn_broken, warn_fallbacks, warn_start
+from .loop import ClosedLoop, GoalHold, designed_for
 from .sampled import simulate_sampled
 from .trajectory import Trajectory
 
@@ -68,6 +68,7 @@ def simulate(
     rhs_budget: int = _D_RHS_BUDGET,  # type: ignore[assignment]
     hold_dt: float = _D_HOLD_DT,  # type: ignore[assignment]
     check_dt: float | None = _D_CHECK_DT,  # type: ignore[assignment]
+    stop_at_goal: float | None = None,
 ) -> Trajectory:
     """Simulate the closed loop (19) from ``x0``, ``tau(0) = tau0``, on ``[0, t_final]``.
 
@@ -113,19 +114,37 @@ def simulate(
         Step [s] of the finer grid on which the clearance is also checked
         between the output samples (the integrator's dense output; every hold
         of a held window).  None: the samples only.
+    stop_at_goal : float, optional
+        End the run early once the goal is held: ``|z - s*| < stop_at_goal``
+        and ``tau >= T`` at every output sample (continuous time) or every
+        sampling instant (``dt=``) for :data:`~mininav.sim.loop.GOAL_HOLD`
+        = 1 s.  The last row is the sample that completes the hold;
+        :attr:`Trajectory.stopped_at_goal` is True and the message says
+        ``"stopped at t = ... s: goal held ..."``; ``success`` keeps its
+        meaning (no promise broken, no integrator failure).  None (default):
+        run to ``t_final``.  A distance in the output's units (m).
+
+    Every numeric argument must be a real number: a string (``t_final="10"``)
+    or a bool is refused, naming the argument.
 
     Warns
     -----
     OutsideTubeWarning
         ``x0`` lies outside the safe tube; the governor then waits until the
         state enters it (Fig. 3 starts so).
+    SimulationCheckWarning
+        At the start: ``x0`` lies inside an obstacle (its output's clearance
+        is negative); the run goes on, and ends with ``success=False`` and
+        the ``"clearance"`` promise broken at ``t = 0``.
     FallbackWarning
         Some control steps fell back to the explicit law (the count and the
         top reason codes).
     SimulationCheckWarning
         The run broke a promise of the closed loop (a collision, also between
         samples; ``V > d`` after entering the tube; ``tau`` decreasing), or the
-        integrator failed; ``success`` is then False.
+        integrator failed (it returned a failure, or scipy raised inside a
+        window: the run ends there, the exception in :attr:`Trajectory.message`);
+        ``success`` is then False.
     """
     if not hasattr(controller, "control"):
         raise InvalidArgumentError(
@@ -149,7 +168,7 @@ def simulate(
                 "(the sampled loop holds each input over dt and integrates the plant exactly between "
                 "samples); drop them, or drop dt"
             )
-        controller = designed_for(controller, positive("dt", dt))
+        controller = designed_for(controller, positive("dt", real("dt", dt, "s")))
     method, rtol, atol, max_step = _value(method), _value(rtol), _value(atol), _value(max_step)
     window, rhs_budget, hold_dt, check_dt = (
         _value(window),
@@ -158,8 +177,10 @@ def simulate(
         _value(check_dt),
     )
     x0 = as_vector("x0", x0, controller.system.n)
-    t_final = positive("t_final", t_final)
-    tau0 = controller.governor.check(tau0, "tau0")
+    t_final = positive("t_final", real("t_final", t_final, "s"))
+    tau0 = controller.governor.check(real("tau0", tau0), "tau0")
+    sample_dt = positive("sample_dt", real("sample_dt", sample_dt, "s"))
+    goal_tol = None if stop_at_goal is None else positive("stop_at_goal", real("stop_at_goal", stop_at_goal))
     V0, d0 = controller.tube(x0, tau0)
     if V0 > d0:
         warnings.warn(
@@ -168,11 +189,11 @@ def simulate(
             OutsideTubeWarning,
             stacklevel=2,
         )
+    warn_start(controller, x0)
     if dt is not None:
         return simulate_sampled(
-            controller, x0, t_final, tau0=tau0, dt=dt, sample_dt=positive("sample_dt", sample_dt)
+            controller, x0, t_final, tau0=tau0, dt=dt, sample_dt=sample_dt, stop_at_goal=goal_tol
         )
-    sample_dt = positive("sample_dt", sample_dt)
     if not (method in _METHODS or (isinstance(method, type) and issubclass(method, OdeSolver))):
         raise InvalidArgumentError(
             f"method must be one of {', '.join(_METHODS)} or a scipy OdeSolver subclass, got {method!r}"
@@ -183,9 +204,12 @@ def simulate(
     f, g = system.f, system.g
     reasons: Counter = Counter()
     calls = [0]
-    window = positive("window", window)
-    hold_dt = positive("hold_dt", hold_dt)
-    check_dt = None if check_dt is None else positive("check_dt", check_dt)
+    window = positive("window", real("window", window, "s"))
+    hold_dt = positive("hold_dt", real("hold_dt", hold_dt, "s"))
+    check_dt = None if check_dt is None else positive("check_dt", real("check_dt", check_dt, "s"))
+    rtol, atol = _tolerance("rtol", rtol), _tolerance("atol", atol)
+    if not real("max_step", max_step, "s") > 0.0:  # scipy's default, inf, is allowed
+        raise InvalidArgumentError(f"max_step must be a number > 0 [s] (inf allowed), got {max_step!r}")
     if isinstance(rhs_budget, bool) or not isinstance(rhs_budget, (int, np.integer)) or rhs_budget < 100:
         raise InvalidArgumentError(f"rhs_budget must be an integer >= 100, got {rhs_budget!r}")
 
@@ -193,8 +217,14 @@ def simulate(
         calls[0] += 1
         if calls[0] > limit[0]:
             raise _Chatter
+        if not math.isfinite(sum(y.tolist())):  # the step control probes a state that left the floats
+            raise _NonFinite(t, y)
         x = y[:n]
-        out = control(t, x, y[n])
+        try:
+            out = control(t, x, y[n])
+        except Exception as exc:  # the controller's own error (strict=True, a user's system): not scipy's
+            raised[0] = exc
+            raise
         res = out.filter
         if res is not None and res.fallback:
             reasons[res.code] += 1
@@ -209,6 +239,9 @@ def simulate(
     if t_eval[-1] < t_final:
         t_eval = np.append(t_eval, t_final)
     limit = [math.inf]
+    raised: list[BaseException | None] = [None]
+    watch = None if goal_tol is None else GoalHold(controller, goal_tol)
+    stopped = False
     y = np.append(x0, tau0)
     T_out, Y_out, held = [], [], []
     dense: list = []  # (ta, tb, solution) per window, for the clearance between samples
@@ -241,14 +274,42 @@ def simulate(
                 )
             except _Chatter:
                 sol = None
-            limit[0] = math.inf
+            except Exception as exc:
+                if exc is raised[0]:
+                    raise
+                # scipy's own failure (LSODA's repeated convergence failures can end in its dense output's
+                # "ts must be strictly increasing"), or a probe at a state that is not finite: the run ends
+                # at ta, whose state is known (the last window's end), with the reason.
+                success = False
+                name = getattr(method, "__name__", method)
+                why = (
+                    str(exc)
+                    if isinstance(exc, _NonFinite)
+                    else f"scipy's solve_ivp ({name}) raised {type(exc).__name__}: {exc}"
+                )
+                message = f"the integrator failed in [{ta:.6g}, {tb:.6g}] s: {why}"
+                T_out.append(np.array([ta]))
+                Y_out.append(y[None, :])
+                break
+            finally:
+                limit[0] = math.inf
         if sol is None:
             Ys, y, fine = _hold_window(controller, y, ta, tb, te, hold_dt, reasons)
             held.append((float(ta), float(tb)))
-            dense.append(fine)
             skip, backoff = (backoff, backoff * 2) if skip == 0 else (skip - 1, backoff)
+            stop = None if watch is None else watch.scan(te, system.h_batch(Ys[:, :n]), Ys[:, n])
+            if stop is not None:
+                te, Ys, fine = (
+                    te[: stop + 1],
+                    Ys[: stop + 1],
+                    (ta, te[stop], fine[2][fine[2][:, 0] <= te[stop]]),
+                )
+            dense.append(fine)
             T_out.append(te)
             Y_out.append(Ys)
+            if stop is not None:
+                stopped = True
+                break
             continue
         backoff = 1
         if not sol.success:
@@ -259,10 +320,16 @@ def simulate(
                 Y_out.append(np.asarray(sol.y).T)
             break
         k = len(te)
+        stop = None if watch is None else watch.scan(sol.t[:k], system.h_batch(sol.y[:n, :k].T), sol.y[n, :k])
+        if stop is not None:
+            k = stop + 1
         T_out.append(sol.t[:k])
         Y_out.append(sol.y.T[:k])
         if sol.sol is not None:
-            dense.append((ta, tb, sol.sol))
+            dense.append((ta, tb if stop is None else sol.t[stop], sol.sol))
+        if stop is not None:
+            stopped = True
+            break
         y = sol.y[:, -1].copy()
         if not np.all(np.isfinite(y)):
             success, message = (
@@ -286,6 +353,8 @@ def simulate(
         k = int(np.argmin(finite))
         t, Y = t[:k], Y[:k]
         success = False
+    if stopped:
+        message = f"stopped at t = {t[-1]:.6g} s: {watch.describe() if watch else ''}"
     fine_t, fine_clr = _between_samples(controller, dense, check_dt)
     traj = _assemble(
         controller,
@@ -298,12 +367,13 @@ def simulate(
         start,
         held=tuple(held),
         fine=(fine_t, fine_clr),
+        stopped=stopped,
     )
     if not traj.success and not traj.broken:
         warnings.warn(
-            f"simulate did not reach t_final: {traj.message}. Inputs this large or this fast usually mean "
-            "a nominal the filter cannot bound (its one row does not limit |u|): give bounds=, or simulate "
-            "the sampled loop, mininav.simulate(ctrl, x0, t_final, dt=...).",
+            f"simulate did not reach t_final: {traj.message.rstrip('.')}. Inputs this large or this fast "
+            "usually mean a nominal the filter cannot bound (its one row does not limit |u|): give bounds=, "
+            "or simulate the sampled loop, mininav.simulate(ctrl, x0, t_final, dt=...).",
             SimulationCheckWarning,
             stacklevel=2,
         )
@@ -314,6 +384,23 @@ def simulate(
 
 class _Chatter(Exception):
     """Raised inside the right-hand side when a window exceeds its call budget."""
+
+
+class _NonFinite(Exception):
+    """Raised inside the right-hand side when the integrator asks for it at a state that is not finite."""
+
+    def __init__(self, t, y) -> None:
+        super().__init__(f"the state [x; tau] = {np.asarray(y).tolist()} at t = {t:.6g} s is not finite")
+
+
+def _tolerance(name, value):
+    """``rtol`` or ``atol`` of :func:`scipy.integrate.solve_ivp`: a number > 0, or an array of them."""
+    if np.ndim(value) == 0:
+        return positive(name, real(name, value))
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iuf" or not np.all(np.isfinite(arr)) or not np.all(arr > 0):
+        raise InvalidArgumentError(f"{name} must be a number > 0 or an array of them, got {value!r}")
+    return arr.astype(float)
 
 
 def _hold_window(controller, y, ta, tb, te, hold_dt, reasons):
@@ -393,6 +480,7 @@ def _assemble(
     mode="continuous",
     held=(),
     fine=(None, None),
+    stopped=False,
 ):
     """Evaluate the controller at every sample, check the run's promises, and pack a :class:`Trajectory`."""
     system = controller.system
@@ -446,4 +534,5 @@ def _assemble(
         held_windows=held,
         between_clearance=float(np.min(fine_clr)) if fine_clr is not None and len(fine_clr) else math.inf,
         broken=tuple(broken),
+        stopped_at_goal=bool(stopped),
     )

@@ -17,7 +17,10 @@ import numpy as np
 from ..errors import InvalidArgumentError
 from ..info import ControlOutcome
 
-__all__ = ["ClosedLoop", "designed_for"]
+__all__ = ["ClosedLoop", "GoalHold", "GOAL_HOLD", "designed_for"]
+
+#: How long [s] the goal must hold before ``simulate(..., stop_at_goal=tol)`` ends the run.
+GOAL_HOLD = 1.0
 
 
 def designed_for(controller, dt: float):
@@ -96,3 +99,54 @@ class ClosedLoop:
         if self.last is None:
             raise InvalidArgumentError("tau_within() needs a rate: call act() first")
         return self._governor.advance(self.tau, self.last.tau_dot, offsets)
+
+
+class GoalHold:
+    """The stop rule of ``simulate(..., stop_at_goal=tol)``: the goal held for :data:`GOAL_HOLD` seconds.
+
+    The goal holds at a sample when ``|z - s*| < tol`` and ``tau >= T`` (the
+    reference has arrived, eq. 19); the run may end at the first sample at which
+    it has held, sample after sample, for ``hold`` seconds.  Passing through the
+    goal's ball on the way does not stop the run: the clock restarts at every
+    sample outside it.
+
+    Parameters
+    ----------
+    controller : PathFollowingController
+    tol : float
+        The goal's radius, in the output's units (m).
+    hold : float
+        How long [s] the goal must hold (:data:`GOAL_HOLD`).
+    """
+
+    def __init__(self, controller, tol: float, hold: float = GOAL_HOLD) -> None:
+        self.endpoint = np.asarray(controller.path.endpoint, dtype=float)
+        self.length = float(controller.path.length)
+        self.tol = float(tol)
+        self.hold = float(hold)
+        self.since: float | None = None  # the first sample of the current streak
+
+    def scan(self, t, Z, tau) -> int | None:
+        """The index of the first sample ``(t, z, tau)`` that completes the hold, or None.
+
+        The samples come in time order; the streak carries over from one call to the next.
+        """
+        ok = (np.linalg.norm(np.asarray(Z) - self.endpoint, axis=1) < self.tol) & (
+            np.asarray(tau) >= self.length * (1.0 - 1e-9)
+        )
+        for i, (ti, oki) in enumerate(zip(np.asarray(t, dtype=float).tolist(), ok.tolist(), strict=True)):
+            if not oki:
+                self.since = None
+                continue
+            if self.since is None:
+                self.since = ti
+            if ti - self.since >= self.hold - 1e-9:
+                return i
+        return None
+
+    def describe(self) -> str:
+        """What held, for :attr:`Trajectory.message`."""
+        return (
+            f"goal held (|z - s*| < {self.tol:g} and tau >= T for {self.hold:g} s, "
+            f"since t = {self.since:.6g} s)"
+        )

@@ -73,11 +73,11 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .._validation import as_vector, positive
+from .._validation import as_vector, positive, real
 from ..model.discrete import zoh
 from ..model.systems import LinearSystem
 from .checks import check_promises, input_chatter, warn_broken, warn_chatter, warn_fallbacks
-from .loop import ClosedLoop, designed_for
+from .loop import ClosedLoop, GoalHold, designed_for
 from .trajectory import Trajectory
 
 __all__ = ["simulate_sampled"]
@@ -105,6 +105,7 @@ def simulate_sampled(
     atol: float = 1e-12,
     divergence: float = 1e6,
     redesign: bool = True,
+    stop_at_goal: float | None = None,
 ):
     """Simulate the loop with a zero-order hold of period ``dt`` [s] on ``[0, t_final]``.
 
@@ -137,6 +138,11 @@ def simulate_sampled(
         with ``dt=None``; another ``dt`` raises).  False: run the controller as
         given, even one designed for continuous time - the old loop, safe only
         as ``dt -> 0`` (the table above; kept as a negative control).
+    stop_at_goal : float, optional
+        End the run at the first sampling instant at which ``|z - s*| <
+        stop_at_goal`` and ``tau >= T`` have held at every instant for
+        :data:`~mininav.sim.loop.GOAL_HOLD` = 1 s (see :func:`mininav.simulate`).
+        None: run to ``t_final``.
 
     Returns
     -------
@@ -148,17 +154,22 @@ def simulate_sampled(
         over, by reason in ``fallback_reasons``; ``rhs_calls`` counts
         the plant evaluations of the integrator.
     """
-    dt = positive("dt", dt)
+    dt = positive("dt", real("dt", dt, "s"))
     if redesign:
         controller = designed_for(controller, dt)
     system = controller.system
     n = system.n
     x = as_vector("x0", x0, n).copy()
-    t_final = positive("t_final", t_final)
-    sample_dt = positive("sample_dt", sample_dt)
-    divergence = positive("divergence", divergence)
+    t_final = positive("t_final", real("t_final", t_final, "s"))
+    sample_dt = positive("sample_dt", real("sample_dt", sample_dt, "s"))
+    divergence = positive("divergence", real("divergence", divergence))
+    rtol, atol = positive("rtol", real("rtol", rtol)), positive("atol", real("atol", atol))
+    watch = None
+    if stop_at_goal is not None:
+        watch = GoalHold(controller, positive("stop_at_goal", real("stop_at_goal", stop_at_goal)))
+    stopped = False
     loop = ClosedLoop(controller)
-    loop.reset(tau0)
+    loop.reset(real("tau0", tau0))
     sub = max(1, int(math.ceil(dt / sample_dt - 1e-9)))
     n_holds = max(1, int(math.ceil(t_final / dt - 1e-9)))
     linear = isinstance(system, LinearSystem)
@@ -190,6 +201,17 @@ def simulate_sampled(
                 status_rows.append(status)
                 fb_rows.append(fallback)
                 st_rows.append(solve_time)
+            break
+        if watch is not None and watch.scan([tk], system.h_batch(x[None, :]), [loop.tau]) is not None:
+            # The goal held: this instant is the last row, with the input the controller applies there.
+            stopped, message = True, f"stopped at t = {tk:.6g} s: {watch.describe()}"
+            T_rows.append(np.array([tk]))
+            X_rows.append(x[None, :])
+            tau_rows.append(np.array([loop.tau]))
+            U_rows.append(u[None, :])
+            status_rows.append(status)
+            fb_rows.append(fallback)
+            st_rows.append(solve_time)
             break
         times = tk + h_k * np.arange(sub) / sub
         # Rows inside the hold [tk, tk + h_k).
@@ -298,6 +320,7 @@ def simulate_sampled(
         mode="sampled",
         broken=tuple(broken),
         chatter=tuple(chatter),
+        stopped_at_goal=stopped,
     )
     warn_broken(broken, "sampled")
     warn_fallbacks(reasons)

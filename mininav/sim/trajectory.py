@@ -44,9 +44,12 @@ class Trajectory:
     wall_time : float
         Seconds for the whole simulation (integration and sampling).
     success : bool
-        The integrator reached ``t_final`` and the run broke no promise (:attr:`broken`).
+        The integrator reached ``t_final`` (or the run stopped at the goal, :attr:`stopped_at_goal`)
+        and the run broke no promise (:attr:`broken`).
     message : str
-        The integrator's message.
+        How the run ended: ``"reached t_final"``, ``"stopped at t = ... s: goal held ..."``, or
+        what failed (the integrator's message, the exception scipy raised, a divergence), then the
+        broken promises.
     endpoint : ndarray (p,)
         The path's endpoint ``s*``.
     path_length : float
@@ -70,6 +73,10 @@ class Trajectory:
         Time windows of a continuous run where the closed loop chattered and
         was integrated with a 1 kHz zero-order hold instead (see
         :func:`simulate`); empty for an ordinary run.
+    stopped_at_goal : bool
+        The run ended before ``t_final`` because the goal held
+        (``simulate(..., stop_at_goal=tol)``); the last row is the sample that
+        completed the hold.
     """
 
     t: np.ndarray
@@ -96,6 +103,7 @@ class Trajectory:
     chatter: tuple = ()
     between_clearance: float = float("inf")
     broken: tuple = ()
+    stopped_at_goal: bool = False
 
     @property
     def error(self) -> np.ndarray:
