@@ -153,3 +153,84 @@ def test_closed_runs_the_controller_once_per_evaluation_a_shield_block_once_per_
         assert not seen[0][0].any() and not seen[0][1].any()  # the first pass: zero signals
         np.testing.assert_array_equal(seen[2][0], x)
         np.testing.assert_allclose(seen[2][1], -4 * (x[:2] - goal) - 4 * x[2:])
+
+
+# ---------------------------------------------------------------------------
+# Sizes and finiteness where python-control hands a user's arrays to mininav (issue 19, item 8)
+# ---------------------------------------------------------------------------
+@pytest.mark.parametrize("dt", [None, 0.1])
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (
+            lambda shield, closed: shield.output(0.0, [0.0], np.zeros(3)),
+            r"the shield's input \[x; nu\] \(n \+ m = 4 \+ 2\) must have length 6, got length 3",
+        ),
+        (
+            lambda shield, closed: shield.dynamics(0.0, [0.0], np.zeros(5)),
+            r"the shield's input \[x; nu\] .* must have length 6, got length 5",
+        ),
+        (
+            lambda shield, closed: shield.output(0.0, [0.0, 0.0], np.zeros(6)),
+            r"the shield's state tau must have length 1, got length 2",
+        ),
+        (
+            lambda shield, closed: closed.dynamics(0.0, np.zeros(4), np.zeros(0)),
+            r"the closed loop's state \[x; tau\] must have length n \+ 1 = 5, got length 4",
+        ),
+        (
+            lambda shield, closed: closed.output(0.0, np.zeros(6), np.zeros(0)),
+            r"the closed loop's state \[x; tau\] must have length n \+ 1 = 5, got length 6",
+        ),
+        (
+            lambda shield, closed: shield.output(0.0, [0.0], np.r_[np.nan, 0.0, 0.0, 0.0, 1.0, 0.0]),
+            r"the shield's input \[x; nu\] .*: the state x = \[nan, 0.0, 0.0, 0.0\] is not finite",
+        ),
+        (
+            lambda shield, closed: closed.dynamics(0.0, np.r_[0.0, np.inf, 0.0, 0.0, 0.0], np.zeros(0)),
+            r"the closed loop's state \[x; tau\] .*: the state x = \[0.0, inf, 0.0, 0.0\] is not finite",
+        ),
+    ],
+    ids=["shield-short", "shield-dynamics-short", "shield-tau", "closed-short", "closed-long", "shield-nan",
+         "closed-inf"],
+)  # fmt: skip
+def test_a_wrong_size_or_a_non_finite_state_is_named(scene, dt, call, match):
+    """python-control's output() and dynamics() pass a user's arrays through unchecked: mininav names them."""
+    sc, ctrl = scene
+    shield, closed = create_safety_iosystem(ctrl if dt is None else ctrl.for_period(dt))
+    with pytest.raises(mn.InvalidArgumentError, match=match):
+        call(shield, closed)
+
+
+def test_the_explicit_law_shield_names_its_input_x(scene):
+    sc, _ = scene
+    shield, _ = create_safety_iosystem(
+        mn.PathFollowingController(sc.system, sc.path, sc.obstacles, solver=None)
+    )
+    with pytest.raises(
+        mn.InvalidArgumentError, match=r"the shield's input x \(n = 4\) must have length 4, got length 6"
+    ):
+        shield.output(0.0, [0.0], np.zeros(6))
+    with pytest.raises(mn.InvalidArgumentError, match=r"the state x = \[nan, .*\] is not finite"):
+        shield.output(0.0, [0.0], np.r_[np.nan, 0.0, 0.0, 0.0])  # the explicit law would give NaN silently
+
+
+def test_a_nan_reaching_the_closed_loop_through_python_control_is_named(scene):
+    """The NaN state was reported as a solver failure (SolverError: the explicit law is not finite either)."""
+    sc, ctrl = scene
+    _, closed = create_safety_iosystem(ctrl)
+    with pytest.raises(mn.InvalidArgumentError, match=r"the state x = \[nan, .*\] is not finite"):
+        ct.input_output_response(
+            closed, np.linspace(0.0, 0.1, 3), initial_state=np.r_[np.nan, sc.x0[1:], 0.0]
+        )
+
+
+def test_a_non_finite_action_to_filter_falls_back_and_is_recorded(scene):
+    """nu is the action to filter, not the state: NaN there falls back to the explicit law, as everywhere."""
+    sc, ctrl = scene
+    shield, _ = create_safety_iosystem(ctrl)
+    u = shield.output(0.0, [0.0], np.r_[sc.x0, np.nan, 0.0])
+    out = ctrl.control(0.0, np.asarray(sc.x0, float), 0.0, np.array([np.nan, 0.0]))
+    assert out.filter.fallback and out.filter.code == "nominal_nonfinite"
+    assert np.all(np.isfinite(u))
+    np.testing.assert_allclose(u, out.u)

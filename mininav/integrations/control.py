@@ -35,6 +35,19 @@ the shield and the closed loop are discrete-time systems of period ``h``; ``u``
 is held over each period, the plant is its exact zero-order-hold model
 (a matrix exponential for :class:`~mininav.LinearSystem`, an ODE solve
 otherwise), and the controller designed for ``h`` keeps safety between samples.
+
+Sizes and finiteness.  python-control hands the update and output functions the
+arrays it was given: ``shield.output(t, tau, u)`` and ``shield.dynamics(...)``
+pass a user's ``u`` through as it is, and ``input_output_response`` checks an
+input ``U`` against the declared inputs.  So every function checks its own state
+and input: a wrong length raises :class:`~mininav.InvalidArgumentError` naming the
+signal and the length expected, and a state ``x`` that is not finite (NaN from a
+diverged plant) raises one naming the state, since there is no input to fall
+back on (the explicit law at NaN is NaN; a non-finite ``nu`` falls back to the
+explicit law as in every loop, code ``"nominal_nonfinite"``).  One size python-
+control decides alone: ``input_output_response(closed, T, X0=...)`` pads a short
+``X0`` with zeros before any function of the system sees it (warning only when
+its last entry is not 0), so give all ``n + 1`` entries, ``X0=np.r_[x0, tau0]``.
 """
 
 from __future__ import annotations
@@ -56,20 +69,40 @@ def _import_control():
 
 class _Shield:
     """The controller at ``(t, x, tau[, nu])``, cached: python-control asks the update and the
-    output functions at the same arguments, several times per right-hand side."""
+    output functions at the same arguments, several times per right-hand side.
 
-    def __init__(self, ctrl, external: bool) -> None:
+    ``signal`` and ``state`` name the input and the state in the errors (``"the shield's input
+    [x; nu]"``, ``"the shield's state tau"``); the sizes and the finiteness of ``x`` are checked
+    whenever the arguments change.
+    """
+
+    def __init__(self, ctrl, external: bool, signal: str, state: str) -> None:
         self._control = ctrl.control
         self._n = ctrl.system.n
+        # the explicit law's shield (solver=None) takes x alone: no QP, no action to filter
+        self._size = ctrl.system.n + (ctrl.system.m if external and ctrl.filter is not None else 0)
         self._external = external
+        self._signal, self._state = signal, state
         self._key: tuple | None = None
         self._out = None
 
     def __call__(self, t, tau, u):
-        key = (float(t), float(tau[0]), np.asarray(u, dtype=float).tobytes())
+        tau = np.asarray(tau, dtype=float).reshape(-1)
+        inp = np.asarray(u, dtype=float).reshape(-1)
+        key = (float(t), tau.tobytes(), inp.tobytes())
         if key != self._key:
-            inp = np.asarray(u, dtype=float)
+            if tau.shape != (1,):
+                raise InvalidArgumentError(f"{self._state} must have length 1, got length {tau.size}")
+            if inp.shape != (self._size,):
+                raise InvalidArgumentError(
+                    f"{self._signal} must have length {self._size}, got length {inp.size}"
+                )
             x = np.ascontiguousarray(inp[: self._n])
+            if not np.all(np.isfinite(x)):
+                raise InvalidArgumentError(
+                    f"{self._signal}: the state x = {x.tolist()} is not finite (the plant diverged, or a "
+                    "NaN reached it): the controller has no input to give there, not even the explicit law"
+                )
             nu = np.ascontiguousarray(inp[self._n :]) if self._external else None
             tau_k = min(max(float(tau[0]), 0.0), np.inf)
             self._out = self._control(float(t), x, tau_k, nu)
@@ -130,7 +163,11 @@ def create_safety_iosystem(ctrl, *, name: str = "mininav"):
     Raises
     ------
     InvalidArgumentError
-        ``ctrl`` is not a :class:`~mininav.PathFollowingController`.
+        ``ctrl`` is not a :class:`~mininav.PathFollowingController`; and, when
+        python-control evaluates a system, an input or a state of the wrong
+        length (naming it and the length expected), or a state ``x`` that is
+        not finite (see the module's notes: python-control pads a short ``X0``
+        itself, before the system sees it).
     ImportError
         python-control is not installed (``pip install 'mininav[control]'``).
     """
@@ -148,7 +185,12 @@ def create_safety_iosystem(ctrl, *, name: str = "mininav"):
     nus = [f"nu[{i}]" for i in range(m)] if ctrl.filter is not None else []
 
     def blocks(external: bool, label: str):
-        call = _Shield(ctrl, external)
+        signal = (
+            f"the shield's input [x; nu] (n + m = {n} + {m})"
+            if external and nus
+            else f"the shield's input x (n = {n})"
+        )
+        call = _Shield(ctrl, external, signal, "the shield's state tau")
         if h is None:
 
             def update(t, tau, u, params=None):
@@ -173,10 +215,21 @@ def create_safety_iosystem(ctrl, *, name: str = "mininav"):
 
     shield = blocks(True, f"{name}_shield")
     f, g = system.f, system.g
-    own = _Shield(ctrl, False)
+    own = _Shield(ctrl, False, f"the closed loop's state [x; tau] (n + 1 = {n + 1})", "its tau")
+
+    def state(s):
+        s = np.asarray(s, dtype=float).reshape(-1)
+        if s.shape != (n + 1,):
+            raise InvalidArgumentError(
+                f"the closed loop's state [x; tau] must have length n + 1 = {n + 1}, got length {s.size} "
+                f"(X0 = np.r_[x0, tau0])"
+            )
+        return s
+
     if h is None:
 
         def closed_update(t, s, u, params=None):
+            s = state(s)
             x, tau = s[:n], s[n:]
             out = own(t, tau, x)
             return np.r_[f(x) + g(x) @ out.u, out.tau_dot]
@@ -184,11 +237,13 @@ def create_safety_iosystem(ctrl, *, name: str = "mininav"):
         zoh = _zoh_plant(system, h)
 
         def closed_update(t, s, u, params=None):
-            x, tau = np.asarray(s[:n], dtype=float), s[n:]
+            s = state(s)
+            x, tau = s[:n], s[n:]
             out = own(t, tau, x)
             return np.r_[zoh(x, out.u), governor.advance(float(tau[0]), out.tau_dot, h)]
 
     def closed_output(t, s, u, params=None):
+        s = state(s)
         return np.r_[s[:n], own(t, s[n:], s[:n]).u]
 
     # One system, not an interconnect of a plant block and a shield block: interconnect's fixed point
