@@ -18,6 +18,21 @@ def test_navigate_with_no_arguments_runs_the_generated_office(capsys):
     assert "a generated office floor plan" in out and "office.yaml" in out
     assert "goal:       reached to 0.01 m" in out and "(safe)" in out
     assert "a 10 ms zero-order hold" in out and "promises:   kept" in out
+    # the run ends once the goal is held, not at the horizon (issue 19, item 8)
+    assert "stopped at t = " in out and ": goal held (0.01 m, tau = T, for 1 s)" in out
+
+
+def test_navigate_stops_the_run_once_the_goal_is_held():
+    from mininav.sim.loop import GOAL_HOLD
+    from mininav.tools.navigate import GOAL_TOL, navigate
+
+    w = worlds.warehouse()
+    path, ctrl, traj, *_ = navigate(w.obstacles, w.start, w.goal)
+    horizon = 30.0 + 5.0 * path.length
+    assert traj.stopped_at_goal and traj.success and traj.t[-1] < horizon
+    tol = GOAL_TOL["double_integrator"]
+    arrived = traj.time_to_goal(tol)
+    assert arrived <= traj.t[-1] - GOAL_HOLD + 1e-9 and traj.final_error < tol
 
 
 def test_navigate_fails_a_run_that_broke_its_promises(tmp_path, capsys):

@@ -16,7 +16,9 @@ The run is judged by what a navigation user needs: the goal reached to the
 tolerance (0.01 m for the double integrator, 0.05 m for the extended
 unicycle) within 30 + 5 L or 300 + 20 L seconds for a path of length L, a
 positive clearance all along, and the run's promises kept (Trajectory.broken
-empty).
+empty).  Those budgets are horizons, not durations: the run stops once the
+goal is held (within the tolerance, with tau = T, for 1 s: simulate(...,
+stop_at_goal=tol)), and the summary says when.
 """
 
 from __future__ import annotations
@@ -29,11 +31,13 @@ import warnings
 
 import numpy as np
 
-__all__ = ["add_arguments", "run", "navigate", "DEFAULT_DT"]
+__all__ = ["add_arguments", "run", "navigate", "DEFAULT_DT", "GOAL_TOL"]
 
 _SYSTEMS = ("double_integrator", "extended_unicycle")
 #: The default sampling period [s] of each system's loop.
 DEFAULT_DT = {"double_integrator": 0.01, "extended_unicycle": 0.1}
+#: The distance to the goal [m] that counts as arrived, per system (the run stops once it holds).
+GOAL_TOL = {"double_integrator": 0.01, "extended_unicycle": 0.05}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -71,7 +75,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="what unknown cells are (default: occupied; never drive into the unknown)",
     )
     parser.add_argument(
-        "--t-final", type=float, default=None, help="horizon [s] (default: 30 + 5 L or 300 + 20 L)"
+        "--t-final",
+        type=float,
+        default=None,
+        help="horizon [s] (default: 30 + 5 L or 300 + 20 L); the run stops earlier once the goal is held",
     )
     timing = parser.add_mutually_exclusive_group()
     timing.add_argument(
@@ -104,7 +111,9 @@ def navigate(
     """Plan and drive: ``(path, controller, trajectory, plan_seconds, drive_seconds, warnings)``.
 
     ``dt``: the sampling period [s] of the zero-order hold (``"default"``: :data:`DEFAULT_DT` of the
-    system), or None for the continuous-time loop.
+    system), or None for the continuous-time loop.  The run stops once the goal is held
+    (``stop_at_goal=`` :data:`GOAL_TOL` of the system, ``trajectory.stopped_at_goal``), else at the
+    horizon ``t_final`` (default ``30 + 5 L`` or ``300 + 20 L``).
     """
     from .. import DoubleIntegrator, ExtendedUnicycle, PathFollowingController, simulate
     from ..errors import OutsideTubeWarning
@@ -139,7 +148,9 @@ def navigate(
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        traj = simulate(ctrl, x0, horizon if t_final is None else t_final)  # ctrl.dt: sampled, or not
+        traj = simulate(  # ctrl.dt: sampled, or not
+            ctrl, x0, horizon if t_final is None else t_final, stop_at_goal=GOAL_TOL[system]
+        )
     notes = [str(w.message) for w in caught if not issubclass(w.category, OutsideTubeWarning)]
     return path, ctrl, traj, plan_s, time.perf_counter() - t0, notes
 
@@ -197,6 +208,7 @@ def run(args: argparse.Namespace) -> int:
 def _drive_and_report(args: argparse.Namespace, obstacles, start, goal) -> int:
     from ..errors import InfeasibleError, MininavError
     from ..geometry.planning import DEFAULT_CLEARANCE
+    from ..sim.loop import GOAL_HOLD
 
     solver = None if args.solver in ("none", "explicit", None) else args.solver
     try:
@@ -219,7 +231,7 @@ def _drive_and_report(args: argparse.Namespace, obstacles, start, goal) -> int:
         return 2
     for note in notes:
         print(f"  note:       {note}")
-    tol = 0.01 if args.system == "double_integrator" else 0.05
+    tol = GOAL_TOL[args.system]
     L = path.length
     budget = (30.0 + 5.0 * L) if args.system == "double_integrator" else (300.0 + 20.0 * L)
     reached = traj.time_to_goal(tol)
@@ -232,7 +244,12 @@ def _drive_and_report(args: argparse.Namespace, obstacles, start, goal) -> int:
     hold = "continuous time" if ctrl.dt is None else f"a {ctrl.dt * 1e3:g} ms zero-order hold"
     print(
         f"  drive:      {args.system.replace('_', ' ')}, {mode}, {hold}, "
-        f"{traj.t[-1]:.0f} s simulated in {drive_s:.1f} s"
+        + (
+            f"stopped at t = {traj.t[-1]:.1f} s: goal held ({tol:g} m, tau = T, for {GOAL_HOLD:g} s)"
+            if traj.stopped_at_goal
+            else f"{traj.t[-1]:.0f} s simulated"
+        )
+        + f" in {drive_s:.1f} s"
     )
     ok_time = math.isfinite(reached) and reached <= budget
     print(
