@@ -124,8 +124,11 @@ def simulate(
         meaning (no promise broken, no integrator failure).  None (default):
         run to ``t_final``.  A distance in the output's units (m).
 
-    Every numeric argument must be a real number: a string (``t_final="10"``)
-    or a bool is refused, naming the argument.
+    Raises
+    ------
+    InvalidArgumentError
+        A bad argument, named: ``x0`` of the wrong length or not finite; a
+        number out of range, or given as a string (``t_final="10"``) or a bool.
 
     Warns
     -----
