@@ -1,8 +1,9 @@
 """BARN: a differential-drive robot through the Benchmark for Autonomous Robot Navigation's worlds.
 
 BARN (Perille, Truong, Xiao and Stone, "Benchmarking Metric Ground Navigation", SSRR 2020) is 300
-Gazebo worlds of static cylinders for a Clearpath Jackal.  :func:`barn` reads one world file and
-returns its task as a :class:`BarnScenario`: start ``(-2.25, 3)`` heading ``pi/2``, goal
+Gazebo worlds of static cylinders for a Clearpath Jackal.  :func:`mininav.scenarios.barn` reads one
+world file and returns its task as a :class:`~mininav.scenarios.BarnScenario` (its fields come from
+:func:`barn_task` here): start ``(-2.25, 3)`` heading ``pi/2``, goal
 ``(-2.25, 13)``, 100 s; a run succeeds when the robot comes within 1 m of the goal without its
 disc touching a cylinder, and scores BARN's ``success * OT / clip(AT, 2 OT, 8 OT)``.
 
@@ -61,7 +62,7 @@ _BOUNDS = {"unicycle": ([-2.0, -4.0], [2.0, 4.0]), "extended_unicycle": ([-4.0, 
 
 
 class BarnScore(NamedTuple):
-    """BARN's verdict on one run (:meth:`BarnScenario.score`).
+    """BARN's verdict on one run (:meth:`mininav.scenarios.BarnScenario.score`).
 
     Attributes
     ----------
