@@ -260,7 +260,11 @@ EXAMPLE_FILES = [
     "gym_shield",
     "control_lqr",
     "mpc_shield",
+    "ppo_shield",
 ]
+
+#: Examples needing the rl extra (Stable-Baselines3, PyTorch; not in test): without it they skip, saying why.
+NEEDS_RL = {"ppo_shield"}
 
 
 def test_every_example_is_listed():
@@ -270,7 +274,11 @@ def test_every_example_is_listed():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", EXAMPLE_FILES)
 def test_example_quick_mode_writes_png(name, tmp_path):
-    """Opt-in (``-m slow``): .ci/extra runs every example's quick mode anyway."""
+    """Opt-in (``-m slow``): .ci/extra runs every example's quick mode anyway (but those of NEEDS_RL)."""
+    if name in NEEDS_RL:
+        pytest.importorskip(
+            "stable_baselines3", reason=f"examples/{name}.py needs the rl extra: pip install 'mininav[rl]'"
+        )
     out = tmp_path / f"{name}.png"
     env = dict(os.environ, MPLBACKEND="Agg")
     run = subprocess.run(
