@@ -127,6 +127,8 @@ def test_no_path_raises_and_says_whether_the_clearance_is_the_cause():
         mn.plan_path(door, [1.0, 2.0], [5.0, 2.0], clearance=0.3)
     narrowest = float(re.search(r"the narrowest passage found is ([0-9.e-]+)", str(err.value)).group(1))
     assert narrowest == pytest.approx(0.2, abs=0.01)  # the door's half width
+    # 0.2 < 0.3 - h sqrt(2) / 2: no finer lattice can find a path, so none is tried or suggested
+    assert "smaller spacing" not in str(err.value) and "lattice spacing 0.1)" in str(err.value)
     ring = mn.Circles(
         [[2 * math.cos(a), 2 * math.sin(a)] for a in np.linspace(0, 2 * math.pi, 40)], [0.2] * 40
     )
@@ -244,6 +246,18 @@ def test_the_circles_batch_distance_is_exact_on_large_batches(dim, equal):
     Z = rng.uniform(-1, 6, (5000, dim))
     ref = np.min(np.linalg.norm(Z[:, None] - circles.centers[None], axis=2) - circles.radii[None], axis=1)
     assert np.allclose(circles.distance(Z), ref, rtol=0, atol=1e-12)
+
+
+def test_a_barn_like_cylinder_field_plans_with_its_clearance_checked_exactly():
+    """BARN's scale (issue 21, item 5): a 4.5 m x 4.5 m field of 0.075 m cylinders on a 0.15 m grid,
+    grown by the robot's 0.27 m, 10 m from start to goal; the k-d tree answers the lattice's distances."""
+    rng = np.random.default_rng(7)
+    cells = np.argwhere(rng.random((30, 30)) < 0.12)
+    centers = np.column_stack([-4.425 + 0.15 * cells[:, 0], 5.075 + 0.15 * cells[:, 1]])
+    field = mn.Circles(centers, np.full(len(centers), 0.075)).inflate(0.27)
+    path = mn.plan_path(field, [-2.25, 3.0], [-2.25, 13.0], clearance=0.05)
+    assert independent_clearance(field, path) >= 0.05 - 1e-9
+    assert field.path_clearance(path).clearance >= 0.05 - 1e-12  # exact, segment to centre
 
 
 def test_start_and_goal_say_whether_they_lie_outside_the_map_in_unknown_cells_or_in_an_obstacle(tmp_path):

@@ -150,6 +150,9 @@ class Circles(Obstacles):
         if not isinstance(tree, cKDTree):
             tree = self._tree = cKDTree(self.centers)
         n, rmax = len(self.radii), float(np.max(self.radii))
+        if float(np.min(self.radii)) == rmax:  # equal radii: the nearest centre is the nearest disc
+            dist, idx = (np.asarray(v) for v in tree.query(z, k=1))
+            return self._signed(z, self.centers[idx], self.radii[idx])
         d = np.empty(len(z))
         rows = np.arange(len(z))
         for k in (2, 16, n):

@@ -28,9 +28,10 @@ A segment is *certified* at a level ``c`` by sampling it and bisecting: on a
 piece of length ``l`` between samples with bounds ``d1, d2``, the true
 distance is at least ``(d1 + d2 - l) / 2``.  So the returned path keeps at
 least ``clearance`` everywhere, not only at samples.  When no path is found,
-the lattice is refined (up to twice) and then the message gives the
-narrowest passage of the widest route found, which is what is known: a
-passage narrower than the lattice can resolve may exist.  In R^3 the same
+the lattice is refined (up to twice, unless the widest route's narrowest
+node is below ``clearance - h sqrt(p) / 2``: then no finer lattice can do
+better) and the message gives the narrowest passage of the widest route
+found, which is what is known.  In R^3 the same
 algorithm runs on a voxel lattice (26 neighbours); it is coarser for the
 same ``max_nodes``.
 """
@@ -69,7 +70,7 @@ class _Sharp:
     def __init__(self, obstacles: Obstacles) -> None:
         self.obstacles = obstacles
         p = obstacles.dim
-        self.exact = obstacles.exact_distance(np.zeros((0, p))) is not None
+        self.exact = obstacles.exact_distance(np.zeros((1, p))) is not None  # the capability, asked once
 
     def __call__(self, Z: np.ndarray, below: float = math.inf) -> np.ndarray:
         d = np.asarray(self.obstacles.distance(Z), dtype=float).reshape(-1)
@@ -247,7 +248,8 @@ def plan_path(
     spacing : float, optional
         The lattice spacing ``h``; default ``max(clearance / 2, (volume / max_nodes)^(1/p))`` (for a
         grid, the cell side times the power of two at or below it), halved up to twice when a path
-        with less clearance exists but none was found with it.
+        with less clearance exists but none was found with it, unless the widest route found proves
+        that none exists (its narrowest node below ``clearance - h sqrt(p) / 2``, by an exact distance).
     margin : float, optional
         For sets with no extent of their own, the search box is the bounding
         box of the start, the goal and the obstacles, grown by ``margin``
@@ -412,11 +414,15 @@ def _diagnose(D, mesh, shape, start, goal, clearance, h, slack):
     for _ in range(14):  # the widest route's narrowest node, by bisection
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if joined(mid) else (lo, mid)
+    # The nodes nearest to a path that keeps c form an 8- (26-) connected chain, each within h sqrt(p) / 2
+    # of it, so at distance >= c - slack: below that, no finer lattice can find one (the distance exact).
+    hopeless = hi < clearance - slack  # hi: a level at which the ends are not joined
     return (
         f"no path {ends} found at this resolution (lattice spacing {h:.3g}) that keeps clearance = "
         f"{clearance:g}; the narrowest passage found is {lo:.3g} (the least distance to the obstacles "
-        "along the widest route on the lattice): lower the clearance below it, or pass a smaller spacing",
-        "clearance",
+        "along the widest route on the lattice): lower the clearance below it"
+        + ("" if hopeless else ", or pass a smaller spacing"),
+        "hopeless" if hopeless else "clearance",
     )
 
 
