@@ -185,8 +185,9 @@ def test_unknown_map_cells_are_drawn_in_their_own_shade_with_a_legend_entry(tmp_
     path = mn.Path.polyline([[0.8, 1.0], [2.0, 1.0]])
     fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
     plot_scene(ax, path, grid.inflate(0.05))  # drawn through the inflation too
-    ax.legend()
+    # The pixels before the legend, which matplotlib may place over them ("best" moves between releases).
     wall, unexplored, free = _pixel(fig, ax, 0.2, 1.5), _pixel(fig, ax, 2.7, 1.5), _pixel(fig, ax, 1.5, 1.5)
+    ax.legend()
     assert np.all(wall < 0.1), wall
     assert np.ptp(unexplored) < 0.05 and 0.3 < unexplored.mean() < 0.9, unexplored  # a grey, not black
     assert np.all(free > 0.95), free
