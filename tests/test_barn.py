@@ -208,6 +208,15 @@ def test_bench_barn_runs_every_world_and_sums_up(two_worlds):
     assert "DWA in Gazebo (reference)" in text
 
 
+def test_bench_barn_scores_the_cbf_qp_baseline_the_same_way():
+    from mininav.tools.bench.barn import BASELINE, run_world
+
+    row = run_world(BARN / "world_8.world", BASELINE, t_final=1.0)
+    assert row["error"] is None
+    assert row["system"] == "cbf_qp" and not row["collided"] and row["clearance"] > 0
+    assert row["timed_out"] and row["metric"] == 0.0  # 1 s is not enough to arrive
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [

@@ -443,9 +443,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--robot",
-        choices=("unicycle", "extended_unicycle"),
+        choices=("unicycle", "extended_unicycle", "cbf_qp"),
         default="unicycle",
-        help="with --barn: the robot (default unicycle)",
+        help="with --barn: the robot (default unicycle); cbf_qp: the look-ahead CLF-CBF-QP baseline on the "
+        "extended unicycle, same limits",
     )
     parser.add_argument(
         "--limit", type=int, default=None, metavar="N", help="with --barn: only the first N worlds (by N)"

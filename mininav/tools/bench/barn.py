@@ -23,9 +23,19 @@ import numpy as np
 
 from ..._progress import check_progress, progress_bar
 from ...errors import InvalidArgumentError, MininavError
+from ...geometry import Circles
 from .report import write_json
 
-__all__ = ["run_barn", "run_world", "format_barn", "plot_barn", "barn_worlds", "DWA_REFERENCE", "main"]
+__all__ = [
+    "run_barn",
+    "run_world",
+    "format_barn",
+    "plot_barn",
+    "barn_worlds",
+    "DWA_REFERENCE",
+    "BASELINE",
+    "main",
+]
 
 #: ROS move_base with DWA on BARN's 50 test worlds in Gazebo, 10 runs each (SOURCE.md).
 DWA_REFERENCE = dict(
@@ -38,7 +48,11 @@ DWA_REFERENCE = dict(
     mean_metric=0.159,
     mean_time=33.1,
 )
-_SYSTEMS = ("unicycle", "extended_unicycle")
+#: ``--robot`` for the look-ahead CLF-CBF-QP baseline on the extended unicycle (BARN's limits, no path).
+BASELINE = "cbf_qp"
+#: Its zero-order hold [s]: 100 Hz, five times faster than mininav's, so that its rows are 0.01 s apart.
+_BASELINE_DT = 0.01
+_SYSTEMS = ("unicycle", "extended_unicycle", BASELINE)
 
 
 def barn_worlds(folder) -> list[_FsPath]:
@@ -58,21 +72,16 @@ def barn_worlds(folder) -> list[_FsPath]:
 
 def run_world(world, system: str = "unicycle", t_final: float | None = None) -> dict:
     """One world: plan, simulate, score.  Never raises: an error goes into the row's ``error``."""
-    from ... import scenarios
-    from ...sim import simulate
-
     name = _FsPath(os.fspath(world)).stem
     row: dict = dict(world=name, index=_index(name), system=system, error=None)
     start = time.perf_counter()
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            scene = scenarios.barn(world, system)
-            ctrl = scene.controller()
-            t0 = time.perf_counter()
-            traj = simulate(ctrl, scene.x0, scene.t_final if t_final is None else t_final, sample_dt=0.01)
-            sim_time = time.perf_counter() - t0
+            scene, traj, between, sim_time = _drive(world, system, 100.0 if t_final is None else t_final)
         s = scene.score(traj)
+        if between < 0.0:  # the baseline's disc touched a cylinder inside a hold (8 points per hold)
+            s = s._replace(success=False, collided=True, metric=0.0 if s.optimal_time else s.metric)
         row.update(
             success=s.success,
             collided=s.collided,
@@ -83,10 +92,8 @@ def run_world(world, system: str = "unicycle", t_final: float | None = None) -> 
             clearance=s.clearance,
             promise=bool(traj.success),
             fallbacks=int(traj.fallback_count),
-            max_speed=float(np.max(np.linalg.norm(np.diff(traj.z, axis=0), axis=1)) / 0.01)
-            if len(traj.t) > 1
-            else 0.0,
-            planning_time=scene.planning_time,
+            max_speed=_top_speed(traj),
+            planning_time=0.0 if system == BASELINE else scene.planning_time,
             sim_time=sim_time,
             warnings=sorted({type(w.message).__name__ for w in caught}),
         )
@@ -94,6 +101,37 @@ def run_world(world, system: str = "unicycle", t_final: float | None = None) -> 
         row["error"] = f"{type(exc).__name__}: {exc}"
     row["wall_time"] = time.perf_counter() - start
     return row
+
+
+def _top_speed(traj) -> float:
+    """The largest speed between output rows [m/s]."""
+    dt = np.diff(traj.t)
+    if len(dt) == 0:
+        return 0.0
+    step = np.linalg.norm(np.diff(traj.z, axis=0), axis=1)
+    return float(np.max(step[dt > 0] / dt[dt > 0]))
+
+
+def _drive(world, system: str, horizon: float):
+    """``(scene, traj, clearance inside the holds, seconds)`` of one run of ``system`` on ``world``."""
+    from ... import scenarios
+    from ...sim import simulate
+
+    if system == BASELINE:
+        from ...baselines import LookaheadCBFQP, simulate_cbf
+
+        scene = scenarios.barn(world, "extended_unicycle")
+        grown = scene.obstacles.inflate(scene.robot_radius)
+        assert isinstance(grown, Circles)  # a BARN world's cylinders, grown exactly
+        base = LookaheadCBFQP(grown, scene.goal, bounds=scene.bounds)
+        t0 = time.perf_counter()
+        traj, _ = simulate_cbf(base, scene.x0, horizon, dt=_BASELINE_DT)
+        return scene, traj, float(traj.between_clearance), time.perf_counter() - t0
+    scene = scenarios.barn(world, system)
+    ctrl = scene.controller()
+    t0 = time.perf_counter()
+    traj = simulate(ctrl, scene.x0, horizon, sample_dt=0.01)
+    return scene, traj, math.inf, time.perf_counter() - t0
 
 
 def _index(name: str) -> int | None:
@@ -148,7 +186,10 @@ def run_barn(
     ----------
     folder : str or os.PathLike
         Holds ``world_N.world`` (and, for the metric, ``path_files/path_N.npy``).
-    system : {"unicycle", "extended_unicycle"}
+    system : {"unicycle", "extended_unicycle", "cbf_qp"}
+        ``"cbf_qp"``: :class:`~mininav.baselines.LookaheadCBFQP` on the extended unicycle, with
+        its bounds (``|a| <= 4``, ``|q| <= 8``), the cylinders grown by the robot's radius, its PD
+        to the goal as the nominal and a 100 Hz hold; its speed is not capped.
     jobs : int, optional
         Worlds run at once, each in its own process; 1 runs them here; None: every core.
     limit : int, optional
@@ -199,6 +240,10 @@ def run_barn(
     )
 
 
+def _label(system: str) -> str:
+    return "CLF-CBF-QP, extended unicycle" if system == BASELINE else f"mininav, {system}"
+
+
 def _f(v, spec: str) -> str:
     if v is None or (isinstance(v, float) and (math.isnan(v) or math.isinf(v))):
         return "-"
@@ -234,7 +279,7 @@ def format_barn(report: dict, *, per_world: bool = True) -> str:
     ref = report["reference"]
     lines += [
         f"{'':<34}{'success':>9}{'collided':>10}{'timeout':>9}{'metric':>8}{'median s':>10}",
-        f"{'mininav, ' + report['system']:<34}{s['success'] / n:>9.1%}{s['collisions'] / n:>10.1%}"
+        f"{_label(report['system']):<34}{s['success'] / n:>9.1%}{s['collisions'] / n:>10.1%}"
         f"{s['timeouts'] / n:>9.1%}{_f(s['mean_metric'], '.3f'):>8}{_f(s['median_time'], '.2f'):>10}",
         f"{'DWA in Gazebo (reference)':<34}{ref['success_rate']:>9.1%}{ref['collision_rate']:>10.1%}"
         f"{ref['timeout_rate']:>9.1%}{ref['mean_metric']:>8.3f}{'mean ' + format(ref['mean_time'], 'g'):>10}",
@@ -260,9 +305,6 @@ def plot_barn(report: dict, path: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ... import scenarios
-    from ...sim import simulate
-
     rows = [r for r in report["worlds"] if r["error"] is None]
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(13, 6), gridspec_kw=dict(width_ratios=[2.2, 1]))
     idx = np.arange(len(rows))
@@ -280,8 +322,7 @@ def plot_barn(report: dict, path: str) -> None:
     worst_name = report["summary"]["worst"]
     if worst_name is not None:
         world = os.path.join(report["folder"], worst_name + ".world")
-        scene = scenarios.barn(world, report["system"])
-        traj = simulate(scene.controller(), scene.x0, report["t_final"], sample_dt=0.01)
+        scene, traj, _, _ = _drive(world, report["system"], report["t_final"])
         scene.obstacles.draw(ax2, facecolor="tab:blue", edgecolor="tab:blue")
         P = scene.path.points
         ax2.plot(P[:, 0], P[:, 1], "k--", lw=0.8, label="planned path")
