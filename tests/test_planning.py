@@ -260,6 +260,23 @@ def test_a_barn_like_cylinder_field_plans_with_its_clearance_checked_exactly():
     assert field.path_clearance(path).clearance >= 0.05 - 1e-12  # exact, segment to centre
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_the_lattice_distance_is_the_distance_below_its_cap_and_a_bound_above(dim):
+    rng = np.random.default_rng(dim)
+    circles = mn.Circles(rng.uniform(0, 4, (60, dim)), rng.uniform(0.05, 0.5, 60))
+    grid = mn.OccupancyGrid(rng.random((30, 30)) < 0.05, 0.15, (-0.5, -0.5))
+    axes = [np.linspace(-1.0, 5.0, 41 + 6 * k) for k in range(dim)]
+    mesh = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, dim)
+    sets = [circles, circles.inflate(0.2)] + ([grid | circles, grid.inflate(0.1)] if dim == 2 else [])
+    for obstacles in sets:
+        cap = 0.4
+        L = obstacles.lattice_distance(axes, cap).reshape(-1)
+        ref = np.asarray(obstacles.distance(mesh))
+        below = ref < cap
+        assert np.allclose(L[below], ref[below], rtol=0, atol=1e-12)
+        assert np.all(L[~below] >= cap - 1e-12) and np.all(L <= ref + 1e-12)
+
+
 def test_start_and_goal_say_whether_they_lie_outside_the_map_in_unknown_cells_or_in_an_obstacle(tmp_path):
     grid = mn.OccupancyGrid.from_ros(worlds.write_office(tmp_path, width=10.0, height=8.0, resolution=0.1))
     w = small_office()

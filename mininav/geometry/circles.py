@@ -177,6 +177,32 @@ class Circles(Obstacles):
             return np.hypot(z[..., 0] - c[..., 0], z[..., 1] - c[..., 1]) - r
         return np.linalg.norm(z - c, axis=-1) - r
 
+    def lattice_distance(self, axes, cap: float) -> np.ndarray:
+        """The distance at every node of a lattice (see :meth:`Obstacles.lattice_distance`): each disc
+        stamps the box of nodes within ``cap`` of it; a node outside every box is more than ``cap``
+        from every disc, and reads ``cap``.  237 BARN cylinders on 250 000 nodes: about 20 ms."""
+        axes = [np.asarray(a, dtype=float) for a in axes]
+        D = np.full(tuple(len(a) for a in axes), float(cap))
+        for c, r in zip(self.centers.tolist(), self.radii.tolist(), strict=True):
+            box = []
+            for a, ck in zip(axes, c, strict=True):
+                i0 = int(np.searchsorted(a, ck - r - cap, side="left"))
+                i1 = int(np.searchsorted(a, ck + r + cap, side="right"))
+                box.append(slice(i0, i1))
+            if any(b.start >= b.stop for b in box):
+                continue
+            u = [a[bx] - ck for a, bx, ck in zip(axes, box, c, strict=True)]
+            if len(u) == 2:
+                d = np.hypot(u[0][:, None], u[1][None, :]) - r
+            else:
+                d = (
+                    np.sqrt(u[0][:, None, None] ** 2 + u[1][None, :, None] ** 2 + u[2][None, None, :] ** 2)
+                    - r
+                )
+            block = D[tuple(box)]
+            np.minimum(block, d, out=block)
+        return D
+
     def nearest(self, z) -> tuple[int, float]:
         """Index of the circle nearest to the point ``z``, and the signed distance to it."""
         z = np.asarray(z, dtype=float)

@@ -127,6 +127,16 @@ class Obstacles:
         """
         return None
 
+    def lattice_distance(self, axes, cap: float) -> np.ndarray:
+        """:meth:`distance` at every node of the lattice ``axes[0] x axes[1] (x axes[2])`` (``"ij"``
+        order), as an array of that shape: exactly it wherever it is below ``cap``, elsewhere any
+        lower bound of the true distance that is at least ``cap``.  The planner's lattice; the default
+        asks :meth:`distance` at every node, a set may answer faster (circles stamp each disc's window).
+        """
+        shape = tuple(len(a) for a in axes)
+        mesh = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(axes))
+        return np.asarray(self.distance(mesh), dtype=float).reshape(shape)
+
     def locate(self, z) -> str | None:
         """Where the point ``z`` lies, for messages: ``"inside an obstacle"`` (or, for a map,
         ``"outside the map"`` / ``"in unknown cells"``), None when it is outside the set."""
@@ -208,6 +218,9 @@ class Union(Obstacles):
         ds = [p.distance(z) if e is None else e for p, e in zip(self.parts, exact, strict=True)]
         return np.min(np.asarray(ds, dtype=float).reshape(len(ds), -1), axis=0)
 
+    def lattice_distance(self, axes, cap: float) -> np.ndarray:
+        return np.minimum.reduce([p.lattice_distance(axes, cap) for p in self.parts])
+
     def locate(self, z):
         return next((w for w in (p.locate(z) for p in self.parts) if w is not None), None)
 
@@ -267,6 +280,9 @@ class Inflated(Obstacles):
 
     def describe(self, index: int) -> str:
         return f"{self.base.describe(index)} inflated by {self.radius:g}"
+
+    def lattice_distance(self, axes, cap: float) -> np.ndarray:
+        return self.base.lattice_distance(axes, cap + self.radius) - self.radius
 
     def exact_distance(self, z):
         e = self.base.exact_distance(z)

@@ -73,12 +73,21 @@ class _Sharp:
         self.exact = obstacles.exact_distance(np.zeros((1, p))) is not None  # the capability, asked once
 
     def __call__(self, Z: np.ndarray, below: float = math.inf) -> np.ndarray:
-        d = np.asarray(self.obstacles.distance(Z), dtype=float).reshape(-1)
+        return self.sharpen(Z, np.asarray(self.obstacles.distance(Z), dtype=float).reshape(-1), below)
+
+    def sharpen(self, Z: np.ndarray, d: np.ndarray, below: float, into=None) -> np.ndarray:
+        """``d`` (the set's distance at ``Z``) with the exact distance where it is in ``[0, below)``;
+        ``into=(D, ids)`` writes the result into ``D[ids]`` and returns ``D``."""
         if self.exact:
             near = np.flatnonzero((d >= 0.0) & (d < below))
             if len(near):
                 e = np.asarray(self.obstacles.exact_distance(Z[near]), dtype=float).reshape(-1)
+                d = np.array(d, dtype=float)  # never the caller's array
                 d[near] = np.maximum(d[near], e)
+        if into is not None:
+            D, ids = into
+            D[ids] = d
+            return D
         return d
 
 
@@ -157,6 +166,21 @@ def _lattice(lo, hi, h):
         )
         for l, u in zip(lo, hi, strict=True)
     ]
+
+
+def _near(axes, z, radius):
+    """The flat ids of the lattice nodes within ``radius`` of ``z``, nearest first."""
+    box = [
+        np.arange(int(np.searchsorted(a, zk - radius)), int(np.searchsorted(a, zk + radius, side="right")))
+        for a, zk in zip(axes, z, strict=True)
+    ]
+    if any(len(b) == 0 for b in box):
+        return np.zeros(0, np.intp)
+    idx = np.stack(np.meshgrid(*box, indexing="ij"), axis=-1).reshape(-1, len(axes))
+    pts = np.column_stack([a[i] for a, i in zip(axes, idx.T, strict=True)])
+    dd = np.linalg.norm(pts - z, axis=1)
+    keep = np.argsort(dd)[: int(np.count_nonzero(dd <= radius))]
+    return np.ravel_multi_index(tuple(idx[keep].T), tuple(len(a) for a in axes))
 
 
 def _offsets(p):
@@ -247,8 +271,9 @@ def plan_path(
         wider path gives a larger safe level, so the governor moves faster.
     spacing : float, optional
         The lattice spacing ``h``; default ``max(clearance / 2, (volume / max_nodes)^(1/p))`` (for a
-        grid, the cell side times the power of two at or below it), halved up to twice when a path
-        with less clearance exists but none was found with it, unless the widest route found proves
+        grid, the cell side times the power of two at or below it), halved up to twice (while the
+        lattice stays within ``2 max_nodes``) when a path with less clearance exists but none was
+        found with it, unless the widest route found proves
         that none exists (its narrowest node below ``clearance - h sqrt(p) / 2``, by an exact distance).
     margin : float, optional
         For sets with no extent of their own, the search box is the bounding
@@ -320,11 +345,12 @@ def plan_path(
         path, why, kind = _search(obstacles, dist, start, goal, clearance, room, h, lo, hi)
         if path is not None:
             return path
-        if attempt + 1 < tries and kind == "clearance":  # a finer lattice may find the gap
-            n_next = float(np.prod(np.ceil((hi - lo) / (h / 2)) + 1))
-            if n_next > 4 * max_nodes:
-                break
-            h = h / 2
+        if attempt + 1 == tries or kind != "clearance":  # only a finer lattice may find the gap
+            break
+        n_next = float(np.prod(np.ceil((hi - lo) / (h / 2)) + 1))
+        if n_next > 2 * max_nodes:  # a 4x lattice costs 4x; a BARN world's 570 000 nodes found nothing
+            break
+        h = h / 2
     raise InfeasibleError(why)
 
 
@@ -332,13 +358,21 @@ def _search(obstacles, dist, start, goal, clearance, room, h, lo, hi):
     p = len(start)
     axes = _lattice(lo, hi, h)
     shape = tuple(len(a) for a in axes)
-    mesh = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, p)
+    n = int(np.prod(shape))
+
+    def at(ids):  # the nodes' coordinates (the full mesh is never built)
+        return np.column_stack([a[i] for a, i in zip(axes, np.unravel_index(ids, shape), strict=True)])
+
     slack = 0.5 * h * math.sqrt(p)
-    D = dist(mesh, clearance + slack).reshape(shape)  # sharp near the clearance, where it decides
+    # Exact below the cap, >= it elsewhere: beyond room and an edge's length nothing reads the value.
+    D = obstacles.lattice_distance(axes, max(room, clearance) + 2.0 * h * math.sqrt(p)).reshape(-1)
+    if dist.exact:  # exact near the clearance, where it decides
+        near = np.flatnonzero((D >= 0.0) & (D < clearance + slack))
+        D = dist.sharpen(at(near), D[near], clearance + slack, into=(D, near))
+    D = D.reshape(shape)  # exact near the clearance, where it decides
     free = D >= clearance
     flatfree = free.ravel()
     (r, c, w), (ua, ub, ul) = _edges(shape, free, D, clearance, room, h)
-    n = mesh.shape[0]
     s_id, g_id = n, n + 1
     check = 0.25 * h
     ds, dg = (float(v) for v in dist(np.array([start, goal]), clearance + check))
@@ -346,14 +380,12 @@ def _search(obstacles, dist, start, goal, clearance, room, h, lo, hi):
     for z, dz, zid, name in ((start, ds, s_id, "start"), (goal, dg, g_id, "goal")):
         joined = False
         for reach in (1.5, 3.0, 6.0):
-            cand = np.flatnonzero(flatfree & (np.linalg.norm(mesh - z, axis=1) <= reach * h * math.sqrt(p)))
-            cand = cand[np.argsort(np.linalg.norm(mesh[cand] - z, axis=1))][:24]
+            cand = _near(axes, z, reach * h * math.sqrt(p))
+            cand = cand[flatfree[cand]][:24]
             Z = np.broadcast_to(z, (len(cand), p))
-            good = cand[
-                _certify_many(dist, Z, mesh[cand], np.full(len(cand), dz), D.ravel()[cand], clearance)
-            ]
+            good = cand[_certify_many(dist, Z, at(cand), np.full(len(cand), dz), D.ravel()[cand], clearance)]
             for k in good.tolist():
-                extra.append((zid, k, max(float(np.linalg.norm(mesh[k] - z)), 1e-12)))
+                extra.append((zid, k, max(float(np.linalg.norm(at([k])[0] - z)), 1e-12)))
             if len(good):
                 joined = True
                 break
@@ -374,29 +406,29 @@ def _search(obstacles, dist, start, goal, clearance, room, h, lo, hi):
     cost, pred = dijkstra(graph, directed=False, indices=s_id, return_predecessors=True)
     if not math.isfinite(cost[g_id]) and len(ua):  # then the edges near the walls, certified at once
         Df = D.ravel()
-        good = _certify_many(dist, mesh[ua], mesh[ub], Df[ua], Df[ub], clearance)
+        good = _certify_many(dist, at(ua), at(ub), Df[ua], Df[ub], clearance)
         ua, ub = ua[good], ub[good]
         r, c = np.concatenate([r, ua]), np.concatenate([c, ub])
         w = np.concatenate([w, _weight(np.minimum(Df[ua], Df[ub]), ul[good], clearance, room)])
         graph = coo_matrix((w, (r, c)), shape=(n + 2, n + 2)).tocsr()
         cost, pred = dijkstra(graph, directed=False, indices=s_id, return_predecessors=True)
     if not math.isfinite(cost[g_id]):
-        return (None, *_diagnose(D, mesh, shape, start, goal, clearance, h, slack))
+        return (None, *_diagnose(D, axes, start, goal, clearance, h, slack))
     chain = [g_id]
     while chain[-1] != s_id:
         chain.append(int(pred[chain[-1]]))
     chain = chain[::-1]
-    P = np.array([start] + [mesh[k] for k in chain[1:-1]] + [goal])
+    P = np.vstack([start, at(np.array(chain[1:-1], np.intp)).reshape(-1, p), goal])
     dv = np.array([ds] + [D.ravel()[k] for k in chain[1:-1]] + [dg])
     path = _shortcut(dist, P, dv, clearance, room, check, slack)
     return Path.polyline(_collinear(path)), None, None
 
 
-def _diagnose(D, mesh, shape, start, goal, clearance, h, slack):
+def _diagnose(D, axes, start, goal, clearance, h, slack):
     """Why no path was found: separate free regions, or the narrowest passage of the widest route."""
     p = len(start)
-    near_s = np.linalg.norm(mesh - start, axis=1) <= 1.5 * h * math.sqrt(p)
-    near_g = np.linalg.norm(mesh - goal, axis=1) <= 1.5 * h * math.sqrt(p)
+    near_s = _near(axes, start, 1.5 * h * math.sqrt(p))
+    near_g = _near(axes, goal, 1.5 * h * math.sqrt(p))
     structure = np.ones((3,) * p, bool)
 
     def joined(level):
