@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
+import threading
 import time
 import warnings
 from collections import Counter
 from typing import Any, Literal, get_args
 
 import numpy as np
+import scipy
 from scipy.integrate import OdeSolver, solve_ivp
 
 from .._validation import as_vector, positive, real
@@ -45,6 +48,20 @@ _D_WINDOW = _Default(5.0)
 _D_RHS_BUDGET = _Default(20000)
 _D_HOLD_DT = _Default(1e-3)
 _D_CHECK_DT = _Default(1e-3)
+
+# scipy before 1.17 wraps ODEPACK's LSODA, one problem per process at a time: a second thread's
+# solve_ivp(method="LSODA") raises IntegratorConcurrencyError (measured on 1.10, 1.15 and 1.16: three of
+# four threaded runs of the paper scene ended at t = 0).  There the windows of LSODA runs take turns.
+_SCIPY = tuple(int(p) for p in scipy.__version__.split(".")[:2])
+_LSODA_LOCK = threading.Lock() if _SCIPY < (1, 17) else None
+
+
+def _integrator_lock(method):
+    """The lock that serializes LSODA windows across threads on scipy < 1.17, else a no-op."""
+    if _LSODA_LOCK is not None and method == "LSODA":
+        return _LSODA_LOCK
+    return contextlib.nullcontext()
+
 
 _CONTINUOUS_ONLY = ("method", "rtol", "atol", "max_step", "window", "rhs_budget", "hold_dt", "check_dt")
 
@@ -264,17 +281,18 @@ def simulate(
         if skip == 0:
             limit[0] = calls[0] + rhs_budget
             try:
-                sol = solve_ivp(
-                    rhs,
-                    (ta, tb),
-                    y,
-                    method=method,
-                    t_eval=np.append(te, tb) if not last else te,
-                    rtol=rtol,
-                    atol=atol,
-                    max_step=max_step,
-                    dense_output=check_dt is not None,
-                )
+                with _integrator_lock(method):
+                    sol = solve_ivp(
+                        rhs,
+                        (ta, tb),
+                        y,
+                        method=method,
+                        t_eval=np.append(te, tb) if not last else te,
+                        rtol=rtol,
+                        atol=atol,
+                        max_step=max_step,
+                        dense_output=check_dt is not None,
+                    )
             except _Chatter:
                 sol = None
             except Exception as exc:
