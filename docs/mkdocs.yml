@@ -65,6 +65,7 @@ nav:
       - Many robots at once: tutorials/batch.md
       - "How the robot moves: mininav against a CBF-QP": tutorials/motion.md
       - "Tune the tube: arrive sooner inside your limits": tutorials/tuning.md
+      - "BARN: a differential-drive robot through 250 worlds": tutorials/barn.md
       - Use mininav inside your stack: tutorials/stack.md
   - Examples and figures: examples.md
   - API reference:

@@ -307,9 +307,9 @@ def plot_barn(report: dict, path: str) -> None:
 
     rows = [r for r in report["worlds"] if r["error"] is None]
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(13, 6), gridspec_kw=dict(width_ratios=[2.2, 1]))
-    idx = np.arange(len(rows))
+    idx = np.array([k if r["index"] is None else r["index"] for k, r in enumerate(rows)])
     colors = ["tab:green" if r["success"] else "tab:red" if r["collided"] else "tab:orange" for r in rows]
-    ax1.bar(idx, [0.0 if math.isnan(r["metric"]) else r["metric"] for r in rows], color=colors, width=0.9)
+    ax1.bar(idx, [0.0 if math.isnan(r["metric"]) else r["metric"] for r in rows], color=colors, width=0.8)
     ax1.axhline(0.5, color="k", lw=0.8, ls="--", label="BARN's maximum (0.5)")
     ax1.axhline(DWA_REFERENCE["mean_metric"], color="tab:gray", lw=0.8, ls=":", label="DWA mean (Gazebo)")
     if len(rows) <= 40:
