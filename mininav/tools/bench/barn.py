@@ -255,7 +255,8 @@ def format_barn(report: dict, *, per_world: bool = True) -> str:
     s = report["summary"]
     lines = [
         f"mininav bench --barn {report['folder']}: {s['worlds']} worlds, {report['system']}, "
-        f"scene.controller(), {report['t_final']:g} s at 0.01 s rows, {report['jobs']} job(s)"
+        f"{'LookaheadCBFQP at 100 Hz' if report['system'] == BASELINE else 'scene.controller()'}, "
+        f"{report['t_final']:g} s at 0.01 s rows, {report['jobs']} job(s)"
     ]
     if per_world:
         lines.append(
