@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import mininav as mn
+from mininav.solvers import osqp_backend
 from mininav.solvers.osqp_backend import OSQPBackend, _LeanCalls
 
 
@@ -93,3 +94,86 @@ def test_a_workspace_without_the_calls_uses_the_public_api():
         _solver = Bare()
 
     assert _LeanCalls.of(Wrapper()) is None
+
+
+def _qp_stream(n, k, seed):
+    """``n`` QPs ``(q, G, h)`` of the filter's shape (one row, unit normal; its last variable a slack)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        g = rng.standard_normal(k)
+        g[-1] = -1.0
+        out.append((2.0 * rng.standard_normal(k), (g / np.linalg.norm(g))[None, :], np.array([rng.normal()])))
+    return out
+
+
+@pytest.mark.parametrize(
+    "version, tested",
+    [
+        ("1.1.0", True),
+        ("1.1.3", True),
+        ("1.1.4.dev2+g1234", True),
+        ("1.0.4", False),
+        ("1.2.0", False),
+        ("2.0.0rc1", False),
+        ("", False),
+        ("unknown", False),
+    ],
+)
+def test_the_lean_calls_are_gated_on_the_tested_osqp_releases(version, tested):
+    assert osqp_backend._lean_tested(version) is tested
+
+
+def test_outside_the_tested_releases_the_public_api_gives_the_same_answers(monkeypatch):
+    """The gate closed (an untested osqp): the backend takes the public path, with the fast path's answers."""
+    k, lb, ub = 3, np.array([-1.0, -2.0, 0.0]), np.array([1.0, 2.0, np.inf])
+    fast = OSQPBackend(np.eye(k), 1, lb, ub)
+    assert fast._lean is not None
+    monkeypatch.setattr(osqp_backend, "_LEAN_OK", False)
+    public = OSQPBackend(np.eye(k), 1, lb, ub)
+    assert public._lean is None
+    calls, inner = [], public._solve_public
+    monkeypatch.setattr(public, "_solve_public", lambda *a: calls.append(1) or inner(*a))
+    active = 0
+    for q, G, h in _qp_stream(80, k, seed=11):
+        a, b = fast.solve(q, G, h, 0.5 * lb, 0.5 * ub), public.solve(q, G, h, 0.5 * lb, 0.5 * ub)
+        _same(a, b)
+        assert a.ok and G[0] @ np.asarray(a.x) <= h[0] + 1e-7
+        active += not np.allclose(a.x, -q)
+    assert len(calls) == 80 and active > 10
+
+
+class _KeywordOnly:
+    """A compiled workspace whose update calls take keywords only, in another order than today's."""
+
+    def __init__(self, ws):
+        self._ws = ws
+
+    def update_data_vec(self, *, u, q, l):  # noqa: E741
+        return self._ws.update_data_vec(q=q, l=l, u=u)
+
+    def update_data_mat(self, *, A_i, A_x, P_i, P_x):
+        return self._ws.update_data_mat(P_x=P_x, P_i=P_i, A_x=A_x, A_i=A_i)
+
+    def solve(self):
+        return self._ws.solve()
+
+    @property
+    def info(self):
+        return self._ws.info
+
+    @property
+    def solution(self):
+        return self._ws.solution
+
+
+@pytest.mark.parametrize("bounded", [False, True])
+def test_the_lean_calls_pass_keywords_so_a_reordered_workspace_gets_the_same_data(bounded):
+    """A new osqp that reorders the compiled parameters keeps the names osqp's ``update()`` passes."""
+    k = 3
+    lb, ub = (np.array([-1.0, -2.0, 0.0]), np.array([1.0, 2.0, np.inf])) if bounded else (None, None)
+    lean, public = _twins(k, lb, ub)
+    lean._lean = _LeanCalls(_KeywordOnly(lean._solver._solver))
+    for q, G, h in _qp_stream(40, k, seed=5):
+        args = (q, G, h) + ((0.5 * lb, 0.5 * ub) if bounded else ())
+        _same(lean.solve(*args), public.solve(*args))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from functools import partial
 
 import numpy as np
@@ -52,6 +53,26 @@ _OK = 1  # OSQP_SOLVED
 _INFTY = float(osqp.constant("OSQP_INFTY"))
 _new = tuple.__new__
 
+#: The osqp releases whose compiled workspace the lean calls were checked against, as
+#: ``[low, high)``: 1.1.0, 1.1.1, 1.1.2 and 1.1.3 (each one's ``interface.py`` calls
+#: ``update_data_vec(q=, l=, u=)``, ``update_data_mat(P_x=, P_i=, A_x=, A_i=)`` and ``solve()``, and
+#: the answers equal the public API's bit for bit, ``tests/test_osqp_lean.py``).  Another release
+#: goes through osqp's public ``update()`` and ``solve()``: same answers, ~13 us more per step.
+LEAN_OSQP_VERSIONS = ((1, 1, 0), (1, 2, 0))
+
+
+def _lean_tested(version: str) -> bool:
+    """Whether osqp ``version`` (a version string) is in :data:`LEAN_OSQP_VERSIONS`."""
+    m = re.match(r"(\d+)\.(\d+)\.(\d+)", version)
+    if m is None:
+        return False
+    low, high = LEAN_OSQP_VERSIONS
+    return low <= tuple(int(g) for g in m.groups()) < high
+
+
+#: The installed osqp is one the lean calls were tested on (read once, at import).
+_LEAN_OK = _lean_tested(getattr(osqp, "__version__", ""))
+
 
 class _LeanCalls:
     """The compiled workspace's own calls, under OSQP's public ``update()`` and ``solve()``.
@@ -65,9 +86,11 @@ class _LeanCalls:
     same compiled calls with the same clipped data (so the answers are the
     same, bit for bit) and reads ``info`` and ``solution`` once.  It skips what
     it does not use: the cache of OSQP's adjoint derivatives and the
-    deprecation bookkeeping.  :meth:`of` returns None where the workspace does
-    not expose these calls (another osqp release): the backend then goes
-    through the public API.
+    deprecation bookkeeping.  The calls pass keywords, the names osqp's own
+    ``update()`` passes, so that a reordering of the compiled parameters cannot
+    swap ``l`` and ``u``.  :meth:`of` returns None outside the tested releases
+    (:data:`LEAN_OSQP_VERSIONS`) or where the workspace does not expose these
+    calls: the backend then goes through the public API.
     """
 
     __slots__ = ("update_vec", "update_mat", "solve", "workspace")
@@ -80,6 +103,8 @@ class _LeanCalls:
 
     @classmethod
     def of(cls, solver) -> _LeanCalls | None:
+        if not _LEAN_OK:
+            return None
         workspace = getattr(solver, "_solver", None)
         needed = ("update_data_vec", "update_data_mat", "solve", "info", "solution")
         if workspace is None or not all(hasattr(type(workspace), k) for k in needed):
@@ -93,7 +118,7 @@ class OSQPBackend(Backend):
     The constraint matrix is ``[G; I]`` (``I`` only with bounds) stored with a
     fixed dense sparsity pattern, so that every step is an update of ``q``,
     ``Ax`` and ``l, u`` followed by a solve: the compiled workspace's own
-    calls where osqp exposes them (``_LeanCalls``), else OSQP's public
+    calls in the osqp releases they were tested on (``_LeanCalls``), else OSQP's public
     ``update()`` and ``solve()``, with the same answers.  Options are OSQP
     settings over :data:`DEFAULT_OSQP_SETTINGS`; ``time_limit`` is in [s].
     """
@@ -169,7 +194,7 @@ class OSQPBackend(Backend):
             if G is not self._G:  # the filter passes the same buffers every step: keep the view
                 self._G, self._Ax = G, G[0]
             self._u = h
-            lean.update_vec(q, None, h if h[0] <= _INFTY else np.minimum(h, _INFTY))
+            lean.update_vec(q=q, l=None, u=h if h[0] <= _INFTY else np.minimum(h, _INFTY))
         else:
             r = self.n_rows
             self._Ax[self._gpos] = G.T.reshape(-1)
@@ -177,10 +202,10 @@ class OSQPBackend(Backend):
             if lb is not None:
                 self._l[r:] = lb
                 self._u[r:] = ub
-                lean.update_vec(q, np.maximum(self._l, -_INFTY), np.minimum(self._u, _INFTY))
+                lean.update_vec(q=q, l=np.maximum(self._l, -_INFTY), u=np.minimum(self._u, _INFTY))
             else:
-                lean.update_vec(q, None, np.minimum(self._u, _INFTY))
-        lean.update_mat(None, None, self._Ax, None)
+                lean.update_vec(q=q, l=None, u=np.minimum(self._u, _INFTY))
+        lean.update_mat(P_x=None, P_i=None, A_x=self._Ax, A_i=None)
         call_muted(lean.solve)
         ws = lean.workspace
         info = ws.info
