@@ -23,6 +23,7 @@ __all__ = [
     "FallbackWarning",
     "SimulationCheckWarning",
     "CertificateWarning",
+    "HoldMarginWarning",
 ]
 
 
@@ -136,4 +137,16 @@ class CertificateWarning(MininavWarning):
     Raised as a warning (not an error) only when the user opted out: ``certified = True``
     on the certificate's class, or ``check_certificate=False`` on the controller or filter
     (see :func:`mininav.check_certificate`).
+    """
+
+
+class HoldMarginWarning(MininavWarning):
+    """A sampled design (``dt=``) whose margin for the motion between samples is a check, not a bound.
+
+    The design bounds the output's travel within one hold from what the models can say about it:
+    the system's :meth:`~mininav.ControlAffineSystem.hold_speeds` (a bound on ``|z'|`` over each
+    grid step of the held interval) and the certificate's
+    :meth:`~mininav.Certificate.output_speed_bound` (a bound on ``|z'|`` over a sublevel set).
+    Without them it falls back to a finite-difference speed times 1.5 and to a safe level with no
+    travel margin.  Warned once, when the design is built; the message names what is missing.
     """

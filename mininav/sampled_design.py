@@ -28,10 +28,11 @@ The Concepts page ("Sampled data") states the guarantee and its assumptions.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
-from .errors import InvalidArgumentError
+from .errors import HoldMarginWarning, InvalidArgumentError
 from .filter.rows import reason_text
 from .info import ControlOutcome, FilterOutcome
 from .model.certificates.quadratic import QuadraticCertificate
@@ -78,6 +79,7 @@ class SampledDesign:
         self.certificate = certificate
         if callable(safe_level) and not isinstance(safe_level, str):
             self.level = safe_level
+            self._warn_unbounded(level_margin=True)
             return
         if safe_level != "exact":
             raise InvalidArgumentError(
@@ -106,6 +108,37 @@ class SampledDesign:
             else certificate.radial_level
         )
         self.level = SampledDataLevel(radial, obstacles, h, table)
+        discrete = isinstance(certificate, DiscreteQuadraticCertificate)
+        self._warn_unbounded(level_margin=discrete or table is not None)
+
+    def _warn_unbounded(self, level_margin: bool) -> None:
+        """Warn once, at construction, when the margin for the motion between samples is a check, not a bound.
+
+        The capabilities it probes: the system's ``hold_speeds`` (the hold check's clearance) and, for
+        the safe level, the certificate's ``output_speed_bound`` (``level_margin`` says whether the
+        level has its margin).
+        """
+        if len(self.obstacles) == 0:
+            return
+        missing = []
+        if not self.hold.speed_bounded:
+            missing.append(
+                f"{type(self.system).__name__} has no hold_speeds, so the clearance along each hold uses a "
+                "finite-difference speed times 1.5"
+            )
+        if not level_margin:
+            missing.append(
+                f"{type(self.certificate).__name__} has no output_speed_bound, so the safe level has no "
+                "margin for the output's travel within a hold"
+            )
+        if missing:
+            warnings.warn(
+                "dt=: the margin for the motion between samples is a check, not a bound: "
+                + "; ".join(missing)
+                + " (implement the method to make it a bound; see the sampled-data tutorial)",
+                HoldMarginWarning,
+                stacklevel=4,
+            )
 
     def hold_check(self, x, u, ze, V: float, d: float, u_ze, sigma: float, floor: float):
         """``(u, x_next, detail)``: the held input that keeps the interval safe, or ``u = None``.

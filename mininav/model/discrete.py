@@ -29,11 +29,10 @@ import numpy as np
 import scipy.linalg
 from scipy.integrate import solve_ivp
 
-from .._validation import inherits, positive, positive_definite
+from .._validation import positive, positive_definite
 from ..errors import InfeasibleError, InvalidArgumentError
 from .certificates.quadratic import QuadraticCertificate
-from .certificates.unicycle import ExtendedUnicycleCertificate, UnicycleCertificate, unicycle_radial_level
-from .systems import ExtendedUnicycle, LinearSystem, Unicycle
+from .systems import LinearSystem
 
 __all__ = ["zoh", "DiscreteQuadraticCertificate", "HoldModel", "tube_speed_bound"]
 
@@ -150,29 +149,15 @@ class DiscreteQuadraticCertificate(QuadraticCertificate):
         return s * r * r
 
 
-#: ``max |c s^2 + 5/4 c^3 + s^3|`` over the unit circle (``c, s = cos phi, sin phi``): 1.25, at phi = 0,
-#: found on 2e6 angles; plus the grid's Lipschitz margin (|d/dphi| <= 9.75, spacing 3.2e-6): 1.2501.
-_CUBIC_MAX = 1.2501
-
-
 def tube_speed_bound(certificate):
     """``vbar(rho)``: a bound on ``|z'|`` at the states of ``{V_ze <= g(rho)}``, or None.
 
-    For the shipped unicycle pairs (``g`` the heading-free level ``d_rot``,
-    NOTES E6), ``V >= g(|zb|)`` gives ``|zb| <= rho`` on that set, so the
-    kinematic law's speed ``|u1| = gain |zb1 zb2^2 + 5/4 zb1^3 + zb2^3|`` is at
-    most ``1.2501 gain rho^3`` (the cubic's maximum on the unit circle is 5/4);
-    the extended unicycle adds
-    ``|v - u1| <= sqrt(2 W) <= sqrt(2 g(rho))``.  ``|z'| = |v|`` for both.
+    The certificate's :meth:`~mininav.Certificate.output_speed_bound` (a capability: None when the
+    pair has none, or is not a :class:`~mininav.Certificate`).  The shipped unicycle pairs give
+    ``1.2501 gain rho^3`` (kinematic) and that plus ``sqrt(2 g(rho))`` (extended, certified law).
     """
-    coef = _CUBIC_MAX
-    if type(certificate) is UnicycleCertificate:
-        gain = certificate.gain
-        return lambda rho: gain * coef * rho**3
-    if type(certificate) is ExtendedUnicycleCertificate and certificate.certified:
-        gain = certificate.gain
-        return lambda rho: gain * coef * rho**3 + np.sqrt(2.0 * unicycle_radial_level(rho))
-    return None
+    probe = getattr(certificate, "output_speed_bound", None)
+    return probe() if callable(probe) else None
 
 
 def hold_margin_table(radial, speed, h: float, r_max: float, points: int = 2001):
@@ -192,8 +177,9 @@ def hold_margin_table(radial, speed, h: float, r_max: float, points: int = 2001)
 class HoldModel:
     """The held interval ``[t_k, t_k + h]`` from ``(x_k, u_k)``: states on a grid, and the clearance along it.
 
-    Linear plants are propagated exactly (:func:`zoh` on each grid step), the kinematic unicycle
-    exactly too (a held ``(v, w)`` drives it along a circular arc); others by
+    Linear plants are propagated exactly (:func:`zoh` on each grid step), systems with a closed-form
+    hold (:meth:`~mininav.ControlAffineSystem.hold_states`: the kinematic unicycle, a held ``(v, w)``
+    drives it along a circular arc) exactly too; others by
     :func:`scipy.integrate.solve_ivp` (DOP853, ``rtol = 1e-9``), as :func:`~mininav.sim.simulate_sampled`
     integrates them.
 
@@ -233,37 +219,20 @@ class HoldModel:
             )
             nA = float(np.linalg.norm(system.A, 2))
             self._speed_growth = math.exp(nA * self.h / self.points)
-        self._unicycle = isinstance(system, (Unicycle, ExtendedUnicycle))
-        # The kinematic unicycle under a held (v, w) moves on a circular arc: exact in closed form.
-        self._arc = isinstance(system, Unicycle) and inherits(system, Unicycle, "f", "g")
-
-    def _arc_states(self, x: np.ndarray, u: np.ndarray) -> np.ndarray | None:
-        """The unicycle's held interval, exactly: ``theta = theta_k + w t`` and
-        ``p = p_k + v t [sinc-like terms]`` (eq. 6 with ``u`` constant)."""
-        v, w = float(u[0]), float(u[1])
-        t = self.offsets
-        th = x[2] + w * t
-        wt = w * t
-        # (sin(th) - sin(th0)) / w = t [cos(th0) S(wt) - sin(th0) C(wt)], with S = sin(a)/a,
-        # C = (1 - cos a)/a; their series near a = 0 keep the arc exact as w -> 0.
-        small = np.abs(wt) < 1e-4
-        safe = np.where(small, 1.0, wt)
-        a2 = wt * wt
-        S = np.where(small, 1.0 - a2 / 6.0, np.sin(safe) / safe)
-        C = np.where(small, wt / 2.0 - wt * a2 / 24.0, (1.0 - np.cos(safe)) / safe)
-        c0, s0 = math.cos(x[2]), math.sin(x[2])
-        out = np.empty((len(t), 3))
-        out[:, 0] = x[0] + v * t * (c0 * S - s0 * C)
-        out[:, 1] = x[1] + v * t * (s0 * S + c0 * C)
-        out[:, 2] = th
-        return out if np.all(np.isfinite(out)) else None
+        # The capabilities, probed once: a bound on the output's speed over a grid step, and a
+        # closed-form hold (ControlAffineSystem.hold_speeds / hold_states; None where there is none).
+        delta = self.h / self.points
+        self.speed_bounded = self.linear or (
+            system.hold_speeds(np.zeros((2, system.n)), np.zeros(system.m), delta) is not None
+        )
 
     def states(self, x: np.ndarray, u: np.ndarray) -> np.ndarray | None:
         """The states at the grid's offsets, ``(J + 1, n)``; None when the integration fails."""
         if self.linear:
             return self._Phi @ x + self._Gam @ u
-        if self._arc:
-            return self._arc_states(np.asarray(x, dtype=float), np.asarray(u, dtype=float))
+        X = self.system.hold_states(np.asarray(x, dtype=float), np.asarray(u, dtype=float), self.offsets)
+        if X is not None:
+            return X if np.all(np.isfinite(X)) else None
         f, g = self.system.f, self.system.g
 
         def plant(t, y):
@@ -282,13 +251,19 @@ class HoldModel:
         return None if X is None else X[-1]
 
     def speeds(self, X: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``|z'|`` at the grid's states (a bound valid over each grid step for linear plants)."""
+        """``|z'|`` at the grid's states: the larger of two neighbours bounds it over their grid step.
+
+        Exact for linear plants (from ``A, B, C``) and for systems with
+        :meth:`~mininav.ControlAffineSystem.hold_speeds`; otherwise a finite-difference speed
+        times 1.5 (a check, not a bound: :attr:`speed_bounded` is False).
+        """
         if self.linear:
             s = np.linalg.norm(X @ self._CA.T + self._CB @ u, axis=1)
             return s if self._affine_speed else s * self._speed_growth
-        if self._unicycle:
-            return np.abs(X[:, 3]) if X.shape[1] == 5 else np.full(len(X), abs(float(u[0])))
         system = self.system
+        sp = system.hold_speeds(X, u, self.h / self.points)
+        if sp is not None:
+            return np.asarray(sp, dtype=float)
         eps = 1e-6
         Z = system.h_batch(X)
         Xd = np.array([system.f(x) + system.g(x) @ u for x in X])
@@ -301,9 +276,10 @@ class HoldModel:
         larger of the two end speeds, ``dist(z(t)) >= (dist_j + dist_{j+1} - L delta) / 2``.
         It is rigorous when ``|z'|`` is convex on the step: the double
         integrator (``z'`` affine in t), the unicycles (``|z'| = |v|``, with
-        ``v`` held or affine in t); for other linear plants the speed is
-        inflated by ``e^{|A| delta}``; for user systems the grid speed by 1.5
-        (a check, not a proof).
+        ``v`` held or affine in t) and the systems whose
+        :meth:`~mininav.ControlAffineSystem.hold_speeds` bounds it; for other linear plants the
+        speed is inflated by ``e^{|A| delta}``; for other systems the grid speed by 1.5 (a check,
+        not a proof).
         """
         if len(obstacles) == 0:
             return math.inf

@@ -140,6 +140,31 @@ class ControlAffineSystem:
             [p[1] for p in pairs], dtype=np.float64
         )
 
+    # --- capabilities of the sampled design (dt=): None when the system has none ------
+    def hold_speeds(self, X: np.ndarray, u: np.ndarray, delta: float) -> np.ndarray | None:
+        """Speeds ``s`` (J+1,) at the states ``X`` (J+1, n) of a held interval, or None (the default).
+
+        ``X`` is the state at the grid offsets ``0, delta, 2 delta, ...`` under the input ``u`` held
+        constant.  A system that can bound its output's speed returns ``s`` with
+        ``|z'(t)| <= max(s_j, s_{j+1})`` for every ``t`` in ``[t_j, t_{j+1}]``: then the sampled
+        design's clearance along the hold is a bound
+        (:meth:`~mininav.model.discrete.HoldModel.clearance`).  None: the design uses a
+        finite-difference speed times 1.5, a check, not a proof, and warns
+        (:class:`~mininav.HoldMarginWarning`).  The design probes it once, at construction, with
+        zero arrays: return None there too when the system has no bound.  The kinematic and
+        extended unicycles implement it (``|z'| = |v|``); linear plants are bounded from ``A, B, C``.
+        """
+        return None
+
+    def hold_states(self, x: np.ndarray, u: np.ndarray, t: np.ndarray) -> np.ndarray | None:
+        """The states ``(len(t), n)`` at the offsets ``t`` from ``x`` under the held ``u``, in closed form.
+
+        None (the default): the sampled design integrates the hold with DOP853
+        (:class:`~mininav.model.discrete.HoldModel`).  Non-finite entries mark a failed hold.
+        The kinematic unicycle implements it (a held ``(v, w)`` moves it along a circular arc).
+        """
+        return None
+
     def default_certificate(self):
         """The system's certified Lyapunov pair (Assumption 2), when one is registered for its class.
 
@@ -373,6 +398,36 @@ class Unicycle(ControlAffineSystem):
         out[:, 0, 0], out[:, 1, 0], out[:, 2, 1] = np.cos(X[:, 2]), np.sin(X[:, 2]), 1.0
         return out
 
+    def hold_speeds(self, X, u, delta):
+        """``|z'| = |v|``, held over the interval (eq. 6); None when ``f``, ``g`` or ``h`` is overridden."""
+        if not inherits(self, Unicycle, "f", "g", "h"):
+            return None
+        return np.full(len(X), abs(float(u[0])))
+
+    def hold_states(self, x, u, t):
+        """The held interval exactly: ``theta = theta_k + w t`` and ``p = p_k + v t [sinc-like terms]``.
+
+        Eq. (6) with ``u`` constant; None when ``f`` or ``g`` is overridden.
+        """
+        if not inherits(self, Unicycle, "f", "g"):
+            return None
+        v, w = float(u[0]), float(u[1])
+        th = x[2] + w * t
+        wt = w * t
+        # (sin(th) - sin(th0)) / w = t [cos(th0) S(wt) - sin(th0) C(wt)], with S = sin(a)/a,
+        # C = (1 - cos a)/a; their series near a = 0 keep the arc exact as w -> 0.
+        small = np.abs(wt) < 1e-4
+        safe = np.where(small, 1.0, wt)
+        a2 = wt * wt
+        S = np.where(small, 1.0 - a2 / 6.0, np.sin(safe) / safe)
+        C = np.where(small, wt / 2.0 - wt * a2 / 24.0, (1.0 - np.cos(safe)) / safe)
+        c0, s0 = math.cos(x[2]), math.sin(x[2])
+        out = np.empty((len(t), 3))
+        out[:, 0] = x[0] + v * t * (c0 * S - s0 * C)
+        out[:, 1] = x[1] + v * t * (s0 * S + c0 * C)
+        out[:, 2] = th
+        return out
+
     def lie_derivatives_batch(self, X, G):
         if not inherits(self, Unicycle, "lie_derivatives"):
             return super().lie_derivatives_batch(X, G)
@@ -425,6 +480,15 @@ class ExtendedUnicycle(ControlAffineSystem):
         out = np.zeros((len(X), 5, 2))
         out[:, 3, 0] = out[:, 4, 1] = 1.0
         return out
+
+    def hold_speeds(self, X, u, delta):
+        """``|z'| = |v|``, affine in ``t`` under a held ``a`` (so convex): the end speeds bound each step.
+
+        None when ``f``, ``g`` or ``h`` is overridden.
+        """
+        if not inherits(self, ExtendedUnicycle, "f", "g", "h"):
+            return None
+        return np.abs(X[:, 3])
 
     def lie_derivatives_batch(self, X, G):
         if not inherits(self, ExtendedUnicycle, "lie_derivatives"):

@@ -146,6 +146,19 @@ class Certificate:
         """``g(r) = min eta_ze(q)`` over ``|q - ze| = r`` and every state (monotone), or None."""
         return None
 
+    def output_speed_bound(self):
+        """``vbar(rho)``: a bound on the output's speed ``|z'|`` on ``{V_ze <= g(rho)}``, or None.
+
+        ``g`` is :meth:`radial_level`; ``vbar`` must be increasing and accept arrays.  The sampled
+        design (``dt=``) shrinks its safe level by the output's travel within one hold,
+        ``rho + h vbar(rho) <= r`` (a Lipschitz margin, Breeden et al. 2022), so that the whole held
+        interval stays clear.  None (the default): no such bound, and the design warns that its
+        between-samples margin is a check, not a bound (:class:`~mininav.HoldMarginWarning`).
+        The shipped unicycle pairs implement it; linear plants need none (the DARE pair's level
+        covers the held interval).
+        """
+        return None
+
 
 def _missing(cert, method: str, returns: str) -> MissingMethodError:
     """The error of a method a subclass did not implement: its name, and what it must return."""

@@ -338,6 +338,11 @@ class _UnicycleEta:
         return cache[key]
 
 
+#: ``max |c s^2 + 5/4 c^3 + s^3|`` over the unit circle (``c, s = cos phi, sin phi``): 1.25, at phi = 0,
+#: found on 2e6 angles; plus the grid's Lipschitz margin (|d/dphi| <= 9.75, spacing 3.2e-6): 1.2501.
+_CUBIC_MAX = 1.2501
+
+
 class UnicycleCertificate(_UnicycleEta, Certificate):
     """The kinematic unicycle pair: V of eq. (12) (NOTES E4) and the law (13).
 
@@ -364,6 +369,18 @@ class UnicycleCertificate(_UnicycleEta, Certificate):
         c, s = np.cos(X[:, 2]), np.sin(X[:, 2])
         V, grad, u = _unicycle_pair(X[:, 0] - Ze[:, 0], X[:, 1] - Ze[:, 1], c, s, self.gain)
         return V, np.stack(grad, axis=1), np.stack(u, axis=1)
+
+    def output_speed_bound(self):
+        """``vbar(rho) = 1.2501 gain rho^3`` (``|z'| = |u1|``), or None when :meth:`evaluate` is overridden.
+
+        ``V >= g(|zb|)`` gives ``|zb| <= rho`` on ``{V <= g(rho)}`` (``g`` the heading-free level
+        ``d_rot``, NOTES E6), and ``|u1| = gain |zb1 zb2^2 + 5/4 zb1^3 + zb2^3|``: the cubic's
+        maximum on the unit circle is 5/4.
+        """
+        if not inherits(self, UnicycleCertificate, "evaluate", "radial_level"):
+            return None
+        gain, coef = self.gain, _CUBIC_MAX
+        return lambda rho: gain * coef * rho**3
 
     def alpha3(self, V):
         """``alpha3(V) = 5/2 (alpha2^-1(V))^4`` with ``alpha2(r) = lmax(P1)/2 r^2 + 1/2 r^4`` (Example 4)."""
@@ -414,6 +431,18 @@ class ExtendedUnicycleCertificate(_UnicycleEta, Certificate):
             X[:, 0] - Ze[:, 0], X[:, 1] - Ze[:, 1], c, s, X[:, 3], X[:, 4], self.gain, self.k, self.certified
         )
         return W, np.stack(grad, axis=1), np.stack(u, axis=1)
+
+    def output_speed_bound(self):
+        """``vbar(rho) = 1.2501 gain rho^3 + sqrt(2 g(rho))`` (``|z'| = |v|``), for the certified law only.
+
+        ``|v| <= |u1| + |v - u1|`` with ``|u1|`` bounded as for the kinematic pair and
+        ``|v - u1| <= sqrt(2 W) <= sqrt(2 g(rho))``.  None for the printed law (NOTES E5) or when
+        :meth:`evaluate` is overridden.
+        """
+        if not (self.certified and inherits(self, ExtendedUnicycleCertificate, "evaluate", "radial_level")):
+            return None
+        gain, coef = self.gain, _CUBIC_MAX
+        return lambda rho: gain * coef * rho**3 + np.sqrt(2.0 * unicycle_radial_level(rho))
 
     def alpha3(self, V):
         """No K-infinity decay of W is feasible at ``e = 0`` (NOTES); use ``alpha3="sigma"``."""
