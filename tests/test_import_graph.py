@@ -105,6 +105,133 @@ def test_systems_never_import_certificates():
     assert "mininav.model.systems" in edges["mininav.model.certificates.quadratic"]
 
 
+#: The pipeline's stages: what runs the model and the geometry, never what they import.
+_STAGES = (
+    "mininav.controller",
+    "mininav.governor",
+    "mininav.safety",
+    "mininav.sampled_design",
+    "mininav.control_batch",
+    "mininav.sampled_batch",
+    "mininav.nominals",
+)
+#: The private modules every layer may use: the package's shared argument checks and progress bars.
+_SHARED_HELPERS = ("mininav._validation", "mininav._progress")
+
+
+def _within(module: str, *roots: str) -> bool:
+    return any(module == r or module.startswith(r + ".") for r in roots)
+
+
+def _private(module: str) -> bool:
+    return any(part.startswith("_") for part in module.split("."))
+
+
+def _layering_violations(edges: dict[str, set[str]]) -> list[tuple[str, str]]:
+    """``(importer, imported)`` pairs that break the layers of :func:`test_the_layers_hold`."""
+    below = ("mininav.filter", "mininav.sim", "mininav.integrations", *_STAGES)
+    out = []
+    for m, targets in edges.items():
+        for t in sorted(targets):
+            if _within(m, "mininav.geometry", "mininav.model") and _within(t, *below):
+                out.append((m, t))
+            if _within(m, "mininav.integrations") and _private(t) and t not in _SHARED_HELPERS:
+                out.append((m, t))
+    return sorted(out)
+
+
+def test_the_layers_hold():
+    """The geometry and the model are the ground floor; the integrations use the public modules.
+
+    * ``mininav.geometry`` and ``mininav.model`` (paths, obstacles, systems, certificates and their
+      discretization) import neither the filter (``mininav.filter``), the simulators
+      (``mininav.sim``), the integrations (``mininav.integrations``) nor a pipeline stage
+      (:data:`_STAGES`: the controller, the governor, the safe levels, the sampled design, their
+      batched twins and the path nominal): those are built on them, not the other way round.
+    * ``mininav.integrations`` imports no private module of mininav: none whose dotted name has a
+      segment starting with ``_`` (``mininav._aliases``, or a ``_x`` module inside a subpackage),
+      except the package's shared helpers (:data:`_SHARED_HELPERS`): ``mininav._validation`` (the
+      argument checks and their messages, used by every layer) and ``mininav._progress`` (the
+      progress bars).  An integration is what a user could write against the public modules.
+
+    Imports anywhere in a module's body count (function-local ones too); names imported from the
+    package root are :func:`test_no_module_imports_names_from_the_package_root`'s business.
+    """
+    edges = _edges(_modules())
+    assert "mininav.model.systems" in edges["mininav.model.certificates.quadratic"]  # the edges are read
+    assert _layering_violations(edges) == []
+
+
+def test_the_layering_check_finds_a_violation():
+    """The check above can fail: each rule, broken once, is reported."""
+    edges = {
+        "mininav.model.discrete": {"mininav.governor", "mininav._validation"},
+        "mininav.geometry.path": {"mininav.sim.loop", "mininav.errors"},
+        "mininav.integrations.gym": {"mininav._aliases", "mininav._validation", "mininav.filter._x"},
+        "mininav.integrations.control": {"mininav.controller"},
+    }
+    assert _layering_violations(edges) == [
+        ("mininav.geometry.path", "mininav.sim.loop"),
+        ("mininav.integrations.gym", "mininav._aliases"),
+        ("mininav.integrations.gym", "mininav.filter._x"),
+        ("mininav.model.discrete", "mininav.governor"),
+    ]
+
+
+def _root_name_imports(mods: dict[str, pathlib.Path]) -> list[tuple[str, str]]:
+    """``(module, name)``: a name (not a submodule) a module imports from the package root.
+
+    ``from mininav import X`` / ``from .. import X`` and ``import mininav`` (then ``mininav.X``)
+    reach the name through ``mininav/__init__.py``, which imports the whole package: the cycle
+    checks above do not see such a dependency.  ``__version__`` is defined in the root itself.
+    """
+    out = []
+    for m, f in mods.items():
+        if m == "mininav":
+            continue
+        is_pkg = f.name == "__init__.py"
+        for node in ast.walk(ast.parse(f.read_text(), str(f))):
+            if isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = m.split(".") if is_pkg else m.split(".")[:-1]
+                    target = ".".join(
+                        base[: len(base) - (node.level - 1)] + ([node.module] if node.module else [])
+                    )
+                else:
+                    target = node.module or ""
+                if target == "mininav":
+                    out += [
+                        (m, a.name)
+                        for a in node.names
+                        if f"mininav.{a.name}" not in mods and a.name != "__version__"
+                    ]
+            elif isinstance(node, ast.Import):
+                out += [(m, "mininav") for a in node.names if a.name == "mininav"]
+    return sorted(out)
+
+
+def test_no_module_imports_names_from_the_package_root():
+    """Each module (the tools included) imports what it uses from the module that defines it.
+
+    A tool that does ``import mininav as mn; mn.X`` or ``from ... import X`` runs back up the graph
+    through the root package; the cycle check (``test_no_import_cycle_among_the_modules``, the
+    same as ``../shared/tools/import_cycles.py``) does not count the root, so this test does.
+    """
+    mods = _modules()
+    assert _root_name_imports(mods) == []
+
+
+def test_the_root_import_check_finds_one(tmp_path):
+    (tmp_path / "a.py").write_text("from . import PathFollowingController, scenarios, __version__\n")
+    (tmp_path / "b.py").write_text("def f():\n    import mininav\n    return mininav.tune\n")
+    (tmp_path / "c.py").write_text("from ..model.systems import DoubleIntegrator\n")
+    (tmp_path / "scenarios.py").write_text("")
+    mods = {"mininav": tmp_path / "__init__.py", "mininav.scenarios": tmp_path / "scenarios.py"}
+    mods |= {f"mininav.{n}": tmp_path / f"{n}.py" for n in "abc"}
+    mods["mininav.tools.c"] = mods.pop("mininav.c")
+    assert _root_name_imports(mods) == [("mininav.a", "PathFollowingController"), ("mininav.b", "mininav")]
+
+
 @pytest.mark.parametrize(
     "old, new",
     [
