@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+import pytest
 
 from mininav.tools.bench import add_arguments
 from mininav.tools.bench.batch import format_rows, run
@@ -16,11 +17,42 @@ def test_bench_batch_rows_and_table():
     assert {(r["system"], r["mode"]) for r in rows} == {
         (s, m) for s in ("double_integrator", "extended_unicycle") for m in ("explicit", "filtered")
     }
-    assert all(
-        r["rate"] > 0 and r["floor"] > 0 and np.isclose(r["ratio"], r["floor"] / r["rate"]) for r in rows
-    )
+    assert all(r["rate"] > 0 and r["floor"] > 0 and np.isfinite(r["ratio"]) for r in rows)
+    # The floor is a floor: the bare loop does a part of the batched loop's work, so no row runs much
+    # faster than it (measured 1.9-5.5x slower at N = 50; 0.75 leaves room for a shared machine's noise,
+    # and an inverted ratio, 0.2-0.5 here, would fail).
+    assert all(r["ratio"] > 0.75 for r in rows), [(r["system"], r["mode"], r["ratio"]) for r in rows]
     table = format_rows(rows)
     assert "robot-steps/s" in table and "time/floor" in table
+
+
+def test_bench_batch_pairs_each_row_with_its_own_floor(monkeypatch):
+    """Against known rates (an independent reference): each system's floor has its state size, each
+    mode its own loop, and the ratio is the time per robot-step over the floor's (> 1 when slower)."""
+    from mininav.tools.bench import batch
+
+    floors = {4: 1000.0, 5: 800.0}
+    rates = {
+        ("double_integrator", False): 500.0,
+        ("double_integrator", True): 250.0,
+        ("extended_unicycle", False): 400.0,
+        ("extended_unicycle", True): 100.0,
+    }
+    monkeypatch.setattr(batch, "floor_rate", lambda N, n=4, seed=0: floors[n])
+    monkeypatch.setattr(batch, "batch_rate", lambda name, filtered, N, seed=0: rates[name, filtered])
+    rows = {(r["system"], r["mode"]): r for r in batch.run(sizes=(7,), designed=False, progress=False)}
+    expected_ratio = {  # seconds per robot-step, ours over the floor's
+        ("double_integrator", "explicit"): (1 / 500.0) / (1 / 1000.0),
+        ("double_integrator", "filtered"): (1 / 250.0) / (1 / 1000.0),
+        ("extended_unicycle", "explicit"): (1 / 400.0) / (1 / 800.0),
+        ("extended_unicycle", "filtered"): (1 / 100.0) / (1 / 800.0),
+    }
+    for key, ratio in expected_ratio.items():
+        assert rows[key]["N"] == 7
+        assert rows[key]["ratio"] == pytest.approx(ratio, rel=1e-12)
+    # slower loops have larger ratios, in the order of their times
+    order = sorted(rows, key=lambda k: rows[k]["ratio"])
+    assert order[-1] == ("extended_unicycle", "filtered") and order[0] == ("double_integrator", "explicit")
 
 
 def test_bench_batch_flag():
