@@ -115,9 +115,11 @@ def navigate(
     (``stop_at_goal=`` :data:`GOAL_TOL` of the system, ``trajectory.stopped_at_goal``), else at the
     horizon ``t_final`` (default ``30 + 5 L`` or ``300 + 20 L``).
     """
-    from .. import DoubleIntegrator, ExtendedUnicycle, PathFollowingController, simulate
+    from ..controller import PathFollowingController
     from ..errors import OutsideTubeWarning
     from ..geometry.planning import DEFAULT_CLEARANCE, plan_path
+    from ..model.systems import DoubleIntegrator, ExtendedUnicycle
+    from ..sim.continuous import simulate
 
     t0 = time.perf_counter()
     path = plan_path(obstacles, start, goal, DEFAULT_CLEARANCE if clearance is None else clearance, room=room)

@@ -21,20 +21,18 @@ import time
 
 import numpy as np
 
-from ... import (
-    Circles,
-    DoubleIntegrator,
-    OccupancyGrid,
-    PathFollowingController,
-    PointCloud,
-    Polygons,
-    make_safe_level,
-    plan_path,
-    simulate,
-)
 from ..._progress import NoBar, check_progress, progress_bar
+from ...controller import PathFollowingController
 from ...geometry import worlds
+from ...geometry.circles import Circles
+from ...geometry.grid import OccupancyGrid
+from ...geometry.planning import plan_path
+from ...geometry.points import PointCloud
+from ...geometry.polygons import Polygons
 from ...model import default_certificate
+from ...model.systems import DoubleIntegrator
+from ...safety import make_safe_level
+from ...sim.continuous import simulate
 from .report import write_json
 
 __all__ = ["level_costs", "planning_time", "clearance_tradeoff", "run_maps", "format_maps", "main"]

@@ -11,8 +11,8 @@ and ``|u_i| <= 5`` (:data:`BOX`), in simulated seconds (deterministic).  Methods
 * ``explicit`` and ``filtered PD`` (``solver="osqp"`` around the same PD,
   :func:`mininav.scenarios.pd_to_goal`), each with the scene's *default* pair
   (the scene's certificate, or the system's default, with ``c = 10``) and the
-  *tuned* pair (:func:`mininav.tune` on the scene when it exists, else the fixed pair
-  :data:`FIXED_PAIR`; ``--quick`` always uses the fixed pair); the controller is
+  *tuned* pair (:func:`mininav.tune` on the scene, or with ``--quick`` the fixed pair
+  :data:`FIXED_PAIR`); the controller is
   built with ``dt = 5 ms`` and run by ``mn.simulate(ctrl, x0, t_final, dt=DT)``.
 
 Columns (one row per method and scene):
@@ -90,7 +90,7 @@ GOAL_TOL = 0.05
 #: A run deadlocks when, not reached, ``|v| < STOP_SPEED`` [m/s] over its last ``STOP_WINDOW`` [s].
 STOP_SPEED = 0.01
 STOP_WINDOW = 2.0
-#: The tuned pair when :func:`mininav.tune` is absent (and with ``--quick``):
+#: The tuned pair with ``--quick`` (no :func:`mininav.tune` run):
 #: ``QuadraticCertificate.lqr(DoubleIntegrator(), Q=diag(1, 1, 0.01, 0.01), R=1e-2)``, ``c = 100``.
 FIXED_PAIR = dict(Q=(1.0, 1.0, 0.01, 0.01), R=1e-2, c=100.0)
 
@@ -200,13 +200,11 @@ def _tuned_pairs(scene: MotionScene, quick: bool, progress: bool = False) -> tup
     :func:`mininav.tune` chose it); from :func:`mininav.tune` on the scene (with the same PD as the
     filtered rows, its default), or the fixed pair (:data:`FIXED_PAIR`) for both modes.
     """
-    import mininav
-
-    tune = getattr(mininav, "tune", None)
-    if quick or tune is None:
+    if quick:
         cert, c = _fixed_pair()
-        how = "fixed pair" + ("" if quick else " (mn.tune absent)")
-        return {m: dict(certificate=cert, c=c) for m in ("explicit", "filtered")}, how
+        return {m: dict(certificate=cert, c=c) for m in ("explicit", "filtered")}, "fixed pair"
+    from ..tune import tune  # loaded for a full run only
+
     box = (-BOX * np.ones(2), BOX * np.ones(2))
     tn = tune(
         DoubleIntegrator(),
