@@ -112,7 +112,8 @@ def _qp_stream(n, k, seed):
     [
         ("1.1.0", True),
         ("1.1.3", True),
-        ("1.1.4.dev2+g1234", True),
+        ("1.1.4.dev2+g1234", False),  # untested: the public API until someone checks it
+        ("1.1.4", False),
         ("1.0.4", False),
         ("1.2.0", False),
         ("2.0.0rc1", False),

@@ -58,7 +58,7 @@ _new = tuple.__new__
 #: ``update_data_vec(q=, l=, u=)``, ``update_data_mat(P_x=, P_i=, A_x=, A_i=)`` and ``solve()``, and
 #: the answers equal the public API's bit for bit, ``tests/test_osqp_lean.py``).  Another release
 #: goes through osqp's public ``update()`` and ``solve()``: same answers, ~13 us more per step.
-LEAN_OSQP_VERSIONS = ((1, 1, 0), (1, 2, 0))
+LEAN_OSQP_VERSIONS = ((1, 1, 0), (1, 1, 4))
 
 
 def _lean_tested(version: str) -> bool:
