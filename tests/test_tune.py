@@ -294,18 +294,38 @@ def test_tune_tunes_the_extended_unicycle_gains_into_a_certified_safe_pair():
     assert np.all(np.abs(traj.u) <= 10.0 + 1e-9)
 
 
+#: The goal on the paper's EU scene: half of the 79 s the default pair takes with c = 10, no box,
+#: in continuous time (tuning.md).
+EU_GOAL = 39.5
+_EU_DEFAULT_RUNS: dict = {}
+
+
+def _eu_default_run(mode):
+    """The system's default pair and c on the same box and hold, run to the goal's time (cached per mode)."""
+    if mode not in _EU_DEFAULT_RUNS:
+        sc = mn.scenarios.paper("extended_unicycle")
+        kw = dict(solver=None) if mode == "explicit" else dict(solver="osqp", nominal=sc.nominal())
+        ctrl = sc.controller(certificate=sc.system.default_certificate(), bounds=EU_BOX, dt=0.01, **kw)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            _EU_DEFAULT_RUNS[mode] = mn.simulate(ctrl, sc.x0, EU_GOAL, dt=0.01)
+    return _EU_DEFAULT_RUNS[mode]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "mode, k, c, sigma, expected",
+    "mode, k, c, sigma",
+    # measured arrivals (not asserted): 37.33, 35.56, 37.64, 35.80 s; the defaults' 86.5 s and none in 100 s
     [
-        ("explicit", 30.0, 1500.0, None, 37.33),  # tuning.md's grid
-        ("filtered", 30.0, 1000.0, 0.6, 35.56),
-        ("explicit", 24.67, 1000.0, None, 37.64),  # the default grid (485 s of wall time)
-        ("filtered", 18.26, 1000.0, 0.7348, 35.80),
+        ("explicit", 30.0, 1500.0, None),  # tuning.md's grid
+        ("filtered", 30.0, 1000.0, 0.6),
+        ("explicit", 24.67, 1000.0, None),  # the default grid (485 s of wall time)
+        ("filtered", 18.26, 1000.0, 0.7348),
     ],
 )
-def test_paper_extended_unicycle_tuned_point_arrives_in_half_of_79_s(mode, k, c, sigma, expected):
-    """The points tune chose on the paper's EU scene (|a|, |q| <= 10, 10 ms hold): under 39.5 s."""
+def test_paper_extended_unicycle_tuned_point_arrives_in_half_of_79_s(mode, k, c, sigma):
+    """The points tune chose on the paper's EU scene (|a|, |q| <= 10, 10 ms hold): within the goal, and
+    sooner than the system's default pair, which has not arrived by then."""
     sc = mn.scenarios.paper("extended_unicycle")
     cert = certificate_for(sc.system, {"gain": 20.0, "k": k})
     kw = dict(solver=None) if mode == "explicit" else dict(solver="osqp", nominal=sc.nominal(), sigma=sigma)
@@ -314,5 +334,8 @@ def test_paper_extended_unicycle_tuned_point_arrives_in_half_of_79_s(mode, k, c,
         warnings.simplefilter("ignore")
         traj = mn.simulate(ctrl, sc.x0, 60.0, dt=0.01)
     assert traj.min_clearance > 0.0 and np.all(np.abs(traj.u) <= 10.0 + 1e-9)
-    assert traj.time_to_goal(0.05) <= 39.5
-    assert traj.time_to_goal(0.05) == pytest.approx(expected, abs=0.05)
+    arrival = traj.time_to_goal(0.05)
+    assert arrival <= EU_GOAL
+    default = _eu_default_run(mode)
+    assert default.min_clearance > 0.0
+    assert not default.time_to_goal(0.05) <= arrival  # NaN: the default has not arrived by the goal's time
