@@ -37,9 +37,10 @@ from .._progress import check_progress, progress_bar
 from .._validation import as_float_array, positive, real
 from ..errors import FallbackWarning, InvalidArgumentError, SimulationCheckWarning
 from ..model.systems import LinearSystem
-from .checks import TUBE_RTOL, user_stacklevel
+from .checks import PromiseRows, input_chatter, user_stacklevel
 from .loop import designed_for
 from .sampled import _linear_propagators
+from .trajectory import Trajectory
 
 __all__ = ["BatchTrajectory", "BatchSummary", "simulate_batch"]
 
@@ -69,6 +70,12 @@ class BatchSummary:
         earlier (or the same) sample; ``nan``: never.
     tau_decreased : ndarray (N,) of bool
         ``tau`` decreased from one sample to the next (eq. 19 keeps it monotone).
+    broken : ndarray (N,) of tuple of BrokenPromise
+        Each robot's broken promises, as ``Trajectory.broken`` names them (empty: none).
+
+    ``success``, ``collision_time``, ``tube_exit_time``, ``tau_decreased`` and ``broken`` are those of
+    :class:`mininav.sim.checks.PromiseRows` (the definition :func:`~mininav.sim.checks.check_promises`
+    uses for one run), folded in at every sample.
     """
 
     min_clearance: np.ndarray
@@ -79,6 +86,7 @@ class BatchSummary:
     collision_time: np.ndarray
     tube_exit_time: np.ndarray
     tau_decreased: np.ndarray
+    broken: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -108,6 +116,16 @@ class BatchTrajectory:
         Controller steps that fell back to the explicit law, by reason code (all robots).
     broken : dict
         How many robots broke each promise (``"clearance"``, ``"tube"``, ``"tau"``); empty: none.
+    status : ndarray (N, K) of str, or None
+        ``StepInfo.status`` of the step at each kept sample.
+    code : ndarray (N, K) of object, or None
+        The fallback's reason code at each kept sample (None where none ran).
+    z : ndarray (N, K, p) or None
+        Outputs ``h(x)``.
+    dt, every : float, int
+        The sampling period and the ``every`` of the run.
+    endpoint : ndarray (N, p), path_length : ndarray (N,)
+        Each robot's path endpoint ``s*`` and length ``T``.
     """
 
     t: np.ndarray
@@ -126,9 +144,96 @@ class BatchTrajectory:
     vectorized: bool
     fallback_reasons: dict = field(default_factory=dict)
     broken: dict = field(default_factory=dict)
+    status: np.ndarray | None = None
+    code: np.ndarray | None = None
+    z: np.ndarray | None = None
+    dt: float = float("nan")
+    every: int = 1
+    endpoint: np.ndarray | None = None
+    path_length: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.x_final.shape[0])
+
+    def robot(self, i: int) -> Trajectory:
+        """Robot ``i``'s run: the ``Trajectory`` of ``mn.simulate(ctrl, X0[i], t_final, dt=dt)``.
+
+        Its rows are the sampling instants (the single loop's rows at ``t_k = k dt`` and
+        ``t_final``); ``success`` and ``broken`` are the batch's own verdicts (the promises
+        checked on the ``sample_dt`` grid too), ``min_clearance`` includes that grid, and
+        ``chatter`` is :func:`~mininav.sim.checks.input_chatter` of the held inputs.  A robot that
+        stopped (diverged) ends at its last recorded sample.  ``rhs_calls`` is 0 and ``wall_time``
+        the batch's.
+
+        Raises
+        ------
+        InvalidArgumentError
+            ``i`` is not an integer in ``[-N, N)``, or the run did not record every sample
+            (``record="summary"``, or ``every > 1``).
+        """
+        N = len(self)
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
+            raise InvalidArgumentError(
+                f"robot(i): i must be an integer robot index, got {type(i).__name__} {i!r}"
+            )
+        if not -N <= i < N:
+            raise InvalidArgumentError(f"robot(i): i = {i} is out of range for a batch of N = {N} robots")
+        if self.x is None:
+            raise InvalidArgumentError(
+                "robot(i) needs the per-sample rows, and this run kept only the final state and the "
+                "summary (record='summary'): run simulate_batch(..., record='all')"
+            )
+        if self.every != 1 or self.status is None:
+            raise InvalidArgumentError(
+                f"robot(i) needs every sample, and this run kept every {self.every}-th one only "
+                f"(every={self.every}): run simulate_batch(..., every=1)"
+            )
+        i = int(i) % N
+        assert self.u is not None and self.tau is not None and self.V is not None and self.d is not None
+        assert self.clearance is not None and self.fallback is not None and self.code is not None
+        assert self.endpoint is not None and self.path_length is not None and self.z is not None
+        ok = np.all(np.isfinite(self.x[i]), axis=1)
+        rows = np.arange(len(ok) if ok.all() else int(np.argmin(ok)))  # a robot that stopped: its samples
+        x = self.x[i, rows]
+        t = self.t[rows]
+        fallback = self.fallback[i, rows]
+        reasons = Counter(c for c in self.code[i, rows][fallback] if c is not None)
+        instants = np.flatnonzero(np.isclose(t / self.dt, np.round(t / self.dt), rtol=0.0, atol=1e-9))
+        summary = self.summary
+        broken = tuple(summary.broken[i])
+        alive = len(rows) == len(self.t)
+        message = (
+            "reached t_final"
+            if alive
+            else f"the run stopped at t = {t[-1] if len(t) else 0.0:.6g} s: |x| or |u| exceeded divergence, "
+            "or the state became non-finite"
+        )
+        if broken:
+            message = f"{message}; broken: {', '.join(b.promise for b in broken)}"
+        return Trajectory(
+            t=t,
+            x=x,
+            z=self.z[i, rows],
+            tau=self.tau[i, rows],
+            u=self.u[i, rows],
+            V=self.V[i, rows],
+            d=self.d[i, rows],
+            clearance=self.clearance[i, rows],
+            status=np.array(self.status[i, rows], dtype=str),
+            fallback=fallback,
+            solve_time=np.full(len(rows), np.nan),
+            fallback_count=int(summary.fallbacks[i]),
+            fallback_reasons=dict(reasons),
+            wall_time=self.wall_time,
+            success=bool(summary.success[i]),
+            message=message,
+            endpoint=self.endpoint[i].copy(),
+            path_length=float(self.path_length[i]),
+            mode="sampled",
+            chatter=tuple(input_chatter(t[instants], self.u[i, rows][instants])),
+            between_clearance=float(summary.min_clearance[i]),
+            broken=broken,
+        )
 
 
 def simulate_batch(
@@ -267,17 +372,17 @@ def _simulate(
             "d": np.full((N, K), np.nan),
             "clearance": np.full((N, K), np.nan),
             "fallback": np.zeros((N, K), dtype=bool),
+            "z": np.full((N, K, system.p), np.nan),
+            "status": np.full((N, K), "", dtype=object),
+            "code": np.full((N, K), None, dtype=object),
         }
     endpoint = ctrl.path.endpoint
     obstacles = ctrl.obstacles
-    min_clear = np.full(N, np.inf)
+    promises = PromiseRows(N)  # the promises, as check_promises defines them, folded in sample by sample
+    min_clear = promises.min_clearance
     t_goal = np.full(N, np.nan)
     n_fb = np.zeros(N, dtype=np.int64)
     reasons: Counter = Counter()
-    t_hit = np.full(N, np.nan)  # first negative clearance
-    entered = np.zeros(N, dtype=bool)  # V <= d held at a sample
-    t_exit = np.full(N, np.nan)
-    tau_drop = np.zeros(N, dtype=bool)
     cached = np.full(N, np.nan)  # the clearance at the next sample, when a hold computed it
     affine_speed = isinstance(system, LinearSystem) and bool(
         np.allclose(system.C @ system.A @ system.A, 0.0) and np.allclose(system.C @ system.A @ system.B, 0.0)
@@ -312,12 +417,10 @@ def _simulate(
             clear = cached[idx]  # computed at the end of the last hold, from the same states
         else:
             clear = obstacles.distance(Z)
-        _clearance_seen(idx, clear, tk, min_clear, t_hit)
+        promises.clearance(tk, clear, idx)
+        promises.tau(tk, Tau[idx], idx)
         if k < n_holds or instant_end:  # the tube is promised at the sampling instants
-            V, D = info.V, info.d
-            entered[idx] |= V <= D
-            left = entered[idx] & (V - D * (1.0 + TUBE_RTOL) > 0.0) & np.isnan(t_exit[idx])
-            t_exit[idx[left]] = tk
+            promises.tube(tk, info.V, info.d, idx)
         err = np.linalg.norm(Z - endpoint, axis=1)
         inside = err <= goal_tol
         arrived = np.isnan(t_goal[idx]) & inside
@@ -331,6 +434,9 @@ def _simulate(
             rec["d"][idx, slot] = info.d
             rec["clearance"][idx, slot] = clear
             rec["fallback"][idx, slot] = info.fallback
+            rec["z"][idx, slot] = Z
+            rec["status"][idx, slot] = info.status
+            rec["code"][idx, slot] = info.code
         if full and slot < K and keep[slot] == k:
             slot += 1
         if k == n_holds:
@@ -371,7 +477,7 @@ def _simulate(
                     Xs, BU = Xa[need], U[need] @ Bs.T
                     for tj in inner:  # the single loop's rows: x_{j+1} = A_s x_j + B_s u
                         Xs = Xs @ As.T + BU
-                        _clearance_seen(sel, obstacles.distance(system.h_batch(Xs)), tj, min_clear, t_hit)
+                        promises.clearance(tj, obstacles.distance(system.h_batch(Xs)), sel)
         else:
             Xn = np.empty_like(Xa)
             Zi = np.empty((len(idx), len(inner), system.p))
@@ -391,15 +497,13 @@ def _simulate(
             if len(inner) and len(obstacles):
                 for c in range(len(inner)):
                     fine = obstacles.distance(Zi[:, c])
-                    _clearance_seen(idx, np.where(np.isnan(fine), np.inf, fine), inner[c], min_clear, t_hit)
+                    promises.clearance(inner[c], np.where(np.isnan(fine), np.inf, fine), idx)
         bad = ~np.all(np.isfinite(Xn), axis=1)
         if bad.any():
             alive[idx[bad]] = False
         good = ~bad
         X[idx[good]] = Xn[good]
-        new_tau = np.clip(Tau[idx[good]] + Td[good] * h_k, 0.0, 2.0 * ctrl.path.length)
-        tau_drop[idx[good]] |= new_tau < Tau[idx[good]] - 1e-12 * np.maximum(1.0, np.abs(Tau[idx[good]]))
-        Tau[idx[good]] = new_tau
+        Tau[idx[good]] = np.clip(Tau[idx[good]] + Td[good] * h_k, 0.0, 2.0 * ctrl.path.length)
     if own_bar:
         bar.close()
     final_err = np.linalg.norm(system.h_batch(X) - endpoint, axis=1)
@@ -408,10 +512,11 @@ def _simulate(
         final_error=final_err,
         time_to_goal=t_goal,
         fallbacks=n_fb,
-        success=alive & np.isnan(t_hit) & np.isnan(t_exit) & ~tau_drop,
-        collision_time=t_hit,
-        tube_exit_time=t_exit,
-        tau_decreased=tau_drop,
+        success=alive & promises.kept,
+        collision_time=promises.collision_time,
+        tube_exit_time=promises.tube_exit_time,
+        tau_decreased=~np.isnan(promises.tau_drop_time),
+        broken=_broken_rows(promises),
     )
     broken = _warn(summary, reasons, N, warn)
     t = np.array([k * dt if k < n_holds else t_final for k in keep])
@@ -432,7 +537,23 @@ def _simulate(
         vectorized=vectorized,
         fallback_reasons=dict(reasons),
         broken=broken,
+        status=rec.get("status"),
+        code=rec.get("code"),
+        z=rec.get("z"),
+        dt=float(dt),
+        every=int(every),
+        endpoint=np.tile(endpoint, (N, 1)),
+        path_length=np.full(N, float(ctrl.path.length)),
     )
+
+
+def _broken_rows(promises: PromiseRows) -> np.ndarray:
+    """Each row's broken promises (a tuple, empty for most), as an object array (N,)."""
+    out = np.empty(promises.N, dtype=object)
+    out[:] = [()] * promises.N
+    for i in np.flatnonzero(~promises.kept):
+        out[i] = tuple(promises.broken(int(i)))
+    return out
 
 
 def _tau0(tau0, N: int) -> np.ndarray:
@@ -450,13 +571,6 @@ def _tau0(tau0, N: int) -> np.ndarray:
             f"got shape {arr.shape}"
         )
     return arr.astype(float)
-
-
-def _clearance_seen(idx, clear, t, min_clear, t_hit) -> None:
-    """Fold one check of the clearance (rows ``idx`` at time ``t``) into the per-robot records."""
-    min_clear[idx] = np.minimum(min_clear[idx], clear)
-    hit = (clear < 0.0) & np.isnan(t_hit[idx])
-    t_hit[idx[hit]] = t
 
 
 def _warn(summary: BatchSummary, reasons: Counter, N: int, warn: bool = True) -> dict:
@@ -557,7 +671,8 @@ def _scenes(ctrls: list, X0, t_final, dt, nominal, tau0, options, draw: bool = F
     for _, bt in parts:
         reasons.update(bt.fallback_reasons)
     broken = _warn(summary, reasons, N)
-    fields = ("x", "u", "tau", "V", "d", "clearance", "fallback", "x_final", "tau_final")
+    fields = ["x", "u", "tau", "V", "d", "clearance", "fallback", "x_final", "tau_final", "status", "code"]
+    fields += ["z", "endpoint", "path_length"]
     return BatchTrajectory(
         t=first.t,
         **{f: merged(f, lambda bt: bt) for f in fields},
@@ -567,4 +682,6 @@ def _scenes(ctrls: list, X0, t_final, dt, nominal, tau0, options, draw: bool = F
         vectorized=all(bt.vectorized for _, bt in parts),
         fallback_reasons=dict(reasons),
         broken=broken,
+        dt=first.dt,
+        every=first.every,
     )

@@ -30,6 +30,7 @@ from ..errors import FallbackWarning, InputChatterWarning, SimulationCheckWarnin
 __all__ = [
     "BrokenPromise",
     "Chatter",
+    "PromiseRows",
     "check_promises",
     "input_chatter",
     "warn_broken",
@@ -61,72 +62,195 @@ class BrokenPromise(NamedTuple):
     detail: str
 
 
-def check_promises(
-    t, V, d, tau, clearance, fine_t=None, fine_clearance=None, tube_rows=None
-) -> list[BrokenPromise]:
-    """The promises broken by a run with samples ``t`` and, optionally, a finer clearance grid.
+class PromiseRows:
+    """The promises of N runs (rows, robots), folded in sample by sample or block by block.
 
-    Parameters
-    ----------
-    t, V, d, tau, clearance : ndarray (N,)
-        The run's samples.
-    fine_t, fine_clearance : ndarray (M,), optional
-        The clearance on a finer grid between the samples.
-    tube_rows : ndarray of int, optional
-        The rows at which ``V <= d`` is promised (a sampled loop: its sampling
-        instants); default every row.
+    The one definition of the promises (eqs. 17-19, Def. 2, Remark 4): :func:`check_promises`
+    folds a whole run in at once, :func:`mininav.simulate_batch` folds each sample in as it comes
+    (it keeps no rows with ``record="summary"``).  Each call takes the rows ``rows`` (default all)
+    at the times ``t``, scalar or (K,) in increasing order, and values (len(rows),) or
+    (len(rows), K):
+
+    * :meth:`clearance`: negative means a collision; the first such time is the collision time;
+    * :meth:`tube`: once ``V <= d`` held, ``V <= d (1 + TUBE_RTOL)`` at every later call;
+    * :meth:`tau`: ``tau`` never decreases by more than ``1e-12 max(1, max |tau| so far)``
+      from one sample to the next (a rounding tolerance).
+
+    Attributes (arrays (N,))
+    ------------------------
+    min_clearance, collision_time : the smallest clearance seen; the first time it was negative (nan: never).
+    entry_time, tube_exit_time : the first time ``V <= d``; the first later time it was broken (nan: never).
+    tau_drop_time : the first time ``tau`` decreased (nan: never).
     """
-    broken = []
-    times = np.concatenate([t, fine_t]) if fine_t is not None else t
-    clr = np.concatenate([clearance, fine_clearance]) if fine_clearance is not None else clearance
-    hit = np.flatnonzero(clr < 0.0)
-    if len(hit):
-        k = hit[np.argmin(times[hit])]
-        where = (
-            f"{_AT_START} at t = {times[k]:.6g} s"
-            if len(clearance) and clearance[0] < 0.0 and times[k] <= t[0]
-            else f"the output is inside an obstacle at t = {times[k]:.6g} s"
+
+    def __init__(self, N: int):
+        self.N = N
+        self.t0 = np.full(N, np.nan)  # the first sample (a collision there: the start was inside)
+        self.min_clearance = np.full(N, np.inf)
+        self.collision_time = np.full(N, np.nan)
+        self.entry_time = np.full(N, np.nan)
+        self.tube_exit_time = np.full(N, np.nan)
+        self._worst = np.full(N, -np.inf)  # max V / max(d, 1e-300) after entry, at _worst_t
+        self._worst_Vd = np.full((N, 2), np.nan)
+        self._worst_t = np.full(N, np.nan)
+        self._tau_last = np.full(N, np.nan)
+        self._tau_scale = np.ones(N)
+        self._tau_drop = np.zeros(N)  # the largest decrease seen
+        self.tau_drop_time = np.full(N, np.nan)
+
+    def _block(self, rows, t, *values):
+        rows = np.arange(self.N) if rows is None else np.asarray(rows)
+        t = np.array([t], dtype=float) if np.ndim(t) == 0 else np.asarray(t, dtype=float)
+        out = [np.asarray(v, dtype=float).reshape(len(rows), len(t)) for v in values]
+        return rows, t, out
+
+    def clearance(self, t, c, rows=None) -> None:
+        """Fold in the clearance ``c`` of ``rows`` at the times ``t``."""
+        if rows is not None and np.ndim(t) == 0 and np.ndim(c) == 1:  # one sample (the batch's grid): lean
+            self.min_clearance[rows] = np.minimum(self.min_clearance[rows], c)
+            hit = c < 0.0
+            if hit.any():
+                self.collision_time[rows[hit]] = np.fmin(self.collision_time[rows[hit]], float(t))
+            return
+        rows, t, (c,) = self._block(rows, t, c)
+        if not c.size:
+            return
+        self.min_clearance[rows] = np.minimum(self.min_clearance[rows], np.min(c, axis=1))
+        if not (c < 0.0).any():
+            return
+        first = np.min(np.where(c < 0.0, t, np.inf), axis=1)
+        hit = np.isfinite(first)
+        self.collision_time[rows[hit]] = np.fmin(self.collision_time[rows[hit]], first[hit])
+
+    def tube(self, t, V, d, rows=None) -> None:
+        """Fold in ``V`` and ``d`` of ``rows`` at the instants ``t`` where the tube is promised."""
+        rows, t, (V, d) = self._block(rows, t, V, d)
+        if not V.size:
+            return
+        ins = V <= d
+        prior = ~np.isnan(self.entry_time[rows])  # entered before this block
+        new = ~prior & ins.any(axis=1)
+        self.entry_time[rows[new]] = t[np.argmax(ins[new], axis=1)]
+        after = prior[:, None] | np.logical_or.accumulate(ins, axis=1)
+        if not after.any():
+            return
+        over = after & (V - d * (1.0 + TUBE_RTOL) > 0.0)
+        if over.any():
+            out = np.isnan(self.tube_exit_time[rows]) & over.any(axis=1)
+            self.tube_exit_time[rows[out]] = t[np.argmax(over[out], axis=1)]
+        ratio = np.where(after, V / np.maximum(d, 1e-300), -np.inf)
+        j = np.argmax(ratio, axis=1)
+        r = np.arange(len(rows))
+        better = ratio[r, j] > self._worst[rows]
+        sel, jj = rows[better], j[better]
+        self._worst[sel] = ratio[r[better], jj]
+        self._worst_Vd[sel] = np.stack([V[r[better], jj], d[r[better], jj]], axis=1)
+        self._worst_t[sel] = t[jj]
+
+    def tau(self, t, tau, rows=None) -> None:
+        """Fold in the path parameter ``tau`` of ``rows`` at the times ``t`` (after the last call's)."""
+        rows, t, (tau,) = self._block(rows, t, tau)
+        if not tau.size:
+            return
+        self.t0[rows] = np.fmin(self.t0[rows], t[0])
+        seq = np.concatenate([self._tau_last[rows][:, None], tau], axis=1)
+        drop = np.diff(seq, axis=1)  # nan after a row's first sample
+        scale = np.maximum(self._tau_scale[rows][:, None], np.maximum.accumulate(np.abs(tau), axis=1))
+        self._tau_scale[rows] = scale[:, -1]
+        self._tau_last[rows] = tau[:, -1]
+        if not (drop < 0.0).any():
+            return
+        bad = drop < -1e-12 * scale
+        self._tau_drop[rows] = np.fmax(
+            self._tau_drop[rows], np.max(np.where(np.isnan(drop), -np.inf, -drop), axis=1)
         )
-        broken.append(
-            BrokenPromise(
-                "clearance",
-                float(times[k]),
-                f"{where} (clearance {float(np.min(clr)):.3g} at the worst point)",
+        new = np.isnan(self.tau_drop_time[rows]) & bad.any(axis=1)
+        self.tau_drop_time[rows[new]] = t[np.argmax(bad[new], axis=1)]
+
+    @property
+    def kept(self) -> np.ndarray:
+        """(N,) of bool: the row broke no promise."""
+        return np.isnan(self.collision_time) & np.isnan(self.tube_exit_time) & np.isnan(self.tau_drop_time)
+
+    def broken(self, i: int) -> list[BrokenPromise]:
+        """The promises row ``i`` broke, in the order clearance, tau, tube, with what was seen."""
+        found = []
+        tc = self.collision_time[i]
+        if not np.isnan(tc):
+            where = (
+                f"{_AT_START} at t = {tc:.6g} s"
+                if tc <= self.t0[i]
+                else f"the output is inside an obstacle at t = {tc:.6g} s"
             )
-        )
-    if len(tau) > 1:
-        drop = np.diff(tau)
-        scale = max(1.0, float(np.max(np.abs(tau))))
-        bad = np.flatnonzero(drop < -1e-12 * scale)
-        if len(bad):
-            k = int(bad[0]) + 1
-            broken.append(
+            found.append(
+                BrokenPromise(
+                    "clearance",
+                    float(tc),
+                    f"{where} (clearance {self.min_clearance[i]:.3g} at the worst point)",
+                )
+            )
+        tt = self.tau_drop_time[i]
+        if not np.isnan(tt):
+            found.append(
                 BrokenPromise(
                     "tau",
-                    float(t[k]),
-                    f"tau decreased at t = {t[k]:.6g} s (by {-float(np.min(drop)):.3g}); "
+                    float(tt),
+                    f"tau decreased at t = {tt:.6g} s (by {self._tau_drop[i]:.3g}); "
                     "eq. (19) keeps it monotone",
                 )
             )
-    if tube_rows is not None:
-        t, V, d = t[tube_rows], V[tube_rows], d[tube_rows]
-    inside = np.flatnonzero(V <= d)
-    if len(inside):
-        after = slice(int(inside[0]), None)
-        over = V[after] - d[after] * (1.0 + TUBE_RTOL)
-        bad = np.flatnonzero(over > 0.0)
-        if len(bad):
-            k = int(inside[0]) + int(bad[0])
-            worst = int(inside[0]) + int(np.argmax(V[after] / np.maximum(d[after], 1e-300)))
-            broken.append(
+        te = self.tube_exit_time[i]
+        if not np.isnan(te):
+            Vw, dw = self._worst_Vd[i]
+            found.append(
                 BrokenPromise(
                     "tube",
-                    float(t[k]),
-                    f"the state left the safe tube at t = {t[k]:.6g} s after entering it at "
-                    f"t = {t[inside[0]]:.6g} s (V/d up to {V[worst] / d[worst]:.3g} at t = {t[worst]:.6g} s)",
+                    float(te),
+                    f"the state left the safe tube at t = {te:.6g} s after entering it at "
+                    f"t = {self.entry_time[i]:.6g} s "
+                    f"(V/d up to {Vw / dw:.3g} at t = {self._worst_t[i]:.6g} s)",
                 )
             )
-    return broken
+        return found
+
+
+def check_promises(t, V, d, tau, clearance, fine_t=None, fine_clearance=None, tube_rows=None):
+    """The promises broken by a run with samples ``t`` and, optionally, a finer clearance grid.
+
+    One run, or N of them as rows: the definition is :class:`PromiseRows`'s, the one
+    :func:`mininav.simulate_batch` folds in sample by sample.
+
+    Parameters
+    ----------
+    t : ndarray (K,)
+        The sample times, shared by the rows.
+    V, d, tau, clearance : ndarray (K,), or (N, K) for N runs
+        The runs' samples.
+    fine_t : ndarray (M,), optional
+        The times of a finer clearance grid between the samples.
+    fine_clearance : ndarray (M,), or (N, M), optional
+        The clearance there.
+    tube_rows : ndarray of int, optional
+        The samples (columns) at which ``V <= d`` is promised (a sampled loop: its sampling
+        instants); default every sample.
+
+    Returns
+    -------
+    list of BrokenPromise, or, for (N, K) arrays, a list of N of them (row by row)
+    """
+    t = np.asarray(t, dtype=float)
+    one = np.ndim(V) == 1
+    V, d, tau, clearance = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (V, d, tau, clearance))
+    rows = PromiseRows(V.shape[0])
+    rows.clearance(t, clearance)
+    if fine_t is not None:
+        fine_t = np.asarray(fine_t, dtype=float)
+        rows.clearance(fine_t, np.asarray(fine_clearance, dtype=float).reshape(V.shape[0], len(fine_t)))
+    rows.tau(t, tau)
+    cols = slice(None) if tube_rows is None else np.asarray(tube_rows)
+    rows.tube(t[cols], V[:, cols], d[:, cols])
+    verdicts = [rows.broken(i) for i in range(rows.N)]
+    return verdicts[0] if one else verdicts
 
 
 #: The start of a broken clearance promise's detail when the run started inside an obstacle.
