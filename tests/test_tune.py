@@ -63,8 +63,8 @@ def test_tune_returns_a_certified_pair_whose_run_is_safe_and_arrives(scene, tune
 
 def test_certificate_and_c_alone_rebuild_the_tuned_loop(scene, tuned):
     """The issue's interface: ``tn.certificate`` and ``tn.c``.  The filtered pair carries its sigma
-    (0.9) as the certificate's decay fraction; with the default 0.5 the same pair arrived at 7.975 s
-    instead of 6.98 s, past the paper scene's 7.0 s goal."""
+    (0.9) as the certificate's decay fraction; with the default 0.5 the same pair arrived at 7.81 s
+    instead of 6.87 s, past the paper scene's 7.0 s goal."""
     assert tuned.mode == "filtered" and tuned.modes["filtered"].sigma == 0.9
     assert (
         tuned.certificate.decay_fraction == 0.9 and tuned.modes["explicit"].certificate.decay_fraction is None
