@@ -49,6 +49,10 @@ __all__ = ["BatchTrajectory", "BatchSummary", "simulate_batch"]
 class BatchSummary:
     """Per-robot numbers of a batch run, each an array (N,), computed at every sample.
 
+    ``success``, ``collision_time``, ``tube_exit_time``, ``tau_decreased`` and ``broken`` are those
+    of :class:`mininav.sim.checks.PromiseRows` (the definition
+    :func:`~mininav.sim.checks.check_promises` uses for one run), folded in at every sample.
+
     Attributes
     ----------
     min_clearance : ndarray (N,)
@@ -72,10 +76,6 @@ class BatchSummary:
         ``tau`` decreased from one sample to the next (eq. 19 keeps it monotone).
     broken : ndarray (N,) of tuple of BrokenPromise
         Each robot's broken promises, as ``Trajectory.broken`` names them (empty: none).
-
-    ``success``, ``collision_time``, ``tube_exit_time``, ``tau_decreased`` and ``broken`` are those of
-    :class:`mininav.sim.checks.PromiseRows` (the definition :func:`~mininav.sim.checks.check_promises`
-    uses for one run), folded in at every sample.
     """
 
     min_clearance: np.ndarray
@@ -124,8 +124,10 @@ class BatchTrajectory:
         Outputs ``h(x)``.
     dt, every : float, int
         The sampling period and the ``every`` of the run.
-    endpoint : ndarray (N, p), path_length : ndarray (N,)
-        Each robot's path endpoint ``s*`` and length ``T``.
+    endpoint : ndarray (N, p)
+        Each robot's path endpoint ``s*``.
+    path_length : ndarray (N,)
+        Each robot's path length ``T``.
     """
 
     t: np.ndarray

@@ -76,11 +76,23 @@ class PromiseRows:
     * :meth:`tau`: ``tau`` never decreases by more than ``1e-12 max(1, max |tau| so far)``
       from one sample to the next (a rounding tolerance).
 
-    Attributes (arrays (N,))
-    ------------------------
-    min_clearance, collision_time : the smallest clearance seen; the first time it was negative (nan: never).
-    entry_time, tube_exit_time : the first time ``V <= d``; the first later time it was broken (nan: never).
-    tau_drop_time : the first time ``tau`` decreased (nan: never).
+    Attributes
+    ----------
+    min_clearance : ndarray (N,)
+        The smallest clearance seen.
+    collision_time : ndarray (N,)
+        The first time the clearance was negative (nan: never).
+    entry_time, tube_exit_time : ndarray (N,)
+        The first time ``V <= d``; the first later time the tube was left (nan: never).
+    tau_drop_time : ndarray (N,)
+        The first time ``tau`` decreased (nan: never).
+
+    Notes
+    -----
+    Where the two old definitions differed: ``tau``'s rounding tolerance was ``1e-12 max(1, max |tau|)``
+    over the whole run for one run and ``1e-12 max(1, |tau_k|)`` for a batch; it is now the running
+    maximum, which a batch can fold in without the future and which lies between the two (both
+    agree for a ``tau`` that rises, as eq. (19) makes it).
     """
 
     def __init__(self, N: int):
