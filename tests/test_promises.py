@@ -156,3 +156,26 @@ def test_robot_of_several_scenes():
         s = mn.simulate(c, X0[i], 1.0, dt=DT)
         _close(bt.robot(i).x, s.x[_instants(s.t)], "x", i)
         assert bt.robot(i).success == s.success
+
+
+def test_the_tau_tolerance_is_the_running_maximum_so_the_two_old_definitions_meet():
+    # The one edge where they differed: a drop of 1e-11 at tau = 0.5 in a run that later reaches 100.
+    # The single run's old rule (1e-12 max |tau| over the whole run, 1e-10) let it pass; the batch's
+    # (1e-12 max(1, |tau_k|)) broke it. The kept rule, 1e-12 max(1, max |tau| so far), needs no
+    # future sample (a batch folds it in as it goes) and breaks it too: it is a decrease, 2e-11
+    # relative, far above rounding.
+    t = np.linspace(0.0, 1.0, 6)
+    tau = np.array([0.0, 0.5, 0.5 - 1e-11, 50.0, 99.0, 100.0])
+    V, d, clr = np.zeros(6), np.ones(6), np.ones(6)
+    (b,) = check_promises(t, V, d, tau, clr)
+    assert b.promise == "tau" and b.time == pytest.approx(t[2])
+    rows = PromiseRows(1)
+    for k in range(6):
+        rows.tau(t[k], tau[k : k + 1], np.array([0]))
+    assert rows.broken(0) == [b]
+    # a decrease within rounding of the largest tau so far is not one
+    tau_ok = np.array([0.0, 50.0, 50.0 - 1e-14, 60.0, 70.0, 100.0])
+    assert check_promises(t, V, d, tau_ok, clr) == []
+    # a robot whose rows end (it stopped: nan after its last sample) keeps its verdict
+    tau_nan = np.append(tau_ok[:3], [np.nan] * 3)
+    assert check_promises(t, V, d, np.stack([tau_ok, tau_nan]), np.stack([clr, clr])) == [[], []]

@@ -167,7 +167,7 @@ class PromiseRows:
         self.t0[rows] = np.fmin(self.t0[rows], t[0])
         seq = np.concatenate([self._tau_last[rows][:, None], tau], axis=1)
         drop = np.diff(seq, axis=1)  # nan after a row's first sample
-        scale = np.maximum(self._tau_scale[rows][:, None], np.maximum.accumulate(np.abs(tau), axis=1))
+        scale = np.fmax(self._tau_scale[rows][:, None], np.fmax.accumulate(np.abs(tau), axis=1))
         self._tau_scale[rows] = scale[:, -1]
         self._tau_last[rows] = tau[:, -1]
         if not (drop < 0.0).any():
@@ -237,7 +237,7 @@ def check_promises(t, V, d, tau, clearance, fine_t=None, fine_clearance=None, tu
     t : ndarray (K,)
         The sample times, shared by the rows.
     V, d, tau, clearance : ndarray (K,), or (N, K) for N runs
-        The runs' samples.
+        The runs' samples (a (K,) array beside (N, K) ones is every row's).
     fine_t : ndarray (M,), optional
         The times of a finer clearance grid between the samples.
     fine_clearance : ndarray (M,), or (N, M), optional
@@ -251,8 +251,10 @@ def check_promises(t, V, d, tau, clearance, fine_t=None, fine_clearance=None, tu
     list of BrokenPromise, or, for (N, K) arrays, a list of N of them (row by row)
     """
     t = np.asarray(t, dtype=float)
-    one = np.ndim(V) == 1
-    V, d, tau, clearance = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (V, d, tau, clearance))
+    one = all(np.ndim(a) == 1 for a in (V, d, tau, clearance))
+    V, d, tau, clearance = np.broadcast_arrays(
+        *(np.atleast_2d(np.asarray(a, float)) for a in (V, d, tau, clearance))
+    )
     rows = PromiseRows(V.shape[0])
     rows.clearance(t, clearance)
     if fine_t is not None:
