@@ -177,6 +177,17 @@ def simulate_sampled(
 
     T_rows, X_rows, tau_rows, U_rows = [], [], [], []
     status_rows, fb_rows, st_rows = [], [], []
+
+    def keep_last(tk, x, u, status, fallback, solve_time) -> None:
+        """The sample at ``tk`` as the run's last row (where it diverged, or where the goal held)."""
+        T_rows.append(np.array([tk]))
+        X_rows.append(x[None, :])
+        tau_rows.append(np.array([loop.tau]))
+        U_rows.append(u[None, :])
+        status_rows.append(status)
+        fb_rows.append(fallback)
+        st_rows.append(solve_time)
+
     nfev = 0
     success, message = True, "reached t_final"
     start = time.perf_counter()
@@ -194,24 +205,12 @@ def simulate_sampled(
                 f"|u| = {np.max(np.abs(u)):.3g} > divergence = {divergence:.3g}"
             )
             if np.all(np.isfinite(x)):  # keep the sample where it was seen
-                T_rows.append(np.array([tk]))
-                X_rows.append(x[None, :])
-                tau_rows.append(np.array([loop.tau]))
-                U_rows.append(u[None, :])
-                status_rows.append(status)
-                fb_rows.append(fallback)
-                st_rows.append(solve_time)
+                keep_last(tk, x, u, status, fallback, solve_time)
             break
         if watch is not None and watch.scan([tk], system.h_batch(x[None, :]), [loop.tau]) is not None:
             # The goal held: this instant is the last row, with the input the controller applies there.
             stopped, message = True, f"stopped at t = {tk:.6g} s: {watch.describe()}"
-            T_rows.append(np.array([tk]))
-            X_rows.append(x[None, :])
-            tau_rows.append(np.array([loop.tau]))
-            U_rows.append(u[None, :])
-            status_rows.append(status)
-            fb_rows.append(fallback)
-            st_rows.append(solve_time)
+            keep_last(tk, x, u, status, fallback, solve_time)
             break
         times = tk + h_k * np.arange(sub) / sub
         # Rows inside the hold [tk, tk + h_k).
