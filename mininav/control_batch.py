@@ -24,13 +24,12 @@ import numpy as np
 from ._validation import as_float_array, check_time
 from .errors import InvalidArgumentError, MininavWarning
 from .filter.batch import _rownorm, filter_batch_prepared
+from .filter.rows import NU_OVERFLOW as _NU_OVERFLOW
 from .filter.rows import reason_text
 from .sampled_batch import finish_batch
 from .sampled_batch import vectorizes as _finish_vectorizes
 
 __all__ = ["BatchStepInfo", "step_batch"]
-
-_NU_OVERFLOW = 1e15
 
 
 @dataclass(frozen=True)

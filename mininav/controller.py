@@ -19,6 +19,7 @@ from ._validation import as_vector, check_tau, check_time, in_range, positive
 from .errors import CertificateWarning, InfeasibleError, InvalidArgumentError
 from .filter import MinimallyInvasiveFilter
 from .filter.core import decay_fraction, parse_bounds
+from .filter.rows import NU_OVERFLOW as _NU_OVERFLOW
 from .filter.rows import reason_text
 from .geometry import Obstacles, Path
 from .governor import Governor
@@ -37,8 +38,6 @@ _F64 = np.dtype(np.float64)
 _isfinite = math.isfinite
 #: ``_new(ControlOutcome, (...))`` builds the named tuple in C (~0.25 us less than ``ControlOutcome(...)``).
 _new = tuple.__new__
-#: A nominal larger than this times ``max(1, |u_ze(x)|)`` is treated like NaN (``"nominal_nonfinite"``).
-_NU_OVERFLOW = 1e15
 
 
 def _check_nominal_signature(nominal, n: int) -> None:
