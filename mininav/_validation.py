@@ -77,12 +77,20 @@ def as_matrix(name: str, value: Any, shape: tuple[int | None, int | None]) -> np
     return arr
 
 
-def positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
-    """Return ``value`` as a finite float that is > 0 (or >= 0 with ``allow_zero``)."""
+def _as_float(name: str, value: Any) -> float:
+    """``float(value)``, refusing a string, bytes or a bool, which ``float`` would convert
+    (``float("10")`` is 10.0, ``float(True)`` 1.0): the conversion every numeric check here shares."""
+    if isinstance(value, (str, bytes, bool, np.bool_)):
+        raise InvalidArgumentError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
     try:
-        v = float(value)
+        return float(value)
     except (TypeError, ValueError):
         raise InvalidArgumentError(f"{name} must be a real number, got {value!r}") from None
+
+
+def positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
+    """Return ``value`` as a finite float that is > 0 (or >= 0 with ``allow_zero``)."""
+    v = _as_float(name, value)
     ok = v >= 0.0 if allow_zero else v > 0.0
     if not math.isfinite(v) or not ok:
         bound = ">= 0" if allow_zero else "> 0"
@@ -93,9 +101,9 @@ def positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
 def real(name: str, value: Any, unit: str = "") -> float:
     """``value`` as a float, refusing what only converts to one: a string, bytes or a bool.
 
-    ``float("10")`` is 10.0 and ``float(True)`` is 1.0, so the plain conversion of
-    :func:`positive` lets ``t_final="10"`` through; a public numeric argument
-    goes through this check first.  Accepted: Python and numpy real numbers,
+    Stricter than :func:`positive`'s conversion (which refuses those too): it
+    also refuses a 1-element array, so a public argument of simulate or
+    simulate_batch goes through it first.  Accepted: Python and numpy real numbers,
     and 0-d numeric arrays.  ``unit`` (e.g. ``"s"``) is named in the message.
     """
     ok = isinstance(value, numbers.Real) or (
@@ -111,10 +119,7 @@ def real(name: str, value: Any, unit: str = "") -> float:
 
 def in_range(name: str, value: Any, low: float, high: float, *, low_open: bool = True) -> float:
     """Return ``value`` as a float in ``(low, high]`` (or ``[low, high]``)."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InvalidArgumentError(f"{name} must be a real number, got {value!r}") from None
+    v = _as_float(name, value)
     ok = (v > low if low_open else v >= low) and v <= high
     if not math.isfinite(v) or not ok:
         lb = "(" if low_open else "["
@@ -137,10 +142,7 @@ def positive_definite(name: str, matrix: np.ndarray, *, semi: bool = False) -> n
 
 def check_tau(tau: Any, name: str = "tau") -> float:
     """The path parameter as a finite float ``>= 0``."""
-    try:
-        tau = float(tau)
-    except (TypeError, ValueError):
-        raise InvalidArgumentError(f"{name} must be a real number, got {tau!r}") from None
+    tau = _as_float(name, tau)
     if not math.isfinite(tau) or tau < 0.0:
         raise InvalidArgumentError(f"{name} must be finite and >= 0 (the path parameter), got {tau!r}")
     return tau

@@ -660,3 +660,15 @@ def test_solver_time_out_falls_back_and_is_counted():
         law = ctrl.certificate.law(traj.x[i], ctrl.path(float(traj.tau[i])))
         np.testing.assert_array_equal(traj.u[i], law)
     assert traj.min_clearance > 0.0
+
+
+@pytest.mark.parametrize("value", ["10", b"10", True, np.bool_(True)])
+def test_every_numeric_argument_refuses_what_only_converts_to_a_number(value):
+    """One conversion (mininav._validation) serves every numeric check: a string or a bool is refused
+    by the governor's gain, the controller's tau and a filter's sigma alike, not only by simulate."""
+    scene = mn.scenarios.paper("double_integrator")
+    with pytest.raises(mn.InvalidArgumentError, match="c must be a real number"):
+        mn.PathFollowingController(scene.system, scene.path, scene.obstacles, c=value)
+    ctrl = scene.controller()
+    with pytest.raises(mn.InvalidArgumentError, match="tau must be a real number"):
+        ctrl.step(0.0, scene.x0, value)
