@@ -80,7 +80,11 @@ class Path:
         return cls(np.array([[0, 0], [1, 1], [2, 0], [3, 1], [4, 0], [5, 1]], dtype=float))
 
     def __call__(self, t):
-        """``s(t)``: the point at arc length ``t`` (clamped: ``s(t) = s*`` for ``t >= T``)."""
+        """``s(t)``: the point at arc length ``t`` (clamped: ``s(t) = s*`` for ``t >= T``).
+
+        ``t`` is a number, giving (p,), or an array of them, giving ``t.shape + (p,)``; element by
+        element the array call equals the scalar one.
+        """
         if type(t) is float or (isinstance(t, (float, int)) and not isinstance(t, bool)):
             if t >= self.length:
                 return self.endpoint.copy()
@@ -100,6 +104,9 @@ class Path:
         tc = np.clip(tt, 0.0, self.length)
         i = np.clip(np.searchsorted(self.breaks, tc, side="right") - 1, 0, self._nseg - 1)
         out = self.points[i] + (tc - self.breaks[i])[..., None] * self.directions[i]
+        # The clamped ends are the path's own points, as in the scalar call (not a rounding away).
+        out[tt >= self.length] = self.endpoint
+        out[tt <= 0.0] = self.start
         return out
 
     def tangent(self, t):
