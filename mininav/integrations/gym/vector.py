@@ -26,9 +26,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .._validation import positive
-from ..errors import InvalidArgumentError
-from ..sim.loop import ClosedLoop, designed_for
+from ..._validation import positive
+from ...errors import InvalidArgumentError
+from ...sim.loop import ClosedLoop, designed_for
 
 __all__ = [
     "MAP_SCENES",
@@ -428,7 +428,7 @@ class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
         """``(cost, clearance)`` per row at the cached states and tau: 1.0 inside an obstacle or outside
         the tube beyond rounding (:func:`outside_tube`), and the signed distance of ``h(x)``."""
         c, X = self.controller, self._X
-        from ..control_batch import reference_batch
+        from ...control_batch import reference_batch
 
         N = len(X)
         Ze = reference_batch(c.path, self._Tau)
@@ -591,9 +591,9 @@ def map_scenario(scene: str, start=None, goal=None, clearance: float = 0.25, t_f
     own by default; a map file needs both) keeping ``clearance``; the robot
     starts at rest at ``start``.
     """
-    from ..geometry import Obstacles, OccupancyGrid, plan_path, worlds
-    from ..model.systems import DoubleIntegrator
-    from ..scenarios import Scenario
+    from ...geometry import Obstacles, OccupancyGrid, plan_path, worlds
+    from ...model.systems import DoubleIntegrator
+    from ...scenarios import Scenario
 
     obstacles: Obstacles
     if scene.startswith("map:"):
@@ -667,7 +667,7 @@ class PathFollowingEnv(gym.Env):
         goal=None,
         clearance=0.25,
     ):
-        from ..scenarios import paper, random_scene
+        from ...scenarios import paper, random_scene
 
         is_map = isinstance(scene, str) and (scene in MAP_SCENES or scene.startswith("map:"))
         if not (is_map or scene in ("paper", "random")):
