@@ -453,3 +453,45 @@ def test_vector_shield_refuses_a_wrong_action_shape(ctrl):
     for bad in (np.zeros((3, 2)), np.zeros((1, 2)), np.zeros((2, 3)), np.zeros(4)):
         with pytest.raises(mn.InvalidArgumentError, match=r"actions must have shape \(2, 2\)"):
             vec.step(bad)
+
+
+def test_the_old_import_paths_give_the_package_modules_classes_and_register_once():
+    """``mininav.gym`` and ``mininav.integrations.gym`` (once one module, now a package) name the same
+    objects as the modules that define them, and importing every path registers the env exactly once."""
+    import subprocess
+    import sys
+
+    import mininav.gym as short
+    import mininav.integrations.gym as pkg
+    from mininav.integrations.gym import env, shield, vector, wrappers
+
+    names = [
+        "MAP_SCENES",
+        "PathFollowingEnv",
+        "SafetyFilterWrapper",
+        "VectorSafetyFilterWrapper",
+        "map_scenario",
+    ]
+    assert sorted(short.__all__) == sorted(pkg.__all__) == names
+    homes = {"SafetyFilterWrapper": wrappers, "VectorSafetyFilterWrapper": vector}
+    for name in names:
+        assert getattr(short, name) is getattr(pkg, name) is getattr(homes.get(name, env), name), name
+    assert pkg.outside_tube is shield.outside_tube  # named in docs/pages/tutorials/stack.md
+    assert gym.spec("mininav/PathFollowing-v0").entry_point == "mininav.integrations.gym:PathFollowingEnv"
+
+    code = (
+        "import warnings; warnings.simplefilter('error')\n"
+        "import gymnasium as gym\n"
+        "calls = []\n"
+        "register = gym.register\n"
+        "gym.register = lambda *a, **k: (calls.append(k.get('id', a[0] if a else None)), register(*a, **k))\n"
+        "import mininav.gym, mininav.integrations.gym, mininav.integrations.gym.env\n"
+        "from mininav.integrations.gym import wrappers, vector, shield\n"
+        "from mininav.integrations.gym.env import PathFollowingEnv\n"
+        "ids = sorted(k for k in gym.registry if k.startswith('mininav/'))\n"
+        "made = type(gym.make('mininav/PathFollowing-v0').unwrapped)\n"
+        "print(calls, ids, made is PathFollowingEnv)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["['mininav/PathFollowing-v0']", "['mininav/PathFollowing-v0']", "True"]
