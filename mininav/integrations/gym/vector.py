@@ -124,10 +124,8 @@ class VectorSafetyFilterWrapper(gym.vector.VectorWrapper):
         """``(cost, clearance)`` per row at the cached states and tau: 1.0 inside an obstacle or outside
         the tube beyond rounding (:func:`outside_tube`), and the signed distance of ``h(x)``."""
         c, X = self.controller, self._X
-        from ...control_batch import reference_batch
-
         N = len(X)
-        Ze = reference_batch(c.path, self._Tau)
+        Ze = c.path(self._Tau)  # (N, p); the clamped ends are the path's own end points
         V, Grad, _ = c.certificate.evaluate_batch(X, Ze)
         V = np.asarray(V, dtype=float).reshape(N)
         Grad = np.asarray(Grad, dtype=float).reshape(N, self._n)
