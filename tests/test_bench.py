@@ -105,7 +105,11 @@ def test_the_raw_baseline_solves_the_identical_qps(solver):
         np.testing.assert_allclose(np.asarray(x)[:2], y, rtol=1e-6, atol=1e-8)
 
 
-def test_targets_cover_the_issue():
+def test_targets_cover_the_issue(monkeypatch):
+    # The sampled design's measurements at a smaller size (tests/test_bench_sampled.py checks them).
+    sampled_hot = bench.sampled_hot_path_ratios
+    monkeypatch.setattr(bench, "sampled_hot_path_ratios", lambda t, n: sampled_hot(t, 20, blocks=3))
+    monkeypatch.setitem(bench._QUICK, "sampled_batch", dict(sizes=(8,), t_final=0.5, repeats=1))
     report = bench.run_bench(
         quick=True, random_scenes=0, backends=["closed-form", "osqp", "clarabel"], progress=False
     )
@@ -123,6 +127,11 @@ def test_targets_cover_the_issue():
         "ctrl.step / raw OSQP, osqp",
         "ctrl.step / raw OSQP, closed-form",
         "MinimallyInvasiveFilter.solve / raw OSQP, closed-form",
+        # The sampled design users run (issue 20): measured in --quick too, met or not.
+        "ctrl.step / raw OSQP, osqp, dt=0.05 |u_i|<=5",
+        "ctrl.step / raw OSQP, closed-form, dt=0.05 |u_i|<=5",
+        "ctrl.step / raw OSQP, explicit, dt=0.05 |u_i|<=5",
+        "simulate_batch time / numpy floor's, explicit, dt=0.05 |u_i|<=5",
     ):
         assert key in labels
     for t in report["targets"]:

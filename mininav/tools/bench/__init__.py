@@ -20,10 +20,13 @@ Every backend then filters the *identical* stream, and the bench reports:
 * the whole controller step (``ctrl.step``) and, on the paper's scenes, the
   wall time of a whole simulation.
 
-Then the speed targets: steps, filter overhead, a 100 s simulation against
-the explicit law, :func:`~mininav.batch.filter_batch` throughput, and the cost
-of ``d`` against the number of circles and of boundary points.  No test
-asserts these times; they live here.
+Then the speed targets: steps, filter overhead, the step of the sampled
+design users run (``dt=0.05``, ``|u_i| <= 5``) against the raw OSQP call and
+:func:`~mininav.simulate_batch` with it against a bare numpy loop
+(:mod:`mininav.tools.bench.sampled`), a 100 s simulation against the explicit
+law, :func:`~mininav.batch.filter_batch` throughput, and the cost of ``d``
+against the number of circles and of boundary points.  No test asserts these
+times; they live here.
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ from ...errors import InvalidArgumentError, MininavError
 from ..sweep import cases, run_cases
 from .measure import batch_rate, bench_case, hot_path_ratios, level_cost, record_stream, sim_ratio, stats
 from .report import format_table, plot_latencies, write_json
+from .sampled import BOUND, DT, sampled_batch_ratios, sampled_hot_path_ratios
 
 __all__ = [
     "add_arguments",
@@ -67,6 +71,7 @@ _FULL: dict[str, Any] = dict(
     batch_n=10_000,
     circles=(1, 4, 13, 40, 120),
     points=(45, 180, 720),
+    sampled_batch=dict(sizes=(64, 1024), t_final=5.0, repeats=5),
 )
 _QUICK: dict[str, Any] = dict(
     random_scenes=1,
@@ -77,6 +82,7 @@ _QUICK: dict[str, Any] = dict(
     batch_n=10_000,
     circles=(1, 13, 120),
     points=(45, 720),
+    sampled_batch=dict(sizes=(64, 256), t_final=2.0, repeats=3),
 )
 
 
@@ -147,6 +153,25 @@ def _targets(results: list[dict], extra: dict) -> list[dict]:
         ("filter/raw, clarabel (all streams)", agg_ratio("clarabel"), 1.5, "<="),
         ("closed-form filter call (paper DI) [us]", med(case(di, "closed-form"), "solve"), 5.0, "<="),
     ]
+    # The sampled design users run (dt = 0.05, |u_i| <= 5): interleaved with the same raw OSQP call.
+    if "sampled_hot_path" in extra:
+        hp = extra["sampled_hot_path"]
+        design = f"dt={hp.get('dt', DT):g} |u_i|<={hp.get('bound', BOUND):g}"
+        for key, what, bound in (
+            ("step_osqp", "osqp", 1.4),
+            ("step_closed_form", "closed-form", 0.5),
+            ("step_explicit", "explicit", 0.3),
+        ):
+            label = f"ctrl.step / raw OSQP, {what}, {design} (paper DI)"
+            rows.append((label, hp.get("ratios", {}).get(key), bound, "<="))
+    if "sampled_batch" in extra:  # time over the floor's: <= 2 is "within 2x the bare numpy loop"
+        sb = extra["sampled_batch"]
+        sizes = ",".join(str(r["N"]) for r in sb["rows"])
+        label = (
+            f"simulate_batch time / numpy floor's, explicit, dt={sb['dt']:g} |u_i|<={sb['bound']:g}, "
+            f"worst of N={sizes} (paper DI)"
+        )
+        rows.append((label, sb["worst"], 2.0, "<="))
     sims = extra.get("sim_100s", {})
     if sims:
         rows.append(
@@ -287,7 +312,9 @@ def run_bench(
         Progress bars on stderr: one step per case, then one per target measurement.  True draws
         them, False does not, None (default) draws them when stderr is a terminal.
     targets : bool
-        Also measure the speed targets (100 s simulation, ``filter_batch``, cost of ``d``).
+        Also measure the speed targets (the hot path and the sampled step against raw OSQP,
+        ``simulate_batch`` with ``dt=`` against its numpy floor, 100 s simulation,
+        ``filter_batch``, cost of ``d``).
     """
     from ...solvers import available_solvers
 
@@ -315,10 +342,14 @@ def run_bench(
     )
     extra: dict = {}
     if targets:
-        with progress_bar(4, "targets", draw, unit="target") as bar:
+        with progress_bar(6, "targets", draw, unit="target") as bar:
             measures = [
                 ("hot_path", "hot path against raw OSQP",
                  lambda: hot_path_ratios(prof["stream_t"]["double_integrator"], prof["qps"])),
+                ("sampled_hot_path", "sampled step (dt=0.05) against raw OSQP",
+                 lambda: sampled_hot_path_ratios(prof["stream_t"]["double_integrator"], prof["qps"])),
+                ("sampled_batch", "simulate_batch (dt=0.05) against its numpy floor",
+                 lambda: sampled_batch_ratios(seed=seed, **prof["sampled_batch"])),
                 ("sim_100s", "100 s simulations", lambda: sim_ratio(100.0)),
                 ("batch", "filter_batch", lambda: batch_rate(prof["batch_n"], seed)),
                 ("level_cost", "cost of d", lambda: level_cost(seed, prof["circles"], prof["points"])),

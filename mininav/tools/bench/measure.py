@@ -19,7 +19,17 @@ import numpy as np
 from .raw import native_replay, time_calls
 from .recording import RecordingBackend, recording_filter
 
-__all__ = ["record_stream", "bench_case", "hot_path_ratios", "sim_ratio", "batch_rate", "level_cost", "stats"]
+__all__ = [
+    "record_stream",
+    "bench_case",
+    "paper_di_raw_osqp",
+    "interleaved_ratios",
+    "hot_path_ratios",
+    "sim_ratio",
+    "batch_rate",
+    "level_cost",
+    "stats",
+]
 
 
 # ---------------------------------------------------------------------------
@@ -167,27 +177,22 @@ def _filter_measures(ctrl, stream, reps, out_samples) -> dict:
     )
 
 
-def hot_path_ratios(t_final: float, n_qps: int, blocks: int = 30) -> dict:
-    """The hot path against the bare native OSQP call, on the paper DI stream, interleaved in blocks.
+def paper_di_raw_osqp(t_final: float, n_qps: int):
+    """The bare native OSQP call on the paper DI stream: ``(fn, args_list, kind, solving)``.
 
-    On the samples of :func:`record_stream` whose QP reaches the solver, each
-    block times, one after the other, the bare OSQP call on the identical QPs
-    (:func:`~mininav.tools.bench.raw.native_replay`), ``ctrl.step`` with osqp,
-    ``ctrl.step`` with the closed form and the public
-    :meth:`~mininav.MinimallyInvasiveFilter.solve` with the closed form (each
-    call once, GC off).  A block's ratio is its median latency over the raw
-    call's in the same block, so that a machine whose load changes between
-    blocks moves both; the result holds the medians over the blocks
-    (``ratios``) and the median latencies [us] (``median_us``).
+    ``solving`` holds the samples of :func:`record_stream` whose QP reaches the solver; their QPs,
+    as the osqp filter hands them to its backend, are replayed by
+    :func:`~mininav.tools.bench.raw.native_replay` (``fn(*args)`` for each args, in order).
+    ``fn`` is None when no native OSQP baseline applies.  The baseline of every ratio to the raw
+    OSQP call (:func:`hot_path_ratios`, :func:`mininav.tools.bench.sampled.sampled_hot_path_ratios`).
     """
     from ..sweep import Case
 
     system = "double_integrator"
     stream = record_stream("paper", system, t_final, n_qps)
     solving = [s for s in stream if s[5] not in ("unchanged", "vacuous")]
-    with_osqp = Case("paper", system, "osqp").controller()
-    closed = Case("paper", system, "closed-form").controller()
-    recorder = recording_filter(with_osqp.filter)
+    filt = Case("paper", system, "osqp").controller().filter
+    recorder = recording_filter(filt)
     backend = recorder.backend
     assert isinstance(backend, RecordingBackend)  # what recording_filter builds on
     try:
@@ -195,9 +200,49 @@ def hot_path_ratios(t_final: float, n_qps: int, blocks: int = 30) -> dict:
             recorder.filter_prepared(*s[3])
     finally:
         records = backend.stop()
-    raw_fn, raw_args, kind = native_replay(with_osqp.filter, records, [])
+    raw_fn, raw_args, kind = native_replay(filt, records, [])
     if raw_fn is None or not (kind or "").startswith("native osqp"):
+        return None, [], kind, solving
+    return raw_fn, raw_args, kind, solving
+
+
+def interleaved_ratios(calls: dict, blocks: int) -> tuple[dict, dict]:
+    """``(ratios, median_us)`` of the calls against ``calls["raw_osqp"]``, timed in interleaved blocks.
+
+    ``calls`` maps a name to ``(fn, args_list)``.  Each block times every call once on each of its
+    args, one call after the other (GC off); a block's ratio is the call's median latency over the
+    raw call's in the same block, so that a machine whose load changes between blocks moves both.
+    ``ratios`` holds the medians over the blocks, ``median_us`` the median latencies [us].
+    """
+    med: dict = {k: [] for k in calls}
+    for _ in range(blocks):
+        for key, (fn, args) in calls.items():
+            med[key].append(float(np.median(time_calls(fn, args))))
+    raw = np.array(med["raw_osqp"])
+    ratios = {k: float(np.median(np.array(v) / raw)) for k, v in med.items() if k != "raw_osqp"}
+    return ratios, {k: float(np.median(v) * 1e6) for k, v in med.items()}
+
+
+def hot_path_ratios(t_final: float, n_qps: int, blocks: int = 30) -> dict:
+    """The hot path against the bare native OSQP call, on the paper DI stream, interleaved in blocks.
+
+    On the samples of :func:`record_stream` whose QP reaches the solver, each
+    block times, one after the other, the bare OSQP call on the identical QPs
+    (:func:`paper_di_raw_osqp`), ``ctrl.step`` with osqp,
+    ``ctrl.step`` with the closed form and the public
+    :meth:`~mininav.MinimallyInvasiveFilter.solve` with the closed form (each
+    call once, GC off; :func:`interleaved_ratios`).  The result holds the
+    medians over the blocks of the ratios (``ratios``) and the median
+    latencies [us] (``median_us``).
+    """
+    from ..sweep import Case
+
+    system = "double_integrator"
+    raw_fn, raw_args, kind, solving = paper_di_raw_osqp(t_final, n_qps)
+    if raw_fn is None:
         return dict(ratios={}, median_us={}, kind=kind)
+    with_osqp = Case("paper", system, "osqp").controller()
+    closed = Case("paper", system, "closed-form").controller()
     steps = [(t, x, tau) for t, x, tau, *_ in solving]
     calls = {
         "raw_osqp": (raw_fn, raw_args),
@@ -208,18 +253,8 @@ def hot_path_ratios(t_final: float, n_qps: int, blocks: int = 30) -> dict:
             [(x, closed.path(tau), a[1]) for _, x, tau, a, *_ in solving],
         ),
     }
-    med: dict = {k: [] for k in calls}
-    for _ in range(blocks):
-        for key, (fn, args) in calls.items():
-            med[key].append(float(np.median(time_calls(fn, args))))
-    raw = np.array(med["raw_osqp"])
-    return dict(
-        ratios={k: float(np.median(np.array(v) / raw)) for k, v in med.items() if k != "raw_osqp"},
-        median_us={k: float(np.median(v) * 1e6) for k, v in med.items()},
-        kind=kind,
-        qps=len(solving),
-        blocks=blocks,
-    )
+    ratios, median_us = interleaved_ratios(calls, blocks)
+    return dict(ratios=ratios, median_us=median_us, kind=kind, qps=len(solving), blocks=blocks)
 
 
 def _simulate(case, t_final: float) -> dict:

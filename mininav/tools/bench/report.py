@@ -84,6 +84,30 @@ def format_table(report: dict) -> str:
             )
             parts = [f"{label} {hot[key]:.1f}" for key, label in names if key in hot]
             lines.append("  hot path, paper DI, interleaved blocks (median us): " + ", ".join(parts))
+        sampled = report["extra"].get("sampled_hot_path", {})
+        if sampled.get("median_us"):
+            med = sampled["median_us"]
+            names = (
+                ("raw_osqp", "raw OSQP"),
+                ("step_osqp", "step osqp"),
+                ("step_closed_form", "step closed-form"),
+                ("step_explicit", "step explicit"),
+            )
+            parts = [f"{label} {med[key]:.1f}" for key, label in names if key in med]
+            lines.append(
+                f"  sampled step, dt={sampled['dt']:g} |u_i|<={sampled['bound']:g}, {sampled['states']} "
+                "sampling instants, interleaved blocks (median us): " + ", ".join(parts)
+            )
+        sb = report["extra"].get("sampled_batch", {})
+        if sb.get("rows"):
+            parts = [
+                f"N={r['N']}: {r['mininav_s'] * 1e3:.0f} ms / {r['floor_s'] * 1e3:.1f} ms = {r['ratio']:.1f}x"
+                for r in sb["rows"]
+            ]
+            lines.append(
+                f"  simulate_batch dt={sb['dt']:g} vs its numpy floor, {sb['t_final']:g} s "
+                "(median wall, ours / floor): " + ", ".join(parts)
+            )
         lc = report["extra"].get("level_cost", {})
         for name, rows in lc.items():
             parts = [
