@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from . import scenarios
 from ._aliases import install as _install_aliases
-from .controller import PathFollowingController
+from .core import Governor, PathFollowingController, PathNominal
+from .core.safety import QuadraticLevel, RadialLevel, SafeLevel, SampledLevel, make_safe_level
 from .errors import (
     CertificateWarning,
     ChatterWarning,
@@ -43,7 +44,6 @@ from .geometry import (
     plan_path,
     read_sdf_world,
 )
-from .governor import Governor
 from .info import QuadraticProgram, StepInfo
 from .model import (
     Certificate,
@@ -59,8 +59,6 @@ from .model import (
     check_certificate,
     default_certificate,
 )
-from .nominals import PathNominal
-from .safety import QuadraticLevel, RadialLevel, SafeLevel, SampledLevel, make_safe_level
 from .sim import BatchTrajectory, Trajectory, simulate, simulate_batch
 from .solvers import available_solvers
 

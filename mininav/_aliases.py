@@ -24,6 +24,16 @@ EAGER = {
     "mininav.simulate": "mininav.sim.continuous",
     "mininav.sampled": "mininav.sim.sampled",
     "mininav.batch": "mininav.filter.batch",
+    # mininav 0.2: the pipeline's stages moved into mininav.core, the filter's QP into filter/qp.py.
+    "mininav.controller": "mininav.core.controller",
+    "mininav.governor": "mininav.core.governor",
+    "mininav.safety": "mininav.core.safety",
+    "mininav.sampled_design": "mininav.core.sampled",
+    "mininav.nominals": "mininav.core.path_nominal",
+    "mininav.filter.core": "mininav.filter.qp",
+    # the batched twins now live beside their scalar originals
+    "mininav.control_batch": "mininav.core.controller",
+    "mininav.sampled_batch": "mininav.core.sampled",
 }
 LAZY = {
     "mininav.sweep": "mininav.tools.sweep",

@@ -8,7 +8,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["StepInfo", "QuadraticProgram", "FilterOutcome", "ControlOutcome", "REASONS"]
+__all__ = ["BatchStepInfo", "StepInfo", "QuadraticProgram", "FilterOutcome", "ControlOutcome", "REASONS"]
 
 _NAN = float("nan")
 
@@ -204,6 +204,48 @@ class StepInfo:
             "explicit", False, False, None, None, None, 0.0, 0.0, _NAN, None,
             V, d, tau, tau_dot, z_e, None,
         )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class BatchStepInfo:
+    """Diagnostics of :meth:`~mininav.PathFollowingController.step_batch`: the fields of
+    :class:`~mininav.StepInfo` as arrays, one row per robot.
+
+    Attributes
+    ----------
+    status : ndarray (N,) of str
+        ``"explicit"``, ``"unchanged"``, ``"modified"``, ``"vacuous"`` or ``"fallback"``.
+    active, fallback : ndarray (N,) of bool
+    code, reason : ndarray (N,) of object
+        The fallback's stable code (:data:`mininav.info.REASONS`) and detail; None where none ran.
+    solve_time, slack, residual : ndarray (N,)
+        As in :class:`~mininav.StepInfo` (``solve_time`` is ``nan`` on the vectorized filter).
+    V, d, tau, tau_dot : ndarray (N,)
+    z_e : ndarray (N, p)
+    nominal : ndarray (N, m) or None
+        The nominal inputs the filter started from (None for the explicit law).
+    vectorized : bool
+        True when every stage ran as array expressions; False when a stage looped the per-state path.
+    """
+
+    status: np.ndarray
+    active: np.ndarray
+    fallback: np.ndarray
+    code: np.ndarray
+    reason: np.ndarray
+    solve_time: np.ndarray
+    slack: np.ndarray
+    residual: np.ndarray
+    V: np.ndarray
+    d: np.ndarray
+    tau: np.ndarray
+    tau_dot: np.ndarray
+    z_e: np.ndarray
+    nominal: np.ndarray | None
+    vectorized: bool
+
+    def __len__(self) -> int:
+        return int(self.status.shape[0])
 
 
 @dataclass(frozen=True)

@@ -87,7 +87,7 @@ class Scenario:
 
     def controller(self, **kwargs):
         """A :class:`PathFollowingController` for the scene (keyword arguments override)."""
-        from .controller import PathFollowingController
+        from .core.controller import PathFollowingController
 
         opts = dict(certificate=self.certificate, safe_level=self.safe_level)
         opts.update(self.options)

@@ -223,8 +223,8 @@ def barn_controller(scene, **kwargs):
     (unicycle: ``|v| <= 2 m/s``, ``|w| <= 4 rad/s``) and a 20 Hz hold, ``dt = 0.05`` s.  Keyword
     arguments override (``nominal=`` too).
     """
-    from .controller import PathFollowingController
-    from .nominals import PathNominal
+    from .core.controller import PathFollowingController
+    from .core.path_nominal import PathNominal
 
     opts: dict = dict(
         c=_GAIN,

@@ -58,7 +58,7 @@ def test_the_times_are_charged_to_the_work_they_name(monkeypatch):
 
         return wrapper
 
-    for name in ("step", "control", "_control_held", "step_batch"):
+    for name in ("step", "control", "step_batch"):
         monkeypatch.setattr(
             PathFollowingController, name, charged(name, getattr(PathFollowingController, name))
         )

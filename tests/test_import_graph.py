@@ -89,7 +89,7 @@ def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:
 
 def test_no_import_cycle_among_the_modules():
     mods = _modules()
-    assert "mininav.filter.core" in mods and "mininav.model.systems" in mods
+    assert "mininav.filter.qp" in mods and "mininav.model.systems" in mods
     assert _cycles(_edges(mods)) == []
 
 
@@ -106,15 +106,7 @@ def test_systems_never_import_certificates():
 
 
 #: The pipeline's stages: what runs the model and the geometry, never what they import.
-_STAGES = (
-    "mininav.controller",
-    "mininav.governor",
-    "mininav.safety",
-    "mininav.sampled_design",
-    "mininav.control_batch",
-    "mininav.sampled_batch",
-    "mininav.nominals",
-)
+_STAGES = ("mininav.core",)
 #: The private modules every layer may use: the package's shared argument checks and progress bars.
 _SHARED_HELPERS = ("mininav._validation", "mininav._progress")
 
@@ -146,8 +138,8 @@ def test_the_layers_hold():
     * ``mininav.geometry`` and ``mininav.model`` (paths, obstacles, systems, certificates and their
       discretization) import neither the filter (``mininav.filter``), the simulators
       (``mininav.sim``), the integrations (``mininav.integrations``) nor a pipeline stage
-      (:data:`_STAGES`: the controller, the governor, the safe levels, the sampled design, their
-      batched twins and the path nominal): those are built on them, not the other way round.
+      (:data:`_STAGES`: ``mininav.core``, the controller, the governor, the nominal, the safe levels,
+      the sampled design and the path nominal): those are built on them, not the other way round.
     * ``mininav.integrations`` imports no private module of mininav: none whose dotted name has a
       segment starting with ``_`` (``mininav._aliases``, or a ``_x`` module inside a subpackage),
       except the package's shared helpers (:data:`_SHARED_HELPERS`): ``mininav._validation`` (the
@@ -165,16 +157,16 @@ def test_the_layers_hold():
 def test_the_layering_check_finds_a_violation():
     """The check above can fail: each rule, broken once, is reported."""
     edges = {
-        "mininav.model.discrete": {"mininav.governor", "mininav._validation"},
+        "mininav.model.discrete": {"mininav.core.governor", "mininav._validation"},
         "mininav.geometry.path": {"mininav.sim.loop", "mininav.errors"},
         "mininav.integrations.gym": {"mininav._aliases", "mininav._validation", "mininav.filter._x"},
-        "mininav.integrations.control": {"mininav.controller"},
+        "mininav.integrations.control": {"mininav.core.controller"},
     }
     assert _layering_violations(edges) == [
         ("mininav.geometry.path", "mininav.sim.loop"),
         ("mininav.integrations.gym", "mininav._aliases"),
         ("mininav.integrations.gym", "mininav.filter._x"),
-        ("mininav.model.discrete", "mininav.governor"),
+        ("mininav.model.discrete", "mininav.core.governor"),
     ]
 
 
@@ -243,6 +235,14 @@ def test_the_root_import_check_finds_one(tmp_path):
         ("mininav.sweep", "mininav.tools.sweep"),
         ("mininav.bench", "mininav.tools.bench"),
         ("mininav.cli", "mininav.tools.cli"),
+        ("mininav.controller", "mininav.core.controller"),
+        ("mininav.governor", "mininav.core.governor"),
+        ("mininav.safety", "mininav.core.safety"),
+        ("mininav.sampled_design", "mininav.core.sampled"),
+        ("mininav.nominals", "mininav.core.path_nominal"),
+        ("mininav.filter.core", "mininav.filter.qp"),
+        ("mininav.control_batch", "mininav.core.controller"),
+        ("mininav.sampled_batch", "mininav.core.sampled"),
     ],
 )
 def test_the_old_import_paths_resolve_to_the_new_homes(old, new):

@@ -181,8 +181,6 @@ DESIGNED = [
 def test_step_batch_designed_for_period_vectorized(case):
     """dt= on a linear plant: the hold check and the discrete governor as array expressions, equal
     to step row by row, including rows moved toward the explicit law and rows that fail the check."""
-    from mininav.control_batch import _continuous
-
     sc = mn.scenarios.paper("double_integrator")
     kw = dict(DESIGNED[case])
     if kw.pop("nominal", None):
@@ -198,7 +196,7 @@ def test_step_batch_designed_for_period_vectorized(case):
     assert info.vectorized == (kw["solver"] != "osqp")
     assert (info.tau_dot > 0.0).sum() >= 10
     if kw["solver"] is not None:
-        U0 = _continuous(ctrl, 0.3, X, Tau, None)[0]
+        U0 = ctrl._continuous_batch(0.3, X, Tau, None)[0]  # before the hold check
         U1 = ctrl.step_batch(0.3, X, Tau)[0]
         failed = np.flatnonzero(info.code == "hold_check_failed")
         assert len(failed) >= 1

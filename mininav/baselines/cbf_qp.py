@@ -44,7 +44,7 @@ from scipy.integrate import solve_ivp
 
 from .._validation import as_vector, positive
 from ..errors import InvalidArgumentError
-from ..filter.core import parse_bounds
+from ..filter.qp import parse_bounds
 from ..geometry.circles import Circles
 from ..model.discrete import zoh
 from ..model.systems import ControlAffineSystem, DoubleIntegrator, LinearSystem

@@ -3,6 +3,6 @@
 from __future__ import annotations
 
 from .batch import BatchInfo, filter_batch
-from .core import MinimallyInvasiveFilter
+from .qp import MinimallyInvasiveFilter
 
 __all__ = ["BatchInfo", "MinimallyInvasiveFilter", "filter_batch"]

@@ -111,25 +111,19 @@ class _Shield:
 
 
 def _zoh_plant(system, h: float):
-    """``x_{k+1}`` from ``(x_k, u_k)`` held over ``h`` seconds: exact for a linear plant."""
+    """``x_{k+1}`` from ``(x_k, u_k)`` held over ``h`` seconds: exact for a linear plant (the ZOH pair),
+    else the sampled design's hold integrator, as the simulators run it."""
+    from ..model.discrete import held_flow, zoh
     from ..model.systems import LinearSystem
 
-    n, m = system.n, system.m
     if isinstance(system, LinearSystem):
-        from scipy.linalg import expm
-
-        M = np.zeros((n + m, n + m))
-        M[:n, :n], M[:n, n:] = system.A, system.B
-        E = expm(M * h)
-        Ad, Bd = E[:n, :n], E[:n, n:]
+        Ad, Bd = zoh(system, h)
         return lambda x, u: Ad @ x + Bd @ u
-    from scipy.integrate import solve_ivp
-
-    f, g = system.f, system.g
+    ends = np.array([0.0, h])
 
     def step(x, u):
-        sol = solve_ivp(lambda _t, y: f(y) + g(y) @ u, (0.0, h), x, rtol=1e-10, atol=1e-12)
-        return sol.y[:, -1]
+        X = held_flow(system, np.asarray(x, dtype=float), np.asarray(u, dtype=float), ends)[0]
+        return np.full(len(x), np.nan) if X is None else X[-1]
 
     return step
 

@@ -34,10 +34,38 @@ from ..errors import InfeasibleError, InvalidArgumentError
 from .certificates.quadratic import QuadraticCertificate
 from .systems import LinearSystem
 
-__all__ = ["zoh", "DiscreteQuadraticCertificate", "HoldModel", "tube_speed_bound"]
+__all__ = ["zoh", "DiscreteQuadraticCertificate", "HoldModel", "held_flow", "tube_speed_bound"]
 
 #: Points of the t-grid on which ``lambda_min(S(t))`` is minimized over one hold.
 HOLD_GRID = 400
+#: The tolerances of the held interval's integration (DOP853), for the design and the simulators alike.
+HOLD_RTOL, HOLD_ATOL = 1e-10, 1e-12
+
+
+def held_flow(system, x, u, t, rtol: float = HOLD_RTOL, atol: float = HOLD_ATOL):
+    """The states ``(len(t), n)`` at the offsets ``t`` (increasing, from 0) under ``u`` held from ``x``.
+
+    The one held-input integrator of the package: the sampled design's hold
+    (:class:`HoldModel`) and the simulators (:func:`~mininav.sim.simulate_sampled`,
+    :func:`~mininav.simulate_batch` with ``dt=``) call it, so the interval the design checks is the
+    interval the simulation runs.  A system's closed form
+    (:meth:`~mininav.ControlAffineSystem.hold_states`) when it has one, else
+    :func:`scipy.integrate.solve_ivp` (DOP853, ``rtol``, ``atol``).  Returns ``(X, nfev, message)``:
+    ``X`` None when the integration failed or left the finite numbers, with ``message`` saying why.
+    """
+    t = np.asarray(t, dtype=float)
+    X = system.hold_states(x, u, t)
+    if X is not None:
+        return (X, 0, "") if np.all(np.isfinite(X)) else (None, 0, "the closed-form hold is not finite")
+    f, g = system.f, system.g
+
+    def plant(_t, y):
+        return f(y) + g(y) @ u
+
+    sol = solve_ivp(plant, (0.0, float(t[-1])), x, method="DOP853", rtol=rtol, atol=atol, t_eval=t)
+    if not sol.success or sol.y.shape[1] != len(t) or not np.all(np.isfinite(sol.y)):
+        return None, sol.nfev, sol.message if not sol.success else "the state became non-finite"
+    return sol.y.T, sol.nfev, ""
 
 
 def zoh(system, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -180,7 +208,7 @@ class HoldModel:
     Linear plants are propagated exactly (:func:`zoh` on each grid step), systems with a closed-form
     hold (:meth:`~mininav.ControlAffineSystem.hold_states`: the kinematic unicycle, a held ``(v, w)``
     drives it along a circular arc) exactly too; others by
-    :func:`scipy.integrate.solve_ivp` (DOP853, ``rtol = 1e-9``), as :func:`~mininav.sim.simulate_sampled`
+    :func:`held_flow` (DOP853 at :data:`HOLD_RTOL`), as :func:`~mininav.sim.simulate_sampled`
     integrates them.
 
     Parameters
@@ -230,18 +258,19 @@ class HoldModel:
         """The states at the grid's offsets, ``(J + 1, n)``; None when the integration fails."""
         if self.linear:
             return self._Phi @ x + self._Gam @ u
-        X = self.system.hold_states(np.asarray(x, dtype=float), np.asarray(u, dtype=float), self.offsets)
-        if X is not None:
-            return X if np.all(np.isfinite(X)) else None
-        f, g = self.system.f, self.system.g
+        return held_flow(self.system, np.asarray(x, dtype=float), np.asarray(u, dtype=float), self.offsets)[0]
 
-        def plant(t, y):
-            return f(y) + g(y) @ u
-
-        sol = solve_ivp(plant, (0.0, self.h), x, method="DOP853", rtol=1e-9, atol=1e-11, t_eval=self.offsets)
-        if not sol.success or sol.y.shape[1] != len(self.offsets) or not np.all(np.isfinite(sol.y)):
-            return None
-        return sol.y.T
+    def states_batch(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """:meth:`states` per row: ``(N, J + 1, n)``; NaN rows where the integration failed."""
+        X, U = np.asarray(X, dtype=float), np.asarray(U, dtype=float)
+        if self.linear:
+            return np.einsum("jab,nb->nja", self._Phi, X) + np.einsum("jab,nb->nja", self._Gam, U)
+        out = np.full((X.shape[0], self.points + 1, self._n), np.nan)
+        for i in range(X.shape[0]):
+            S = self.states(X[i], U[i])
+            if S is not None:
+                out[i] = S
+        return out
 
     def next_state(self, x: np.ndarray, u: np.ndarray) -> np.ndarray | None:
         """``x_{k+1}``: the state one period later under the held ``u``."""
@@ -249,6 +278,12 @@ class HoldModel:
             return self._Phi[-1] @ x + self._Gam[-1] @ u
         X = self.states(x, u)
         return None if X is None else X[-1]
+
+    def next_state_batch(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """:meth:`next_state` per row, ``(N, n)``; NaN rows where the integration failed."""
+        if self.linear:
+            return np.asarray(X, dtype=float) @ self._Phi[-1].T + np.asarray(U, dtype=float) @ self._Gam[-1].T
+        return self.states_batch(X, U)[:, -1]
 
     def speeds(self, X: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``|z'|`` at the grid's states: the larger of two neighbours bounds it over their grid step.
@@ -269,6 +304,13 @@ class HoldModel:
         Xd = np.array([system.f(x) + system.g(x) @ u for x in X])
         return 1.5 * np.linalg.norm(system.h_batch(X + eps * Xd) - Z, axis=1) / eps
 
+    def speeds_batch(self, S: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """:meth:`speeds` per row of the grid states ``S`` (N, J + 1, n) and inputs ``U`` (N, m)."""
+        if self.linear:
+            sp = np.linalg.norm(S @ self._CA.T + (U @ self._CB.T)[:, None, :], axis=2)
+            return sp if self._affine_speed else sp * self._speed_growth
+        return np.array([self.speeds(S[i], U[i]) for i in range(len(S))], dtype=float).reshape(S.shape[:2])
+
     def clearance(self, obstacles, X: np.ndarray, u: np.ndarray) -> float:
         """A lower bound on the clearance of ``z(t)`` over the whole hold, from the grid's states.
 
@@ -288,3 +330,15 @@ class HoldModel:
         L = np.maximum(sp[:-1], sp[1:])
         delta = self.h / self.points
         return float(np.min(0.5 * (dist[:-1] + dist[1:] - L * delta)))
+
+    def clearance_batch(self, obstacles, S: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """:meth:`clearance` per row of the grid states ``S`` (N, J + 1, n): one distance query for all."""
+        N, J1, n = S.shape
+        if len(obstacles) == 0:
+            return np.full(N, np.inf)
+        dist = np.asarray(obstacles.distance(self.system.h_batch(S.reshape(N * J1, n))), dtype=float)
+        dist = dist.reshape(N, J1)
+        sp = self.speeds_batch(S, U)
+        L = np.maximum(sp[:, :-1], sp[:, 1:])
+        delta = self.h / self.points
+        return np.min(0.5 * (dist[:, :-1] + dist[:, 1:] - L * delta), axis=1)

@@ -6,9 +6,9 @@ At each sample ``t_k = k dt`` the controller reads the state and computes
 
 * the plant ``xdot = f(x) + g(x) u_k`` is integrated *exactly enough* between
   samples: by the exact discretization ``expm([[A, B], [0, 0]] h)`` for a
-  linear system (machine precision), else by :func:`scipy.integrate.solve_ivp`
-  (DOP853, ``rtol = 1e-10``) on each interval, so the only error left is the
-  hold itself;
+  linear system (machine precision), else by the design's own hold integrator
+  (:func:`~mininav.model.discrete.held_flow`: the system's closed form where it has one, else
+  DOP853 at ``rtol = 1e-10``) on each interval, so the only error left is the hold itself;
 * the path parameter follows the held rate, ``tau(t) = clip(tau_k + tau_dot_k
   (t - t_k), 0, 2T)``.  Eq. (19) caps the rate at ``2T - tau_k``, so a held
   rate can overshoot ``2T`` only when ``dt > 1`` s; the clip keeps Remark 4's
@@ -71,10 +71,9 @@ import math
 import time
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .._validation import as_vector, positive, real
-from ..model.discrete import zoh
+from ..model.discrete import held_flow, zoh
 from ..model.systems import LinearSystem
 from .checks import check_promises, input_chatter, warn_broken, warn_chatter, warn_fallbacks
 from .loop import ClosedLoop, GoalHold, designed_for
@@ -191,7 +190,6 @@ def simulate_sampled(
     nfev = 0
     success, message = True, "reached t_final"
     start = time.perf_counter()
-    f, g = system.f, system.g
     for k in range(n_holds):
         tk = k * dt
         h_k = min(dt, t_final - tk)
@@ -226,27 +224,14 @@ def simulate_sampled(
             for j in range(1, sub):
                 xs[j] = Ad @ xs[j - 1] + bu
             x_next = Ad @ xs[-1] + bu
-        else:
-            ui = u
-
-            def plant(t, y, ui=ui):
-                return f(y) + g(y) @ ui
-
-            sol = solve_ivp(
-                plant,
-                (tk, tk + h_k),
-                x,
-                method="DOP853",
-                rtol=rtol,
-                atol=atol,
-                t_eval=np.append(times, tk + h_k),
-            )
-            nfev += sol.nfev
-            if not sol.success or not np.all(np.isfinite(sol.y)):
-                success, message = False, f"integration failed on [{tk:.6g}, {tk + h_k:.6g}]: {sol.message}"
+        else:  # the design's own hold integrator: the interval it checked is the one that runs
+            Y, fev, why = held_flow(system, x, u, np.append(times - tk, h_k), rtol, atol)
+            nfev += fev
+            if Y is None:
+                success, message = False, f"integration failed on [{tk:.6g}, {tk + h_k:.6g}]: {why}"
                 break
-            xs = sol.y[:, :-1].T
-            x_next = sol.y[:, -1].copy()
+            xs = Y[:-1]
+            x_next = Y[-1].copy()
         T_rows.append(times)
         X_rows.append(xs)
         tau_rows.append(loop.tau_within(times - tk))

@@ -115,7 +115,7 @@ def navigate(
     (``stop_at_goal=`` :data:`GOAL_TOL` of the system, ``trajectory.stopped_at_goal``), else at the
     horizon ``t_final`` (default ``30 + 5 L`` or ``300 + 20 L``).
     """
-    from ..controller import PathFollowingController
+    from ..core.controller import PathFollowingController
     from ..errors import OutsideTubeWarning
     from ..geometry.planning import DEFAULT_CLEARANCE, plan_path
     from ..model.systems import DoubleIntegrator, ExtendedUnicycle

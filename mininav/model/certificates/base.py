@@ -50,7 +50,7 @@ class Certificate:
     decay_fraction : float or None
         The ``sigma`` in ``(0, 1]`` of the decay ``alpha3 = sigma * (-<grad V, f(x, u_ze(x))>)`` that a
         QP filter built on this pair demands when it is given no ``sigma`` of its own; None (the
-        default): the filter's :data:`~mininav.filter.core.DEFAULT_SIGMA`.  Any ``sigma`` in
+        default): the filter's :data:`~mininav.filter.qp.DEFAULT_SIGMA`.  Any ``sigma`` in
         ``(0, 1]`` keeps the row feasible (the explicit law meets it).  A pair from
         :func:`mininav.tune` carries the fraction it was tuned with
         (:meth:`with_decay_fraction`), so ``certificate=tn.certificate, c=tn.c`` rebuilds the tuned

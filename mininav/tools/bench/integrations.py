@@ -32,7 +32,7 @@ import numpy as np
 
 from ... import scenarios
 from ..._progress import check_progress, progress_bar
-from ...controller import PathFollowingController
+from ...core.controller import PathFollowingController
 from .report import write_json
 
 __all__ = ["run", "format_rows", "main"]

@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from ..._progress import NoBar, check_progress, progress_bar
-from ...controller import PathFollowingController
+from ...core.controller import PathFollowingController
 from ...geometry import worlds
 from ...geometry.circles import Circles
 from ...geometry.grid import OccupancyGrid
@@ -31,7 +31,7 @@ from ...geometry.points import PointCloud
 from ...geometry.polygons import Polygons
 from ...model import default_certificate
 from ...model.systems import DoubleIntegrator
-from ...safety import make_safe_level
+from ...core.safety import make_safe_level
 from ...sim.continuous import simulate
 from .report import write_json
 

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from ._validation import check_tau, positive
-from .errors import InvalidArgumentError
+from .._validation import check_tau, positive
+from ..errors import InvalidArgumentError
 
 __all__ = ["Governor"]
 
@@ -16,6 +16,10 @@ __all__ = ["Governor"]
 REFINE = 60
 #: ... until the bracket is this narrow, relative to ``max(1, tau)``.
 REFINE_TOL = 1e-15
+#: At most this many halvings of the step look for a passing candidate (:meth:`Governor.step`).
+TRIES = 12
+
+_SCALARS = (float, int)
 
 
 def _narrow(lo: float, hi: float) -> bool:
@@ -54,8 +58,7 @@ def _illinois(lo: float, g_lo: float, hi: float, g_hi: float, margin) -> float:
 
     Where the secant rounds onto an end (the root within a float of it) the next
     float past that end is tried, and where it is not a number (a margin that is
-    not finite) the midpoint.  ``sampled_batch`` runs the same steps over
-    N rows.
+    not finite) the midpoint.  :meth:`Governor.step_batch` runs the same steps over N rows.
     """
     side = 0
     for _ in range(REFINE):
@@ -76,6 +79,33 @@ def _illinois(lo: float, g_lo: float, hi: float, g_hi: float, margin) -> float:
                 g_lo *= 0.5
             side = -1
     return lo
+
+
+def _illinois_batch(lo, g_lo, hi, g_hi, live, test) -> None:
+    """:func:`_illinois` on the rows ``live`` of the brackets ``[lo, hi]``, in place (``lo``: the answers)."""
+    side = np.zeros(lo.shape[0], dtype=int)
+    for _ in range(REFINE):
+        half = 0.5 * (lo + hi)
+        live &= ~((hi - lo <= REFINE_TOL * np.maximum(1.0, np.abs(hi))) | ~((lo < half) & (half < hi)))
+        live &= g_lo != 0.0  # lo is on the test's boundary
+        p = np.flatnonzero(live)
+        if not len(p):
+            return
+        l, u, gl, gu = lo[p], hi[p], g_lo[p], g_hi[p]
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            mid = l + gl * (u - l) / (gl - gu)
+        # where the secant rounds onto an end, the next float past it (_off_the_ends)
+        nxt = np.where(mid <= l, np.nextafter(l, u), np.where(mid >= u, np.nextafter(u, l), np.nan))
+        off = np.where((l < nxt) & (nxt < u), nxt, 0.5 * (l + u))
+        mid = np.where((l < mid) & (mid < u), mid, off)
+        g = test(p, mid)
+        acc = g >= 0.0
+        sp = side[p]
+        g_hi[p] = np.where(acc & (sp == 1), 0.5 * gu, g_hi[p])  # the end kept twice has its margin halved
+        g_lo[p] = np.where(~acc & (sp == -1), 0.5 * gl, g_lo[p])
+        lo[p[acc]], g_lo[p[acc]] = mid[acc], g[acc]
+        hi[p[~acc]], g_hi[p[~acc]] = mid[~acc], g[~acc]
+        side[p] = np.where(acc, 1, -1)
 
 
 class Governor:
@@ -108,6 +138,14 @@ class Governor:
 
     __call__ = rate
 
+    def rate_batch(self, V, D, Tau) -> np.ndarray:
+        """:meth:`rate` per row of the arrays ``V``, ``D``, ``Tau`` (N,): the same operations, per element."""
+        with np.errstate(invalid="ignore"):
+            r = self.c * (np.asarray(D, dtype=float) - V)
+            cap = self._2T - np.asarray(Tau, dtype=float)
+            r = np.where(cap < r, cap, r)
+            return np.where(r > 0.0, r, 0.0)
+
     def check(self, tau, name: str = "tau0") -> float:
         """``tau`` as a float in ``[0, 2T]`` (Remark 4), or :class:`InvalidArgumentError` naming ``name``."""
         tau = check_tau(tau, name)
@@ -116,7 +154,7 @@ class Governor:
         return tau
 
     def step(
-        self, tau: float, V: float, d: float, h: float, accept=None, tries: int = 12, margin=None
+        self, tau: float, V: float, d: float, h: float, accept=None, tries: int = TRIES, margin=None
     ) -> float:
         """``tau_{k+1}`` of the discrete-time governor of a controller designed for the period ``h``.
 
@@ -174,6 +212,47 @@ class Governor:
         g_lo = margin(tau)  # none passed: the bracket [tau_k, the smallest failed candidate]
         return _illinois(tau, g_lo, hi, g_hi, test) if g_lo >= 0.0 else tau
 
+    def step_batch(self, Tau, V, D, h: float, margin, tries: int = TRIES) -> np.ndarray:
+        """:meth:`step` (with ``margin=``) per row: ``tau_{k+1}`` for N robots, one masked loop.
+
+        ``margin(rows, Tc)`` gives the margins of the rows ``rows`` (an index array) at the
+        candidates ``Tc`` (same length); a row whose state is not finite should give NaN (it then
+        keeps ``tau_k``, as it fails every test).  Row by row the steps are those of :meth:`step`:
+        the top first, halving while it fails, then the bracket narrowed by Illinois.
+        """
+        Tau = np.asarray(Tau, dtype=float)
+        N = Tau.shape[0]
+        lead = 1.0 / (self.c * h)
+        top = self.advance(Tau, np.maximum(self._2T - Tau, 0.0), h)
+        live = (np.asarray(V) <= D) & (top > Tau)
+
+        def test(rows, tc):
+            return margin(rows, tc) - (tc - Tau[rows]) * lead
+
+        lo, hi = Tau.copy(), np.full(N, np.nan)
+        g_lo, g_hi = np.full(N, np.nan), np.full(N, np.nan)
+        cand = top.copy()
+        pending = live.copy()
+        for _ in range(tries):  # halve the step until a candidate passes
+            p = np.flatnonzero(pending)
+            if not len(p):
+                break
+            g = test(p, cand[p])
+            acc = g >= 0.0
+            lo[p[acc]], g_lo[p[acc]] = cand[p[acc]], g[acc]
+            hi[p[~acc]], g_hi[p[~acc]] = cand[p[~acc]], g[~acc]
+            pending[p[acc]] = False
+            won = p[acc]
+            live[won[cand[won] == top[won]]] = False  # the top passed: no bracket to narrow
+            cand = np.where(pending, Tau + 0.5 * (cand - Tau), cand)
+            pending &= cand > Tau
+        p = np.flatnonzero(live & np.isnan(g_lo))  # none passed: [tau_k, the smallest failed candidate]
+        if len(p):
+            g_lo[p] = margin(p, Tau[p])
+            live[p[~(g_lo[p] >= 0.0)]] = False
+        _illinois_batch(lo, g_lo, hi, g_hi, live, test)
+        return lo
+
     def _step_forward(self, tau: float, V: float, d: float, h: float, accept, tries: int) -> float:
         """The forward-Euler step with a bool test (see :meth:`step`)."""
         top = self.advance(tau, self.rate(V, d, tau), h)
@@ -193,10 +272,11 @@ class Governor:
 
         The one place where ``tau`` is advanced and clipped.  Eq. (19) caps
         the rate at ``2T - tau``, so a held rate overshoots ``2T`` only when
-        ``h > 1`` s; the clip keeps Remark 4's ``tau in [0, 2T]``.  ``h`` may be
-        an array of offsets (the rows inside one hold).
+        ``h > 1`` s; the clip keeps Remark 4's ``tau in [0, 2T]``.  Scalars give a float; any of
+        ``tau``, ``tau_dot`` and ``h`` may be an array (N robots, or the offsets inside one hold),
+        giving an array, element by element the scalar answer.
         """
-        if type(h) is float or type(h) is int:
+        if type(h) in _SCALARS and type(tau) in _SCALARS and type(tau_dot) in _SCALARS:
             t = tau + tau_dot * h
             return self._2T if t > self._2T else (t if t > 0.0 else 0.0)
-        return np.clip(tau + tau_dot * np.asarray(h, dtype=float), 0.0, self._2T)
+        return np.clip(np.asarray(tau, dtype=float) + np.asarray(tau_dot, dtype=float) * h, 0.0, self._2T)

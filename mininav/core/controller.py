@@ -8,103 +8,33 @@ One direction, no back and forth::
 
 from __future__ import annotations
 
-import inspect
 import math
-import warnings
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
-from ._validation import as_vector, check_tau, check_time, in_range, positive
-from .errors import CertificateWarning, InfeasibleError, InvalidArgumentError
-from .filter import MinimallyInvasiveFilter
-from .filter.core import decay_fraction, parse_bounds
-from .filter.rows import NU_OVERFLOW as _NU_OVERFLOW
-from .filter.rows import reason_text
-from .geometry import Obstacles, Path
+from .._validation import as_float_array, as_vector, check_tau, check_time, in_range, positive
+from ..errors import InfeasibleError, InvalidArgumentError
+from ..filter import MinimallyInvasiveFilter
+from ..filter.batch import filter_batch_prepared
+from ..filter.qp import decay_fraction, parse_bounds
+from ..geometry import Obstacles, Path
+from ..info import BatchStepInfo, ControlOutcome, FilterOutcome, StepInfo
+from ..model.certificates.check import check_certificate as _check_certificate
+from ..model.certificates.check import enforce as _enforce_certificate
 from .governor import Governor
-from .info import ControlOutcome, FilterOutcome, StepInfo
-from .model.certificates.base import Certificate
-from .model.certificates.check import check_certificate as _check_certificate
-from .model.certificates.check import enforce as _enforce_certificate
-from .safety import BoxCappedLevel, QuadraticLevel, RadialLevel, SampledLevel, make_safe_level
-from .sampled_design import SampledDesign
+from .nominal import CheckedNominal, check_signature
+from .safety import cap_to_box, level_kind, make_safe_level
+from .sampled import SampledDesign
 
-__all__ = ["PathFollowingController"]
+__all__ = ["BatchStepInfo", "PathFollowingController"]
 
 _NAN = float("nan")
 _INF = math.inf
-_F64 = np.dtype(np.float64)
 _isfinite = math.isfinite
 #: ``_new(ControlOutcome, (...))`` builds the named tuple in C (~0.25 us less than ``ControlOutcome(...)``).
 _new = tuple.__new__
-
-
-def _check_nominal_signature(nominal, n: int) -> None:
-    """Refuse a nominal that cannot be called as ``nominal(t, x)`` (it would fail at every step).
-
-    Callables without an introspectable signature (builtins, some C extensions) are accepted: their
-    first call tells.  ``functools.partial``, bound methods, callable objects and ``*args`` work.
-    """
-    try:
-        sig = inspect.signature(nominal)
-    except (TypeError, ValueError):
-        return
-    try:
-        sig.bind(0.0, np.zeros(n))
-    except TypeError as exc:
-        name = getattr(nominal, "__name__", None) or type(nominal).__name__
-        raise InvalidArgumentError(
-            f"nominal must be callable as nominal(t, x) -> u (t the time in s, x the state, as "
-            f"python-control and scipy call controllers), got {name}{sig}: {exc}; "
-            "for a policy of the state alone, pass lambda t, x: policy(x)"
-        ) from None
-
-
-def _level_kind(level) -> str:
-    """Which certificate methods a safe level needs (for :func:`mininav.check_certificate`)."""
-    if isinstance(level, RadialLevel):
-        return "radial"
-    if isinstance(level, SampledLevel):
-        return "sampled"
-    if isinstance(level, QuadraticLevel):
-        return "quadratic"
-    return "none"
-
-
-def _cap_to_box(level, certificate, lb, ub, path, system):
-    """Bounds are hard limits: the level capped so that the explicit law stays in the box in the tube.
-
-    Warns when the cap is far below the obstacles' level on the path (the reference would crawl).
-    """
-    if getattr(type(certificate), "box_level", None) is getattr(Certificate, "box_level", None):
-        warnings.warn(
-            f"certificate {type(certificate).__name__} has no box_level(ze, lb, ub): the safe level is "
-            "not capped to the bounds, so the explicit law may leave the box inside the tube; its "
-            "fallbacks are clipped to the box, where the guarantee does not cover them",
-            CertificateWarning,
-            stacklevel=3,
-        )
-        return level
-    capped = BoxCappedLevel(level, certificate, lb, ub)
-    worst = (math.inf, 0.0, 0.0)
-    for t in np.linspace(0.0, path.length, 5):
-        ze = path(float(t))
-        x = np.zeros(system.n)
-        inner, cap = float(level(x, ze)), capped.cap(ze)
-        if 0.0 < inner < math.inf and cap / inner < worst[0]:
-            worst = (cap / inner, cap, inner)
-    if worst[0] < 0.01:
-        warnings.warn(
-            f"the bounds [{lb.tolist()}, {ub.tolist()}] cap the safe level at d = {worst[1]:.3g} where the "
-            f"obstacles allow {worst[2]:.3g}: inside the tube the explicit law of "
-            f"{type(certificate).__name__} must fit the box, and its gains are too high for it, so the "
-            "reference will crawl; a certificate with gentler gains fits the box (e.g. "
-            "QuadraticCertificate.lqr(system, R=...) with a larger R)",
-            CertificateWarning,
-            stacklevel=3,
-        )
-    return capped
 
 
 class PathFollowingController:
@@ -253,7 +183,7 @@ class PathFollowingController:
                 f"nominal must be a callable nu(t, x) or None, got {type(nominal).__name__}"
             )
         if nominal is not None:
-            _check_nominal_signature(nominal, system.n)
+            check_signature(nominal, system.n)
         if not (isinstance(strict, (bool, np.bool_)) or (isinstance(strict, str) and strict == "nominal")):
             raise InvalidArgumentError(f"strict must be True, False or 'nominal', got {strict!r}")
         clearance, arc, idx = obstacles.path_clearance(path)
@@ -296,7 +226,7 @@ class PathFollowingController:
         )
         # A user's certificate is checked, not trusted (mininav.check_certificate; shipped pairs skip it).
         report = _check_certificate(
-            self.certificate, system, path, level=_level_kind(self.level), numeric=bool(check_certificate)
+            self.certificate, system, path, level=level_kind(self.level), numeric=bool(check_certificate)
         )
         _enforce_certificate(report, "PathFollowingController", check=bool(check_certificate))
         self.certificate_report = report
@@ -305,7 +235,10 @@ class PathFollowingController:
         self.nominal_batched = bool(nominal_batched)
         #: True: solver and nominal faults raise; "nominal": nominal faults raise, solver hiccups fall back.
         self.strict: bool | str = "nominal" if isinstance(strict, str) else bool(strict)
-        self._strict_nominal = bool(self.strict)
+        #: The nominal, checked (one state and N rows; None: the explicit law is the nominal).
+        self.checked_nominal = (
+            None if nominal is None else CheckedNominal(nominal, system.m, bool(self.strict), nominal_batched)
+        )
         self.solver = solver
         self.filter = None
         if solver is not None:
@@ -329,12 +262,12 @@ class PathFollowingController:
         # a no-op inside the capped tube).
         self._box: tuple[np.ndarray, np.ndarray] | None = None
         if self.filter is not None and self.filter.lb is not None and self.filter.ub is not None:
-            self.level = _cap_to_box(
+            self.level = cap_to_box(
                 self.level, self.certificate, self.filter.lb, self.filter.ub, path, system
             )
         elif self.filter is None and bounds is not None:
             self._box = parse_bounds(bounds, system.m)
-            self.level = _cap_to_box(self.level, self.certificate, *self._box, path, system)
+            self.level = cap_to_box(self.level, self.certificate, *self._box, path, system)
         self._floor = in_range("floor", floor, 0.0, 1.0, low_open=False)
         self._floor_rate = positive("floor_rate", floor_rate)
         if self._floor >= 1.0:
@@ -347,60 +280,16 @@ class PathFollowingController:
         #: (:meth:`for_period`; Concepts, "Sampled data", item 5); None otherwise.
         self._nu_box: tuple[np.ndarray, np.ndarray] | None = None
         self._nu_box_lists: tuple[list, list] = ([], [])
+        # The finish of a step designed for a period (the hold check, the discrete governor), chosen here
+        # once: None in continuous time.
+        self._finish = None
         if self._design is not None:
             self._design.floor = self._floor
             self._design.sigma = self.filter.sigma if self.filter is not None else 1.0
-            self.control = self._control_held  # type: ignore[method-assign]
+            self._finish = self._finish_held
             if self.filter is not None and self.filter.lb is not None and self.filter.ub is not None:
                 self._nu_box = (self.filter.lb, self.filter.ub)
                 self._nu_box_lists = (self.filter.lb.tolist(), self.filter.ub.tolist())
-
-    def _nominal(self, t, x, u_ze):
-        """``nu(t, x)``, checked.  Returns ``(nu, failure_code, failure_detail)``."""
-        try:
-            raw = self.nominal(t, x)
-        except Exception as exc:
-            if self._strict_nominal:
-                raise
-            return u_ze, "nominal_raised", reason_text("nominal_raised", exc=f"{type(exc).__name__}: {exc}")
-        if type(raw) is np.ndarray and raw.dtype is _F64 and raw.shape == self._shape_u:
-            if math.hypot(*raw.tolist()) <= _NU_OVERFLOW:  # finite and small (NaN and inf fail it)
-                return raw, None, None
-            nu = raw
-        else:
-            try:
-                nu = np.asarray(raw, dtype=float)
-            except (TypeError, ValueError):
-                raise InvalidArgumentError(
-                    f"nominal(t, x) must return a numeric input of shape ({self._m},), "
-                    f"got {type(raw).__name__}"
-                ) from None
-        if nu.shape != self._shape_u:
-            if nu.size != self._m or nu.dtype == object:
-                raise InvalidArgumentError(
-                    f"nominal(t, x) must return an input of shape ({self._m},), got shape {np.shape(raw)}"
-                )
-            nu = nu.reshape(-1)
-        nl = nu.tolist()
-        if not all(map(math.isfinite, nl)):
-            if self._strict_nominal:
-                raise InvalidArgumentError(f"nominal(t, x) returned a non-finite input {nl}")
-            return u_ze, "nominal_nonfinite", reason_text("nominal_nonfinite")
-        if not self._small(nl, u_ze):
-            if self._strict_nominal:
-                raise InvalidArgumentError(
-                    f"nominal(t, x) returned an overflowing input {nl}: larger than 1e15 max(1, |u_ze(x)|)"
-                )
-            size = math.hypot(*nl)
-            detail = f"{reason_text('nominal_nonfinite')}: |nu| = {size:.3g} > 1e15 max(1, |u_ze(x)|)"
-            return u_ze, "nominal_nonfinite", detail
-        return nu, None, None
-
-    @staticmethod
-    def _small(nl, u_ze) -> bool:
-        """``|nu| <= 1e15 max(1, |u_ze(x)|)``: a larger nominal is treated like NaN."""
-        size = math.hypot(*nl)
-        return size <= _NU_OVERFLOW or size <= _NU_OVERFLOW * max(1.0, math.hypot(*u_ze.tolist()))
 
     # ------------------------------------------------------------------ step
     def control(self, t: float, x: np.ndarray, tau: float, nu: np.ndarray | None = None) -> ControlOutcome:
@@ -424,24 +313,29 @@ class PathFollowingController:
         if filt is None:
             if self._box is not None:  # the explicit law in the box (already there inside the capped tube)
                 u_ze = np.clip(u_ze, *self._box)
-            return ControlOutcome(u_ze, tau_dot, V, d, ze, None, None)
-        if nu is None:
-            if self.nominal is None:
-                nu = u_ze
+            out = _new(ControlOutcome, (u_ze, tau_dot, V, d, ze, None, None))
+        else:
+            code = None
+            if nu is None:
+                if self.checked_nominal is None:
+                    nu = u_ze
+                else:
+                    nu, code, detail = self.checked_nominal(t, x, u_ze)
+            if code is not None:
+                u_fb = filt.fallback_input(u_ze)  # in the box, with bounds
+                fo = FilterOutcome(u_fb, "fallback", False, True, detail, code, 0.0, 0.0, _NAN, None)
+                out = _new(ControlOutcome, (u_fb, tau_dot, V, d, ze, nu, fo))
+            elif self._nu_box is None:
+                fo = filt.filter_prepared(x, nu, V, grad, u_ze, self.floor_relaxation(V, d))
+                out = _new(ControlOutcome, (fo[0], tau_dot, V, d, ze, nu, fo))
             else:
-                nu, code, detail = self._nominal(t, x, u_ze)
-                if code is not None:
-                    u_fb = filt.fallback_input(u_ze)  # in the box, with bounds
-                    out = FilterOutcome(u_fb, "fallback", False, True, detail, code, 0.0, 0.0, _NAN, None)
-                    return ControlOutcome(u_fb, tau_dot, V, d, ze, nu, out)
-        if self._nu_box is None:
-            out = filt.filter_prepared(x, nu, V, grad, u_ze, self.floor_relaxation(V, d))
-            return _new(ControlOutcome, (out[0], tau_dot, V, d, ze, nu, out))
-        nu_box = self._saturate(nu)
-        out = filt.filter_prepared(x, nu_box, V, grad, u_ze, self.floor_relaxation(V, d))
-        if nu_box is not nu and out.status == "unchanged":  # the saturated nominal, not the nominal itself
-            out = out._replace(status="modified")
-        return _new(ControlOutcome, (out[0], tau_dot, V, d, ze, nu, out))
+                nu_box = self._saturate(nu)
+                fo = filt.filter_prepared(x, nu_box, V, grad, u_ze, self.floor_relaxation(V, d))
+                if nu_box is not nu and fo.status == "unchanged":  # the saturated nominal, not the nominal
+                    fo = fo._replace(status="modified")
+                out = _new(ControlOutcome, (fo[0], tau_dot, V, d, ze, nu, fo))
+        finish = self._finish
+        return out if finish is None else finish(x, tau, out)
 
     def _saturate(self, nu: np.ndarray) -> np.ndarray:
         """``nu`` clipped to the box of a controller designed for a period (``nu`` itself when inside).
@@ -465,11 +359,10 @@ class PathFollowingController:
         relax = self._floor * d - V
         return self._floor_rate * relax if 0.0 < relax < math.inf else 0.0
 
-    def _control_held(self, t: float, x: np.ndarray, tau: float, nu: np.ndarray | None = None):
-        """:meth:`control` of a controller designed for its period (``dt=h``): the continuous step, the
-        check of the held interval (a failed filtered input falls back, ``"hold_check_failed"``) and the
+    def _finish_held(self, x: np.ndarray, tau: float, out: ControlOutcome) -> ControlOutcome:
+        """The finish of a controller designed for its period (``dt=h``), after the continuous step ``out``:
+        the check of the held interval (a failed filtered input falls back, ``"hold_check_failed"``) and the
         discrete governor; ``tau_dot = (tau_{k+1} - tau_k) / h`` is the rate to hold over the period."""
-        out = PathFollowingController.control(self, t, x, tau, nu)
         assert self._design is not None
         fallback = None if self.filter is None else self.filter.fallback_input  # bounds are hard limits
         return self._design.finish(self.governor, self.level, x, tau, out, fallback)
@@ -575,7 +468,7 @@ class PathFollowingController:
         -------
         U : ndarray (N, m)
         Tau_dot : ndarray (N,)
-        info : mininav.control_batch.BatchStepInfo
+        info : mininav.info.BatchStepInfo
             The fields of :class:`~mininav.StepInfo` as arrays, and ``vectorized``.
 
         Notes
@@ -591,9 +484,166 @@ class PathFollowingController:
         its period loops :meth:`control` row by row.  ``info.vectorized`` says
         whether everything ran vectorized.
         """
-        from .control_batch import step_batch
+        t, X, Tau, Nu = self._check_batch(t, X, Tau, Nu)
+        return self.control_batch(t, X, Tau, Nu)
 
-        return step_batch(self, t, X, Tau, Nu)
+    def control_batch(self, t: float, X: np.ndarray, Tau: np.ndarray, Nu: np.ndarray | None = None):
+        """:meth:`control` for N states: :meth:`step_batch` without its argument checks.
+
+        ``X`` a finite float64 array (N, n), ``Tau`` (N,) in ``[0, 2T]``, ``Nu`` None or (N, m).
+        Returns ``(U, Tau_dot, info)`` as :meth:`step_batch` does.
+        """
+        design = self._design
+        if design is None:
+            return self._continuous_batch(t, X, Tau, Nu)[:3]
+        if not design.batchable:  # a nonlinear plant's hold is an integration per robot
+            return self._looped(t, X, Tau, Nu)
+        U, _, info, Uze = self._continuous_batch(t, X, Tau, Nu)
+        filt = self.filter
+        checked = np.zeros(len(X), dtype=bool) if filt is None else ~info.fallback
+        box = None if filt is None or filt.lb is None else (filt.lb, filt.ub)
+        fin = design.finish_batch(
+            self.governor, self.level, X, Tau, U, info.V, info.d, info.z_e, Uze, checked, box
+        )  # fmt: skip
+        if filt is None:
+            return fin.U, fin.tau_dot, replace(info, tau_dot=fin.tau_dot)
+        status, active, fallback = info.status.copy(), info.active.copy(), info.fallback.copy()
+        code, reason, slack, res = (
+            info.code.copy(),
+            info.reason.copy(),
+            info.slack.copy(),
+            info.residual.copy(),
+        )
+        status[fin.moved], active[fin.moved] = "modified", True
+        bad = fin.failed
+        status[bad], active[bad], fallback[bad] = "fallback", False, True
+        code[bad], reason[bad], slack[bad], res[bad] = "hold_check_failed", fin.detail[bad], 0.0, np.nan
+        info = replace(
+            info, status=status, active=active, fallback=fallback, code=code, reason=reason, slack=slack,
+            residual=res, tau_dot=fin.tau_dot,
+        )  # fmt: skip
+        return fin.U, fin.tau_dot, info
+
+    def floor_relaxation_batch(self, V: np.ndarray, D: np.ndarray) -> np.ndarray:
+        """:meth:`floor_relaxation` per row."""
+        with np.errstate(invalid="ignore"):
+            relax = self._floor * D - V
+            return np.where((relax > 0.0) & (relax < math.inf), self._floor_rate * relax, 0.0)
+
+    def _check_batch(self, t, X, Tau, Nu):
+        """:meth:`step_batch`'s arguments, checked: ``(t, X, Tau, Nu)`` as float arrays."""
+        n, m = self.system.n, self.system.m
+        X = as_float_array("X", X)
+        if X.ndim != 2 or X.shape[1] != n:
+            raise InvalidArgumentError(f"X must have shape (N, {n}), one state per row, got shape {X.shape}")
+        N = X.shape[0]
+        if not np.all(np.isfinite(X)):
+            raise InvalidArgumentError(f"X must be finite, got a NaN or inf in row {_first_bad(X)}")
+        Tau = as_float_array("Tau", Tau)
+        if Tau.ndim == 0:
+            Tau = np.full(N, float(Tau))
+        if Tau.shape != (N,):
+            raise InvalidArgumentError(f"Tau must have shape ({N},) or be a number, got shape {Tau.shape}")
+        top = 2.0 * self.path.length
+        if not np.all((Tau >= 0.0) & (Tau <= top)):
+            raise InvalidArgumentError(f"Tau must lie in [0, 2T] = [0, {top:.4g}] and be finite")
+        t = check_time(t)
+        if Nu is not None:
+            if self.filter is None:
+                raise InvalidArgumentError(
+                    "Nu needs a QP: external actions are filtered by the QP, and this controller has "
+                    "solver=None (the explicit law); give solver= (e.g. 'osqp')"
+                )
+            Nu = as_float_array("Nu", Nu)
+            if Nu.shape != (N, m):
+                raise InvalidArgumentError(f"Nu must have shape ({N}, {m}), got shape {Nu.shape}")
+            if not np.all(np.isfinite(Nu)):
+                raise InvalidArgumentError(f"Nu must be finite, got a NaN or inf in row {_first_bad(Nu)}")
+        return t, np.ascontiguousarray(X), np.ascontiguousarray(Tau), Nu
+
+    def _looped(self, t, X, Tau, Nu):
+        """:meth:`control` row by row (a controller designed for the period of a nonlinear plant)."""
+        N, m = X.shape[0], self.system.m
+        U, Td = np.empty((N, m)), np.empty(N)
+        V, D = np.empty(N), np.empty(N)
+        Ze = np.empty((N, self.system.p))
+        status = np.empty(N, dtype=object)
+        active, fallback = np.zeros(N, dtype=bool), np.zeros(N, dtype=bool)
+        code, reason = np.full(N, None, dtype=object), np.full(N, None, dtype=object)
+        st, slack, res = np.zeros(N), np.zeros(N), np.full(N, np.nan)
+        nominal = None if self.filter is None else np.empty((N, m))
+        for i in range(N):
+            out = self.control(t, X[i], float(Tau[i]), None if Nu is None else Nu[i])
+            U[i], Td[i], V[i], D[i], Ze[i] = out.u, out.tau_dot, out.V, out.d, out.z_e
+            f = out.filter
+            if f is None:
+                status[i] = "explicit"
+                continue
+            if nominal is not None and out.nominal is not None:
+                nominal[i] = out.nominal
+            status[i], active[i], fallback[i], reason[i], code[i] = (
+                f.status,
+                f.active,
+                f.fallback,
+                f.reason,
+                f.code,
+            )
+            st[i], slack[i], res[i] = f.solve_time, f.slack, f.residual
+        return U, Td, BatchStepInfo(
+            status.astype(str), active, fallback, code, reason, st, slack, res, V, D, Tau.copy(), Td, Ze,
+            nominal, False,
+        )  # fmt: skip
+
+    def _continuous_batch(self, t, X, Tau, Nu):
+        """The continuous-time step per row, vectorized: ``(U, Tau_dot, info, U_ze)``."""
+        N = X.shape[0]
+        Ze = self.path(Tau)
+        V, G, Uze = self.certificate.evaluate_batch(X, Ze)
+        V = np.asarray(V, dtype=float).reshape(N)
+        D = np.asarray(self.level.batch(X, Ze), dtype=float).reshape(N)
+        Td = self.governor.rate_batch(V, D, Tau)
+        filt = self.filter
+        nan = np.full(N, np.nan)
+        if filt is None:
+            U = np.clip(Uze, *self._box) if self._box is not None else np.array(Uze, dtype=float)
+            none = np.full(N, None, dtype=object)
+            info = BatchStepInfo(
+                np.full(N, "explicit"), np.zeros(N, bool), np.zeros(N, bool), none, none.copy(),
+                np.zeros(N), np.zeros(N), nan, V, D, Tau.copy(), Td, Ze, None, True,
+            )  # fmt: skip
+            return U, Td, info, Uze
+        vec = True
+        codes = None
+        if Nu is not None:
+            Nu = np.array(Nu, dtype=float)
+        elif self.checked_nominal is None:
+            Nu = np.array(Uze, dtype=float)
+        else:
+            Nu, codes, details, vec = self.checked_nominal.batch(t, X, Uze)
+        box = self._nu_box  # a controller designed for a period saturates the nominal to its box (control())
+        Nf = Nu if box is None else np.clip(Nu, *box)
+        U, fi = filter_batch_prepared(filt, X, Nf, V, G, Uze, self.floor_relaxation_batch(V, D))
+        status, active, fallback = fi.status.astype("<U9"), fi.active.copy(), fi.fallback.copy()
+        if box is not None:
+            status[np.any(Nf != Nu, axis=1) & (status == "unchanged")] = "modified"
+        code, reason = fi.code.copy(), fi.reason.copy()
+        st, slack, res = (
+            np.array(fi.solve_time, float),
+            np.array(fi.slack, float),
+            np.array(fi.residual, float),
+        )
+        bad = None if codes is None else np.not_equal(codes, None)  # (one C loop, not a Python one)
+        if bad is not None and bad.any():
+            for i in np.flatnonzero(bad):
+                U[i] = filt.fallback_input(Uze[i])
+            status[bad], active[bad], fallback[bad] = "fallback", False, True
+            code[bad], reason[bad] = codes[bad], details[bad]
+            st[bad], slack[bad], res[bad] = 0.0, 0.0, np.nan
+        info = BatchStepInfo(
+            status, active, fallback, code, reason, st, slack, res, V, D, Tau.copy(), Td, Ze, Nu,
+            vec and fi.vectorized,
+        )  # fmt: skip
+        return U, Td, info, Uze
 
     def tube(self, x, tau: float) -> tuple[float, float]:
         """``(V, d)`` at the state and path parameter: the state is in the safe tube iff ``V <= d``."""
@@ -606,3 +656,8 @@ class PathFollowingController:
             f"PathFollowingController(system={self.system.name}, solver={self.solver!r}, "
             f"c={self.c}, nominal={'explicit law' if self.nominal is None else 'user'})"
         )
+
+
+def _first_bad(A) -> int:
+    A = A.reshape(len(A), -1)
+    return int(np.flatnonzero(~np.all(np.isfinite(A), axis=1))[0])

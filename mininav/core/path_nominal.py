@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._validation import as_float_array, positive
-from .errors import InvalidArgumentError
-from .filter.core import parse_bounds
-from .geometry import Path
+from .._validation import as_float_array, positive
+from ..errors import InvalidArgumentError
+from ..filter.qp import parse_bounds
+from ..geometry import Path
 
 __all__ = ["PathNominal"]
 

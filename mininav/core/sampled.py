@@ -32,12 +32,12 @@ import warnings
 
 import numpy as np
 
-from .errors import HoldMarginWarning, InvalidArgumentError
-from .filter.rows import reason_text
-from .info import ControlOutcome, FilterOutcome
-from .model.certificates.quadratic import QuadraticCertificate
-from .model.discrete import DiscreteQuadraticCertificate, HoldModel, hold_margin_table, tube_speed_bound
-from .model.systems import LinearSystem
+from ..errors import HoldMarginWarning, InvalidArgumentError
+from ..filter.rows import reason_text
+from ..info import ControlOutcome, FilterOutcome
+from ..model.certificates.quadratic import QuadraticCertificate
+from ..model.discrete import DiscreteQuadraticCertificate, HoldModel, hold_margin_table, tube_speed_bound
+from ..model.systems import LinearSystem
 from .safety import SampledDataLevel
 
 __all__ = ["SampledDesign"]
@@ -191,10 +191,7 @@ class SampledDesign:
                 lam *= 1.0 - 1e-9 if isinstance(self.certificate, DiscreteQuadraticCertificate) else 0.9
         detail = None
         if quad is not None and lam < 1.0:
-            detail = (
-                f"V at the next sample {sum(quad):.3g} > {cap:.3g}; only lam <= {lam:.2g} of the way "
-                "from the explicit law meets the decrease"
-            )
+            detail = _decrease_detail(sum(quad), cap, lam)
         for _ in range(4):
             if lam <= 1e-3:
                 break
@@ -206,13 +203,13 @@ class SampledDesign:
                 Vn = evaluate(X[-1], ze)[0]
                 clr = self.hold.clearance(self.obstacles, X, uc)
                 if not math.isfinite(Vn) or Vn > cap + 1e-12 * max(1.0, V):
-                    detail = f"V at the next sample {Vn:.3g} > {cap:.3g}"
+                    detail = _above_detail(Vn, cap)
                 elif not clr > 0.0:
-                    detail = f"clearance along the hold {clr:.3g} <= 0"
+                    detail = _clearance_detail(clr)
                 else:
                     return uc, X[-1], None
             lam *= 0.5
-        return None, None, detail or "no input between the explicit law and the filtered one passed"
+        return None, None, detail or _NO_INPUT
 
     def finish(
         self, governor, level, x, tau: float, out: ControlOutcome, fallback_input=None
@@ -224,7 +221,7 @@ class SampledDesign:
         """
         u, ze, V, d, filt = out.u, out.z_e, out.V, out.d, out.filter
         x_next = None
-        if filt is not None and not filt.fallback:
+        if filt is not None and not filt.fallback:  # the filter's own answer: check it over the hold
             u_ze = self.certificate.evaluate(x, ze)[2]
             if fallback_input is not None:
                 u_ze = fallback_input(u_ze)
@@ -262,3 +259,159 @@ class SampledDesign:
 
             tau_next = governor.step(tau, V, d, h, margin=margin)
         return ControlOutcome(u, (tau_next - tau) / h, V, d, ze, out.nominal, filt)
+
+    # ------------------------------------------------------------------ N rows
+    @property
+    def batchable(self) -> bool:
+        """True when :meth:`hold_check_batch` and :meth:`finish_batch` run as array expressions: a linear
+        plant with the DARE pair (its held interval is exact linear algebra, ``V`` at the next sample a
+        quadratic in the step toward the explicit law).  Otherwise
+        :meth:`~mininav.PathFollowingController.step_batch` loops the per-state step."""
+        return self.hold.linear and isinstance(self.certificate, DiscreteQuadraticCertificate)
+
+    def hold_check_batch(self, X, U, Ze, V, D, Uze, rows):
+        """:meth:`hold_check` on the rows ``rows`` (bool (N,)) of a :attr:`batchable` design.
+
+        Returns ``(U_held, X_next, ok, moved, detail)``: ``ok`` where an input passed, ``moved`` where
+        it is not the filter's own (a step toward the explicit law), ``detail`` where none passed.
+        Rows not in ``rows`` are left as they are (``ok`` False, ``X_next`` NaN).
+        """
+        cert, hold, sigma, floor = self.certificate, self.hold, self.sigma, self.floor
+        N = len(X)
+        Uh = U.copy()
+        Xn = np.full(X.shape, np.nan)
+        ok = np.zeros(N, dtype=bool)
+        moved = np.zeros(N, dtype=bool)
+        detail = np.full(N, None, dtype=object)
+        idx = np.flatnonzero(rows)
+        if not len(idx):
+            return Uh, Xn, ok, moved, detail
+        x, u, ze, v, d, uze = X[idx], U[idx], Ze[idx], V[idx], D[idx], Uze[idx]
+        x_ex = hold.next_state_batch(x, uze)
+        V_ex = cert.evaluate_batch(x_ex, ze)[0]
+        cap = v - sigma * (v - V_ex)
+        cap = np.where(v <= d, _pmin(cap, d), cap)
+        with np.errstate(invalid="ignore"):
+            cap = _pmax(cap, floor * d)
+        du = u - uze
+        a = x_ex - ze @ cert.Ex.T
+        b = du @ cert.Bd.T
+        Pa, Pb = a @ cert.P.T, b @ cert.P.T
+        c0, c1, c2 = (a * Pa).sum(axis=1), 2.0 * (a * Pb).sum(axis=1), (b * Pb).sum(axis=1)
+        lam = np.ones(len(idx))
+        cut = (c0 + c1 + c2 > cap) & (c2 > 0.0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            disc = c1 * c1 - 4.0 * c2 * (c0 - cap)
+            root = (-c1 + np.sqrt(_pmax(disc, 0.0))) / (2.0 * c2)
+        root = _pmax(np.zeros_like(root), _pmin(np.ones_like(root), root))
+        lam = np.where(cut, root * (1.0 - 1e-9), lam)
+        # The last reason per row, as (kind, value), written out only for the rows that fail.
+        kind = np.where(lam < 1.0, 1, 0)
+        value = np.where(lam < 1.0, c0 + c1 + c2, np.nan)
+        lam0 = lam.copy()
+        pending = np.ones(len(idx), dtype=bool)
+        limit = cap + 1e-12 * _pmax(np.ones_like(v), v)
+        for _ in range(4):
+            pending &= ~(lam <= 1e-3)
+            p = np.flatnonzero(pending)
+            if not len(p):
+                break
+            lp = lam[p]
+            uc = np.where((lp == 1.0)[:, None], u[p], uze[p] + lp[:, None] * du[p])
+            S = hold.states_batch(x[p], uc)
+            Vn = cert.evaluate_batch(S[:, -1], ze[p])[0]
+            clr = hold.clearance_batch(self.obstacles, S, uc)
+            high = ~np.isfinite(Vn) | (Vn > limit[p])
+            blocked = ~high & ~(clr > 0.0)
+            good = ~high & ~blocked
+            kind[p[high]], value[p[high]] = 2, Vn[high]
+            kind[p[blocked]], value[p[blocked]] = 3, clr[blocked]
+            g = p[good]
+            Uh[idx[g]] = uc[good]
+            Xn[idx[g]] = S[good, -1]
+            ok[idx[g]] = True
+            moved[idx[g]] = lp[good] != 1.0
+            pending[g] = False
+            lam[p] *= 0.5
+        texts = {
+            0: lambda i: _NO_INPUT,
+            1: lambda i: _decrease_detail(value[i], cap[i], lam0[i]),
+            2: lambda i: _above_detail(value[i], cap[i]),
+            3: lambda i: _clearance_detail(value[i]),
+        }
+        for i in np.flatnonzero(~ok[idx]):
+            detail[idx[i]] = texts[int(kind[i])](i)
+        return Uh, Xn, ok, moved, detail
+
+    def finish_batch(
+        self, governor, level, X, Tau, U, V, D, Ze, Uze, checked, fallback_box=None
+    ) -> FinishBatch:
+        """:meth:`finish` over N rows of a :attr:`batchable` design.
+
+        Parameters
+        ----------
+        X, Tau, U, V, D, Ze, Uze
+            The continuous step per row: states, path parameters, inputs, ``V``, ``d``, ``z_e`` and the
+            certificate's explicit law (unclipped).
+        checked : ndarray (N,) of bool
+            The rows whose input is the filter's answer (no fallback): the hold check runs on them.
+        fallback_box : (lb, ub), optional
+            The filter's bounds: the explicit law the hold check moves toward is clipped to them.
+        """
+        hold, h, path, evaluate = self.hold, self.h, self.path, self.certificate.evaluate_batch
+        uze = Uze if fallback_box is None else np.clip(Uze, *fallback_box)
+        Uh, Xn, ok, moved, detail = self.hold_check_batch(X, U, Ze, V, D, uze, checked)
+        failed = checked & ~ok
+        U_out = np.where(failed[:, None], uze, Uh)
+        todo = ~ok
+        if todo.any():
+            Xn[todo] = hold.next_state_batch(X[todo], U_out[todo])
+        finite = np.all(np.isfinite(Xn), axis=1)
+
+        def margin(rows, tc):
+            Zc = path(tc)
+            return np.asarray(level.batch(Xn[rows], Zc), dtype=float) - evaluate(Xn[rows], Zc)[0]
+
+        tau_next = governor.step_batch(Tau, np.where(finite, V, np.nan), D, h, margin)
+        reasons = np.full(len(X), None, dtype=object)
+        for i in np.flatnonzero(failed):
+            reasons[i] = reason_text("hold_check_failed", detail=detail[i])
+        return FinishBatch(U_out, (tau_next - Tau) / h, moved, failed, reasons)
+
+
+class FinishBatch:
+    """What :meth:`SampledDesign.finish_batch` changes: the inputs, ``tau_dot``, and which rows the hold
+    check moved (``moved``: status ``"modified"``, active) or failed (``failed``, with ``detail`` per row)."""
+
+    __slots__ = ("U", "tau_dot", "moved", "failed", "detail")
+
+    def __init__(self, U, tau_dot, moved, failed, detail) -> None:
+        self.U, self.tau_dot, self.moved, self.failed, self.detail = U, tau_dot, moved, failed, detail
+
+
+_NO_INPUT = "no input between the explicit law and the filtered one passed"
+
+
+def _decrease_detail(value, cap, lam) -> str:
+    return (
+        f"V at the next sample {value:.3g} > {cap:.3g}; only lam <= {lam:.2g} of the way "
+        "from the explicit law meets the decrease"
+    )
+
+
+def _above_detail(value, cap) -> str:
+    return f"V at the next sample {value:.3g} > {cap:.3g}"
+
+
+def _clearance_detail(value) -> str:
+    return f"clearance along the hold {value:.3g} <= 0"
+
+
+def _pmax(a, b):
+    """Python's ``max(a, b)`` per element: ``b`` only where ``b > a`` (NaN never wins)."""
+    return np.where(b > a, b, a)
+
+
+def _pmin(a, b):
+    """Python's ``min(a, b)`` per element: ``b`` only where ``b < a``."""
+    return np.where(b < a, b, a)

@@ -23,11 +23,13 @@ set can do (a radial bound, a quadratic form, boundary samples), not by type.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
-from .errors import InvalidArgumentError
-from .geometry import Obstacles
+from ..errors import CertificateWarning, InvalidArgumentError
+from ..geometry import Obstacles
+from ..model.certificates.base import Certificate
 
 _INF = math.inf
 
@@ -38,6 +40,8 @@ __all__ = [
     "QuadraticLevel",
     "SampledLevel",
     "BoxCappedLevel",
+    "cap_to_box",
+    "level_kind",
     "make_safe_level",
 ]
 
@@ -294,3 +298,49 @@ def make_safe_level(
     raise InvalidArgumentError(
         f"safe_level must be 'exact', 'sampled', 'sampled-raw' or a callable d(x, ze), got {kind!r}"
     )
+
+
+def level_kind(level) -> str:
+    """Which certificate methods a safe level needs (for :func:`mininav.check_certificate`)."""
+    if isinstance(level, RadialLevel):
+        return "radial"
+    if isinstance(level, SampledLevel):
+        return "sampled"
+    if isinstance(level, QuadraticLevel):
+        return "quadratic"
+    return "none"
+
+
+def cap_to_box(level, certificate, lb, ub, path, system):
+    """Bounds are hard limits: the level capped so that the explicit law stays in the box in the tube.
+
+    Warns when the cap is far below the obstacles' level on the path (the reference would crawl).
+    """
+    if getattr(type(certificate), "box_level", None) is getattr(Certificate, "box_level", None):
+        warnings.warn(
+            f"certificate {type(certificate).__name__} has no box_level(ze, lb, ub): the safe level is "
+            "not capped to the bounds, so the explicit law may leave the box inside the tube; its "
+            "fallbacks are clipped to the box, where the guarantee does not cover them",
+            CertificateWarning,
+            stacklevel=3,
+        )
+        return level
+    capped = BoxCappedLevel(level, certificate, lb, ub)
+    worst = (math.inf, 0.0, 0.0)
+    for t in np.linspace(0.0, path.length, 5):
+        ze = path(float(t))
+        x = np.zeros(system.n)
+        inner, cap = float(level(x, ze)), capped.cap(ze)
+        if 0.0 < inner < math.inf and cap / inner < worst[0]:
+            worst = (cap / inner, cap, inner)
+    if worst[0] < 0.01:
+        warnings.warn(
+            f"the bounds [{lb.tolist()}, {ub.tolist()}] cap the safe level at d = {worst[1]:.3g} where the "
+            f"obstacles allow {worst[2]:.3g}: inside the tube the explicit law of "
+            f"{type(certificate).__name__} must fit the box, and its gains are too high for it, so the "
+            "reference will crawl; a certificate with gentler gains fits the box (e.g. "
+            "QuadraticCertificate.lqr(system, R=...) with a larger R)",
+            CertificateWarning,
+            stacklevel=3,
+        )
+    return capped
