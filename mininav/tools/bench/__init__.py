@@ -82,7 +82,7 @@ _QUICK: dict[str, Any] = dict(
     batch_n=10_000,
     circles=(1, 13, 120),
     points=(45, 720),
-    sampled_batch=dict(sizes=(64, 256), t_final=2.0, repeats=3),
+    sampled_batch=dict(sizes=(64, 256), t_final=2.0, repeats=5),
 )
 
 
