@@ -31,7 +31,7 @@ import numpy as np
 
 from ... import scenarios
 from ..._progress import check_progress, progress_bar
-from ...controller import PathFollowingController
+from ...core.controller import PathFollowingController
 from ...model.discrete import zoh
 
 __all__ = ["floor_rate", "batch_rate", "run", "format_rows", "main"]

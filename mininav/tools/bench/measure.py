@@ -341,8 +341,8 @@ def level_cost(seed: int, circles=(1, 4, 13, 40, 120), points=(45, 180, 720), bu
     Each level is called until ``budget`` seconds have passed (at least 5 calls).
     """
     from ... import scenarios
+    from ...core.safety import make_safe_level
     from ...geometry import Circles
-    from ...safety import make_safe_level
 
     rng = np.random.default_rng(seed)
     out: dict = {}
