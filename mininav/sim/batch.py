@@ -338,189 +338,24 @@ def _simulate(
     dt = positive("dt", dt)
     t_final = positive("t_final", t_final)
     ctrl = designed_for(controller, dt)
-    system = ctrl.system
-    n, m = system.n, system.m
-    X = np.array(as_float_array("X0", X0), dtype=float)
-    if X.ndim != 2 or X.shape[1] != n:
-        raise InvalidArgumentError(f"X0 must have shape (N, {n}), one state per row, got shape {X.shape}")
-    if not np.all(np.isfinite(X)):
-        raise InvalidArgumentError("X0 must be finite")
+    X = _checked_starts(ctrl, X0, record, every, nominal)
     N = X.shape[0]
-    if record not in ("all", "summary"):
-        raise InvalidArgumentError(f"record must be 'all' or 'summary', got {record!r}")
-    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
-        raise InvalidArgumentError(f"every must be an integer >= 1, got {every!r}")
-    if nominal is not None and not callable(nominal):
-        raise InvalidArgumentError(f"nominal must be a callable nominal(t, X) -> (N, m), got {nominal!r}")
-    if nominal is not None and ctrl.filter is None:
-        raise InvalidArgumentError("nominal needs a QP: the controller has solver=None (the explicit law)")
     Tau = _tau0(tau0, N)
     Tau = np.array([ctrl.governor.check(float(v), "tau0") for v in Tau]) if N else Tau
     goal_tol = positive("goal_tol", goal_tol)
     sub = 1 if sample_dt is None else max(1, int(math.ceil(dt / positive("sample_dt", sample_dt) - 1e-9)))
     n_holds = max(1, int(math.ceil(t_final / dt - 1e-9)))
     keep = [k for k in range(n_holds) if k % every == 0] + [n_holds]
-    K = len(keep)
     own_bar = isinstance(progress, bool)
     bar = progress_bar(n_holds + 1, "simulate_batch", progress, unit="step") if own_bar else progress
-    full = record == "all"
-    rec: dict[str, np.ndarray] = {}
-    if full:
-        rec = {
-            "x": np.full((N, K, n), np.nan),
-            "u": np.full((N, K, m), np.nan),
-            "tau": np.full((N, K), np.nan),
-            "V": np.full((N, K), np.nan),
-            "d": np.full((N, K), np.nan),
-            "clearance": np.full((N, K), np.nan),
-            "fallback": np.zeros((N, K), dtype=bool),
-            "z": np.full((N, K, system.p), np.nan),
-            "status": np.full((N, K), "", dtype=object),
-            "code": np.full((N, K), None, dtype=object),
-        }
-    endpoint = ctrl.path.endpoint
-    obstacles = ctrl.obstacles
-    promises = PromiseRows(N)  # the promises, as check_promises defines them, folded in sample by sample
-    min_clear = promises.min_clearance
-    t_goal = np.full(N, np.nan)
-    n_fb = np.zeros(N, dtype=np.int64)
-    reasons: Counter = Counter()
-    cached = np.full(N, np.nan)  # the clearance at the next sample, when a hold computed it
-    affine_speed = isinstance(system, LinearSystem) and bool(
-        np.allclose(system.C @ system.A @ system.A, 0.0) and np.allclose(system.C @ system.A @ system.B, 0.0)
-    )
-    instant_end = abs(t_final / dt - round(t_final / dt)) <= 1e-9  # t_final is a sampling instant
-    alive = np.ones(N, dtype=bool)
-    vectorized = True
-    linear = isinstance(system, LinearSystem)
-    props: dict[float, tuple[np.ndarray, np.ndarray]] = {}
-    f, g = system.f, system.g
+    rec = _new_rows(ctrl.system, N, len(keep)) if record == "all" else {}
+    run = _Run(ctrl, X, Tau, nominal, goal_tol=goal_tol, sub=sub, rtol=rtol, atol=atol, divergence=divergence)
     start = time.perf_counter()
-    slot = 0
-    steps = 0
-    for k in range(n_holds + 1):
-        tk = k * dt if k < n_holds else t_final
-        idx = np.flatnonzero(alive)
-        if not len(idx):
-            break
-        Xa = X[idx]
-        Nu = None if nominal is None else np.asarray(nominal(tk, Xa), dtype=float)
-        U, Td, info = ctrl.step_batch(tk, Xa, Tau[idx], Nu)
-        steps += 1
-        bar.update()
-        vectorized = vectorized and info.vectorized
-        n_fb[idx] += info.fallback
-        if info.fallback.any():
-            reasons.update(c for c in info.code[info.fallback] if c is not None)
-        Z = system.h_batch(Xa)
-        if not len(obstacles):
-            clear = np.full(len(idx), np.inf)
-        elif k > 0 and not np.isnan(cached[idx]).any():
-            clear = cached[idx]  # computed at the end of the last hold, from the same states
-        else:
-            clear = obstacles.distance(Z)
-        promises.clearance(tk, clear, idx)
-        promises.tau(tk, Tau[idx], idx)
-        if k < n_holds or instant_end:  # the tube is promised at the sampling instants
-            promises.tube(tk, info.V, info.d, idx)
-        err = np.linalg.norm(Z - endpoint, axis=1)
-        inside = err <= goal_tol
-        arrived = np.isnan(t_goal[idx]) & inside
-        t_goal[idx[arrived]] = tk
-        t_goal[idx[~inside]] = np.nan  # left the ball again: not arrived yet
-        if full and slot < K and keep[slot] == k:
-            rec["x"][idx, slot] = Xa
-            rec["u"][idx, slot] = U
-            rec["tau"][idx, slot] = Tau[idx]
-            rec["V"][idx, slot] = info.V
-            rec["d"][idx, slot] = info.d
-            rec["clearance"][idx, slot] = clear
-            rec["fallback"][idx, slot] = info.fallback
-            rec["z"][idx, slot] = Z
-            rec["status"][idx, slot] = info.status
-            rec["code"][idx, slot] = info.code
-        if full and slot < K and keep[slot] == k:
-            slot += 1
-        if k == n_holds:
-            break
-        h_k = min(dt, t_final - tk)
-        big = ~((np.max(np.abs(U), axis=1) <= divergence) & (np.max(np.abs(Xa), axis=1) <= divergence))
-        if big.any():
-            alive[idx[big]] = False
-            ok = ~big
-            idx, Xa, U, Td, clear = idx[ok], Xa[ok], U[ok], Td[ok], clear[ok]
-        inner = tk + h_k * np.arange(1, sub) / sub  # the check's times inside the hold
-        if linear:
-            key = round(h_k, 15)
-            if key not in props:
-                props[key] = _linear_propagators(system, h_k)
-            Ad, Bd = props[key]
-            Xn = Xa @ Ad.T + U @ Bd.T
-            if sub > 1 and len(obstacles):
-                # Only the robots whose clearance could dip below their record inside the hold need
-                # the grid: with |z'| convex in t (z' affine: C A^2 = 0, C A B = 0), the clearance
-                # over the hold is at least (c_k + c_{k+1} - L h) / 2, L the larger end speed.
-                nxt = np.asarray(obstacles.distance(system.h_batch(Xn)), dtype=float)
-                cached[idx] = nxt
-                need = np.ones(len(idx), dtype=bool)
-                if affine_speed:
-                    CA, CB = system.C @ system.A, system.C @ system.B
-                    BUz = U @ CB.T
-                    L = np.maximum(
-                        np.linalg.norm(Xa @ CA.T + BUz, axis=1), np.linalg.norm(Xn @ CA.T + BUz, axis=1)
-                    )
-                    need = 0.5 * (clear + nxt - L * h_k) < min_clear[idx]
-                if need.any():
-                    key_s = round(h_k / sub, 15)
-                    if key_s not in props:
-                        props[key_s] = _linear_propagators(system, h_k / sub)
-                    As, Bs = props[key_s]
-                    sel = idx[need]
-                    Xs, BU = Xa[need], U[need] @ Bs.T
-                    for tj in inner:  # the single loop's rows: x_{j+1} = A_s x_j + B_s u
-                        Xs = Xs @ As.T + BU
-                        promises.clearance(tj, obstacles.distance(system.h_batch(Xs)), sel)
-        else:
-            Xn = np.empty_like(Xa)
-            Zi = np.empty((len(idx), len(inner), system.p))
-            for j in range(len(idx)):
-                uj = U[j]
-
-                def plant(t, y, uj=uj):
-                    return f(y) + g(y) @ uj
-
-                sol = solve_ivp(
-                    plant, (tk, tk + h_k), Xa[j], method="DOP853", rtol=rtol, atol=atol,
-                    t_eval=np.append(inner, tk + h_k),
-                )  # fmt: skip
-                ok = sol.success and sol.y.shape[1] == len(inner) + 1
-                Xn[j] = sol.y[:, -1] if ok else np.nan
-                Zi[j] = system.h_batch(sol.y[:, :-1].T) if ok else np.nan
-            if len(inner) and len(obstacles):
-                for c in range(len(inner)):
-                    fine = obstacles.distance(Zi[:, c])
-                    promises.clearance(inner[c], np.where(np.isnan(fine), np.inf, fine), idx)
-        bad = ~np.all(np.isfinite(Xn), axis=1)
-        if bad.any():
-            alive[idx[bad]] = False
-        good = ~bad
-        X[idx[good]] = Xn[good]
-        Tau[idx[good]] = np.clip(Tau[idx[good]] + Td[good] * h_k, 0.0, 2.0 * ctrl.path.length)
+    run.run(t_final, dt, n_holds, keep, rec, bar)
     if own_bar:
         bar.close()
-    final_err = np.linalg.norm(system.h_batch(X) - endpoint, axis=1)
-    summary = BatchSummary(
-        min_clearance=min_clear,
-        final_error=final_err,
-        time_to_goal=t_goal,
-        fallbacks=n_fb,
-        success=alive & promises.kept,
-        collision_time=promises.collision_time,
-        tube_exit_time=promises.tube_exit_time,
-        tau_decreased=~np.isnan(promises.tau_drop_time),
-        broken=_broken_rows(promises),
-    )
-    broken = _warn(summary, reasons, N, warn)
+    summary = run.summary()
+    broken = _warn(summary, run.reasons, N, warn)
     t = np.array([k * dt if k < n_holds else t_final for k in keep])
     return BatchTrajectory(
         t=t,
@@ -531,22 +366,282 @@ def _simulate(
         d=rec.get("d"),
         clearance=rec.get("clearance"),
         fallback=rec.get("fallback"),
-        x_final=X,
-        tau_final=Tau,
+        x_final=run.X,
+        tau_final=run.Tau,
         summary=summary,
         wall_time=time.perf_counter() - start,
-        steps=steps,
-        vectorized=vectorized,
-        fallback_reasons=dict(reasons),
+        steps=run.steps,
+        vectorized=run.vectorized,
+        fallback_reasons=dict(run.reasons),
         broken=broken,
         status=rec.get("status"),
         code=rec.get("code"),
         z=rec.get("z"),
         dt=float(dt),
         every=int(every),
-        endpoint=np.tile(endpoint, (N, 1)),
+        endpoint=np.tile(run.endpoint, (N, 1)),
         path_length=np.full(N, float(ctrl.path.length)),
     )
+
+
+def _checked_starts(ctrl, X0, record, every, nominal) -> np.ndarray:
+    """``X0`` as a float array (N, n), after checking it and ``record``, ``every`` and ``nominal``.
+
+    Raises
+    ------
+    InvalidArgumentError
+        ``X0`` is not a finite (N, n) array, ``record`` is not ``"all"`` or ``"summary"``, ``every``
+        is not an integer >= 1, or ``nominal`` is not a callable (or is given to the explicit law).
+    """
+    n = ctrl.system.n
+    X = np.array(as_float_array("X0", X0), dtype=float)
+    if X.ndim != 2 or X.shape[1] != n:
+        raise InvalidArgumentError(f"X0 must have shape (N, {n}), one state per row, got shape {X.shape}")
+    if not np.all(np.isfinite(X)):
+        raise InvalidArgumentError("X0 must be finite")
+    if record not in ("all", "summary"):
+        raise InvalidArgumentError(f"record must be 'all' or 'summary', got {record!r}")
+    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+        raise InvalidArgumentError(f"every must be an integer >= 1, got {every!r}")
+    if nominal is not None and not callable(nominal):
+        raise InvalidArgumentError(f"nominal must be a callable nominal(t, X) -> (N, m), got {nominal!r}")
+    if nominal is not None and ctrl.filter is None:
+        raise InvalidArgumentError("nominal needs a QP: the controller has solver=None (the explicit law)")
+    return X
+
+
+def _new_rows(system, N: int, K: int) -> dict[str, np.ndarray]:
+    """The per-sample arrays of ``record="all"`` for N robots and K kept samples, not yet filled."""
+    return {
+        "x": np.full((N, K, system.n), np.nan),
+        "u": np.full((N, K, system.m), np.nan),
+        "tau": np.full((N, K), np.nan),
+        "V": np.full((N, K), np.nan),
+        "d": np.full((N, K), np.nan),
+        "clearance": np.full((N, K), np.nan),
+        "fallback": np.zeros((N, K), dtype=bool),
+        "z": np.full((N, K, system.p), np.nan),
+        "status": np.full((N, K), "", dtype=object),
+        "code": np.full((N, K), None, dtype=object),
+    }
+
+
+class _Run:
+    """One scene's batch as its time loop advances it: the robots' states and the running verdicts.
+
+    ``X``, ``Tau`` (the states and path parameters, updated in place), ``alive`` (the robots still
+    simulated), the promises folded in so far (:class:`~mininav.sim.checks.PromiseRows`), the time
+    to the goal, the fallback counts and the propagators of the holds met so far.
+    """
+
+    def __init__(self, ctrl, X, Tau, nominal, *, goal_tol, sub, rtol, atol, divergence) -> None:
+        system = ctrl.system
+        N = X.shape[0]
+        self.ctrl, self.system, self.X, self.Tau, self.nominal = ctrl, system, X, Tau, nominal
+        self.goal_tol, self.sub, self.rtol, self.atol, self.divergence = goal_tol, sub, rtol, atol, divergence
+        self.endpoint = ctrl.path.endpoint
+        self.obstacles = ctrl.obstacles
+        self.promises = PromiseRows(
+            N
+        )  # the promises, as check_promises defines them, folded in sample by sample
+        self.t_goal = np.full(N, np.nan)
+        self.n_fb = np.zeros(N, dtype=np.int64)
+        self.reasons: Counter = Counter()
+        self.cached = np.full(N, np.nan)  # the clearance at the next sample, when a hold computed it
+        self.linear = isinstance(system, LinearSystem)
+        # z' affine in t over a hold (C A^2 = 0, C A B = 0): the bound of _linear_grid applies
+        self.affine_speed = self.linear and bool(
+            np.allclose(system.C @ system.A @ system.A, 0.0)
+            and np.allclose(system.C @ system.A @ system.B, 0.0)
+        )
+        self.alive = np.ones(N, dtype=bool)
+        self.vectorized = True
+        self.steps = 0
+        self.props: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+    def run(self, t_final: float, dt: float, n_holds: int, keep: list[int], rec: dict, bar) -> None:
+        """The time loop: a controller step at each sample ``k dt`` (and ``t_final``), then its hold.
+
+        The samples in ``keep`` are written to ``rec`` (when it holds the arrays of ``record="all"``);
+        the loop ends early when every robot has stopped.
+        """
+        instant_end = abs(t_final / dt - round(t_final / dt)) <= 1e-9  # t_final is a sampling instant
+        slot = 0
+        for k in range(n_holds + 1):
+            tk = k * dt if k < n_holds else t_final
+            idx = np.flatnonzero(self.alive)
+            if not len(idx):
+                break
+            Xa = self.X[idx]
+            U, Td, info, Z, clear = self.sample(k, tk, idx, Xa, tube=k < n_holds or instant_end)
+            bar.update()
+            if rec and slot < len(keep) and keep[slot] == k:
+                _keep_row(rec, slot, idx, Xa, U, self.Tau[idx], info, Z, clear)
+                slot += 1
+            if k == n_holds:
+                break
+            self.hold(tk, min(dt, t_final - tk), idx, Xa, U, Td, clear)
+
+    def sample(self, k: int, tk: float, idx: np.ndarray, Xa: np.ndarray, tube: bool):
+        """The controller step of the robots ``idx`` at sample ``k`` (time ``tk``), and its verdicts.
+
+        Counts the fallbacks, folds the clearance, ``tau`` and (when ``tube``: at a sampling
+        instant) the tube into the promises, and updates the time to the goal.  Returns
+        ``(U, Td, info, Z, clearance)`` of ``step_batch`` and the outputs.
+        """
+        Nu = None if self.nominal is None else np.asarray(self.nominal(tk, Xa), dtype=float)
+        U, Td, info = self.ctrl.step_batch(tk, Xa, self.Tau[idx], Nu)
+        self.steps += 1
+        self.vectorized = self.vectorized and info.vectorized
+        self.n_fb[idx] += info.fallback
+        if info.fallback.any():
+            self.reasons.update(c for c in info.code[info.fallback] if c is not None)
+        Z = self.system.h_batch(Xa)
+        clear = self._clearance(k, idx, Z)
+        self.promises.clearance(tk, clear, idx)
+        self.promises.tau(tk, self.Tau[idx], idx)
+        if tube:  # the tube is promised at the sampling instants
+            self.promises.tube(tk, info.V, info.d, idx)
+        err = np.linalg.norm(Z - self.endpoint, axis=1)
+        inside = err <= self.goal_tol
+        arrived = np.isnan(self.t_goal[idx]) & inside
+        self.t_goal[idx[arrived]] = tk
+        self.t_goal[idx[~inside]] = np.nan  # left the ball again: not arrived yet
+        return U, Td, info, Z, clear
+
+    def _clearance(self, k: int, idx: np.ndarray, Z: np.ndarray) -> np.ndarray:
+        """The clearance of the outputs ``Z`` of the robots ``idx`` at sample ``k`` (inf: no obstacles)."""
+        if not len(self.obstacles):
+            return np.full(len(idx), np.inf)
+        if k > 0 and not np.isnan(self.cached[idx]).any():
+            return self.cached[idx]  # computed at the end of the last hold, from the same states
+        return self.obstacles.distance(Z)
+
+    def hold(self, tk, h_k, idx, Xa, U, Td, clear) -> None:
+        """Hold ``U`` over ``[tk, tk + h_k)``: the robots over ``divergence`` stop, the others move.
+
+        The clearance between the samples is checked on the ``sample_dt`` grid; a robot whose state
+        became non-finite stops; the others take their new state and ``tau``.
+        """
+        big = ~(
+            (np.max(np.abs(U), axis=1) <= self.divergence) & (np.max(np.abs(Xa), axis=1) <= self.divergence)
+        )
+        if big.any():
+            self.alive[idx[big]] = False
+            ok = ~big
+            idx, Xa, U, Td, clear = idx[ok], Xa[ok], U[ok], Td[ok], clear[ok]
+        inner = tk + h_k * np.arange(1, self.sub) / self.sub  # the check's times inside the hold
+        if self.linear:
+            Xn = self._hold_linear(h_k, idx, Xa, U, clear, inner)
+        else:
+            Xn = self._hold_nonlinear(tk, h_k, idx, Xa, U, inner)
+        bad = ~np.all(np.isfinite(Xn), axis=1)
+        if bad.any():
+            self.alive[idx[bad]] = False
+        good = ~bad
+        self.X[idx[good]] = Xn[good]
+        self.Tau[idx[good]] = np.clip(self.Tau[idx[good]] + Td[good] * h_k, 0.0, 2.0 * self.ctrl.path.length)
+
+    def _propagators(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """The exact discretization ``(A_h, B_h)`` of the linear plant over ``h`` [s], computed once."""
+        key = round(h, 15)
+        if key not in self.props:
+            self.props[key] = _linear_propagators(self.system, h)
+        return self.props[key]
+
+    def _hold_linear(self, h_k, idx, Xa, U, clear, inner) -> np.ndarray:
+        """A linear plant's states after the hold (one matrix product), with the between-sample check.
+
+        Only the robots whose clearance could dip below their record inside the hold need the grid:
+        with ``|z'|`` convex in t (z' affine: C A^2 = 0, C A B = 0), the clearance over the hold is at
+        least ``(c_k + c_{k+1} - L h) / 2``, L the larger end speed.
+        """
+        system, obstacles = self.system, self.obstacles
+        Ad, Bd = self._propagators(h_k)
+        Xn = Xa @ Ad.T + U @ Bd.T
+        if self.sub > 1 and len(obstacles):
+            nxt = np.asarray(obstacles.distance(system.h_batch(Xn)), dtype=float)
+            self.cached[idx] = nxt
+            need = np.ones(len(idx), dtype=bool)
+            if self.affine_speed:
+                CA, CB = system.C @ system.A, system.C @ system.B
+                BUz = U @ CB.T
+                L = np.maximum(
+                    np.linalg.norm(Xa @ CA.T + BUz, axis=1), np.linalg.norm(Xn @ CA.T + BUz, axis=1)
+                )
+                need = 0.5 * (clear + nxt - L * h_k) < self.promises.min_clearance[idx]
+            if need.any():
+                self._linear_grid(h_k, idx[need], Xa[need], U[need], inner)
+        return Xn
+
+    def _linear_grid(self, h_k, sel, Xs, Us, inner) -> None:
+        """The clearance of the robots ``sel`` at the ``inner`` times of the hold, folded into the promises.
+
+        The single loop's rows: ``x_{j+1} = A_s x_j + B_s u`` with the propagators of ``h_k / sub``.
+        """
+        As, Bs = self._propagators(h_k / self.sub)
+        BU = Us @ Bs.T
+        for tj in inner:
+            Xs = Xs @ As.T + BU
+            self.promises.clearance(tj, self.obstacles.distance(self.system.h_batch(Xs)), sel)
+
+    def _hold_nonlinear(self, tk, h_k, idx, Xa, U, inner) -> np.ndarray:
+        """A nonlinear plant's states after the hold, robot by robot (the single loop's integrator).
+
+        The integrator's outputs at the ``inner`` times are checked for clearance (a failed
+        integration: nan states, no verdict between the samples).
+        """
+        system = self.system
+        f, g = system.f, system.g
+        Xn = np.empty_like(Xa)
+        Zi = np.empty((len(idx), len(inner), system.p))
+        for j in range(len(idx)):
+            uj = U[j]
+
+            def plant(t, y, uj=uj):
+                return f(y) + g(y) @ uj
+
+            sol = solve_ivp(
+                plant, (tk, tk + h_k), Xa[j], method="DOP853", rtol=self.rtol, atol=self.atol,
+                t_eval=np.append(inner, tk + h_k),
+            )  # fmt: skip
+            ok = sol.success and sol.y.shape[1] == len(inner) + 1
+            Xn[j] = sol.y[:, -1] if ok else np.nan
+            Zi[j] = system.h_batch(sol.y[:, :-1].T) if ok else np.nan
+        if len(inner) and len(self.obstacles):
+            for c in range(len(inner)):
+                fine = self.obstacles.distance(Zi[:, c])
+                self.promises.clearance(inner[c], np.where(np.isnan(fine), np.inf, fine), idx)
+        return Xn
+
+    def summary(self) -> BatchSummary:
+        """The per-robot numbers of the run so far (:class:`BatchSummary`)."""
+        promises = self.promises
+        return BatchSummary(
+            min_clearance=promises.min_clearance,
+            final_error=np.linalg.norm(self.system.h_batch(self.X) - self.endpoint, axis=1),
+            time_to_goal=self.t_goal,
+            fallbacks=self.n_fb,
+            success=self.alive & promises.kept,
+            collision_time=promises.collision_time,
+            tube_exit_time=promises.tube_exit_time,
+            tau_decreased=~np.isnan(promises.tau_drop_time),
+            broken=_broken_rows(promises),
+        )
+
+
+def _keep_row(rec: dict, slot: int, idx, Xa, U, Tau, info, Z, clear) -> None:
+    """Write the sample of the robots ``idx`` to column ``slot`` of the ``record="all"`` arrays."""
+    rec["x"][idx, slot] = Xa
+    rec["u"][idx, slot] = U
+    rec["tau"][idx, slot] = Tau
+    rec["V"][idx, slot] = info.V
+    rec["d"][idx, slot] = info.d
+    rec["clearance"][idx, slot] = clear
+    rec["fallback"][idx, slot] = info.fallback
+    rec["z"][idx, slot] = Z
+    rec["status"][idx, slot] = info.status
+    rec["code"][idx, slot] = info.code
 
 
 def _broken_rows(promises: PromiseRows) -> np.ndarray:
