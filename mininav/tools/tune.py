@@ -162,7 +162,7 @@ def _weights(params) -> dict:
 
 def _controller(scene: _Scene, mode: str, params, certificate=None, **overrides):
     """The controller of a candidate, as the search runs it."""
-    from ..controller import PathFollowingController
+    from ..core.controller import PathFollowingController
     from ..scenarios import naive_nominal
 
     params = dict(params)
@@ -543,9 +543,63 @@ def tune(
         No candidate of any mode arrived safely (the message gives each mode's most common reason).
     """
     from ..errors import InfeasibleError
-    from ..filter.core import parse_bounds
-    from ..scenarios import naive_nominal
-    from ..solvers import available_solvers
+
+    space, x0, bounds, modes, refine = _checked_scene(
+        system, path, obstacles, x0, bounds, modes, nominal, grid, refine
+    )
+    draw = check_progress(progress)
+    dt, goal_tol, t_final = _checked_run(system, path, modes, nominal, solver, dt, goal_tol, t_final)
+    scene = _Scene(system, path, obstacles, x0, bounds, dt, goal_tol, nominal, solver)
+    # One build up front: a path through an obstacle or a bad box raises here, naming it.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CertificateWarning)  # a crawling cap: the table will tell
+        _controller(scene, modes[0], _points(modes[0], space)[0])
+    ex, cleanup = _executor(executor, client, workers)
+    _check_pickles(scene, ex, cleanup)
+    grid0 = [(m, p) for m in modes for p in _points(m, space)]
+    search = _Search(scene, modes, space, t_final, ex, progress_bar(len(grid0), "tune", draw, unit="run"))
+    try:
+        search.grid(grid0)
+        search.refinement(refine)
+        tuned = search.verified()
+    finally:
+        search.bar.close()
+        cleanup()
+    rows = search.rows
+    if not tuned:
+        reasons = "; ".join(f"{m}: {_common_reason(rows, m)}" for m in modes)
+        raise InfeasibleError(
+            f"bounds: no candidate arrived safely within t_final = {t_final:g} s ({reasons}); widen the "
+            "bounds or the grid, or give a longer t_final"
+        )
+    winner = min(tuned.values(), key=lambda p: (p.time_to_goal, MODES.index(p.mode)))
+    return TuneResult(
+        certificate=winner.certificate,
+        c=winner.c,
+        mode=winner.mode,
+        weights=dict(winner.weights),
+        time_to_goal=winner.time_to_goal,
+        min_clearance=winner.min_clearance,
+        max_abs_u=winner.max_abs_u,
+        modes=tuned,
+        candidates=rows,
+        settings=dict(bounds=bounds, dt=dt, goal_tol=goal_tol, t_final=t_final, solver=solver),
+        scene=scene,
+    )
+
+
+def _checked_scene(system, path, obstacles, x0, bounds, modes, nominal, grid, refine):
+    """The scene's arguments of :func:`tune`, checked: ``(space, x0, bounds, modes, refine)``.
+
+    ``space`` is the grid (:func:`_check_grid`), ``x0`` a copy as a vector (n,), ``bounds`` a tuple of
+    copies of ``(lb, ub)`` or None, ``modes`` a tuple and ``refine`` an int.
+
+    Raises
+    ------
+    InvalidArgumentError
+        The first bad argument, named, in the order of the signature.
+    """
+    from ..filter.qp import parse_bounds
 
     if not isinstance(path, Path):
         raise InvalidArgumentError(f"path must be a mininav.Path, got {type(path).__name__}")
@@ -568,8 +622,23 @@ def tune(
         )
     if isinstance(refine, bool) or not isinstance(refine, (int, np.integer)) or refine < 0:
         raise InvalidArgumentError(f"refine must be a non-negative integer (passes), got {refine!r}")
-    refine = int(refine)
-    draw = check_progress(progress)
+    return space, x0, bounds, modes, int(refine)
+
+
+def _checked_run(system, path, modes, nominal, solver, dt, goal_tol, t_final) -> tuple[float, float, float]:
+    """The run's arguments of :func:`tune`, checked: ``(dt, goal_tol, t_final)``.
+
+    ``t_final`` None becomes the default horizon (30 s for a linear system, 90 s for the unicycles).
+    The filtered mode needs an installed ``solver``, and a nominal (given, or one shipped for the system).
+
+    Raises
+    ------
+    InvalidArgumentError
+        A bad number, solver or system without a shipped nominal, named.
+    """
+    from ..scenarios import naive_nominal
+    from ..solvers import available_solvers
+
     dt = positive("dt", dt)
     goal_tol = positive("goal_tol", goal_tol)
     if t_final is None:
@@ -582,99 +651,132 @@ def tune(
             )
         if nominal is None:
             naive_nominal(system, path.endpoint)  # raises, naming the system, when none is shipped
-    scene = _Scene(system, path, obstacles, x0, bounds, dt, goal_tol, nominal, solver)
-    # One build up front: a path through an obstacle or a bad box raises here, naming it.
-    first = _points(modes[0], space)[0]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", CertificateWarning)  # a crawling cap: the table will tell
-        _controller(scene, modes[0], first)
-    rows: list[dict] = []
-    checked: dict[tuple, str | None] = {}
+    return dt, goal_tol, t_final
 
-    def certified(params: tuple) -> str | None:
+
+def _check_pickles(scene: _Scene, ex, cleanup) -> None:
+    """Refuse a scene that cannot reach ``ex``'s workers (a process pool or Dask), after ``cleanup()``.
+
+    Raises
+    ------
+    InvalidArgumentError
+        The scene does not pickle (names the nominal, the usual cause, and the ways out).
+    """
+    if ex is None or isinstance(ex, cf.ThreadPoolExecutor):
+        return
+    try:  # a process pool or Dask ships the scene to its workers
+        pickle.dumps(scene)
+    except Exception as exc:
+        cleanup()
+        raise InvalidArgumentError(
+            f"nominal: the scene (system, path, obstacles, nominal) must pickle to run on processes "
+            f"or Dask, and it does not ({type(exc).__name__}: {exc}); give a module-level nominal, "
+            "or run in this process (workers=1) or on threads (executor=ThreadPoolExecutor())"
+        ) from None
+
+
+class _Search:
+    """The search of :func:`tune`: its stages append to ``rows``, the table of every candidate.
+
+    ``scene``, ``modes``, ``space`` (the grid), ``t_final``, ``ex`` (the executor, None for this
+    process) and ``bar`` (the progress bar, whose total grows as each stage starts) are those of the
+    call; ``checked`` caches the eq. (8) verdict of each certificate's weights.
+    """
+
+    def __init__(self, scene: _Scene, modes: tuple, space: dict, t_final: float, ex, bar) -> None:
+        self.scene, self.modes, self.space, self.t_final, self.ex, self.bar = (
+            scene,
+            modes,
+            space,
+            t_final,
+            ex,
+            bar,
+        )
+        self.rows: list[dict] = []
+        self.checked: dict[tuple, str | None] = {}
+
+    def certified(self, params: tuple) -> str | None:
         """None when the certificate of ``params`` passes the eq. (8) check, else why not."""
         key = tuple(sorted(_weights(params).items()))
-        if key not in checked:
+        if key not in self.checked:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", CertificateWarning)
-                ctrl = _controller(scene, "explicit", params)
-            report = check_certificate(ctrl.certificate, system, path, force=True)
-            checked[key] = None if report.ok else "eq. (8) check failed: " + "; ".join(report.numeric[:1])
-        return checked[key]
-
-    ex, cleanup = _executor(executor, client, workers)
-    if ex is not None and not isinstance(ex, cf.ThreadPoolExecutor):
-        try:  # a process pool or Dask ships the scene to its workers
-            pickle.dumps(scene)
-        except Exception as exc:
-            cleanup()
-            raise InvalidArgumentError(
-                f"nominal: the scene (system, path, obstacles, nominal) must pickle to run on processes "
-                f"or Dask, and it does not ({type(exc).__name__}: {exc}); give a module-level nominal, "
-                "or run in this process (workers=1) or on threads (executor=ThreadPoolExecutor())"
-            ) from None
-    grid0 = [(m, p) for m in modes for p in _points(m, space)]
-    bar = progress_bar(len(grid0), "tune", draw, unit="run")
-    try:
-
-        def stage(points: list[tuple[str, tuple]], number: int, cutoff: dict, counted: bool = False) -> None:
-            if not counted:  # the later stages' sizes are known as they start: the total grows
-                bar.total += len(points)
-                bar.refresh()
-            todo = []
-            for mode, params in points:
-                why = certified(params)
-                if why is not None:
-                    rows.append(_row(mode, params, number, dict(status=why)))
-                    bar.update()
-                else:
-                    todo.append(Candidate(mode, params, number, cutoff[mode], t_final))
-            results = run_cases(
-                todo,
-                task=functools.partial(run_candidate, scene=scene),
-                executor=ex,
-                workers=1 if ex is None else None,
-                bar=bar,
+                ctrl = _controller(self.scene, "explicit", params)
+            report = check_certificate(ctrl.certificate, self.scene.system, self.scene.path, force=True)
+            self.checked[key] = (
+                None if report.ok else "eq. (8) check failed: " + "; ".join(report.numeric[:1])
             )
-            for case, res in zip(todo, results, strict=True):
-                if res.get("error"):
-                    res = dict(status=f"raised {res['error']}")
-                rows.append(_row(case.mode, case.params, number, res))
+        return self.checked[key]
 
-        # The grid, first with a short cutoff: a candidate that arrives by then beats every one cut
-        # there; a mode where none arrives is run again over the whole horizon.
+    def stage(
+        self, points: list[tuple[str, tuple]], number: int, cutoff: dict, counted: bool = False
+    ) -> None:
+        """Run the certified ``points`` as stage ``number`` with each mode's ``cutoff``; add their rows.
+
+        A point whose certificate fails the eq. (8) check gets its row without a run.  ``counted``:
+        the bar's total already counts the points (the first stage).
+        """
+        bar = self.bar
+        if not counted:  # the later stages' sizes are known as they start: the total grows
+            bar.total += len(points)
+            bar.refresh()
+        todo = []
+        for mode, params in points:
+            why = self.certified(params)
+            if why is not None:
+                self.rows.append(_row(mode, params, number, dict(status=why)))
+                bar.update()
+            else:
+                todo.append(Candidate(mode, params, number, cutoff[mode], self.t_final))
+        results = run_cases(
+            todo,
+            task=functools.partial(run_candidate, scene=self.scene),
+            executor=self.ex,
+            workers=1 if self.ex is None else None,
+            bar=bar,
+        )
+        for case, res in zip(todo, results, strict=True):
+            if res.get("error"):
+                res = dict(status=f"raised {res['error']}")
+            self.rows.append(_row(case.mode, case.params, number, res))
+
+    def grid(self, grid0: list[tuple[str, tuple]]) -> None:
+        """The grid, first with a short cutoff: a candidate that arrives by then beats every one cut
+        there; a mode where none arrives is run again over the whole horizon."""
+        modes, t_final = self.modes, self.t_final
         short = t_final / 3.0
-        stage(grid0, 0, {m: short for m in modes}, counted=True)
-        late = [m for m in modes if _best(rows, m) is None]
+        self.stage(grid0, 0, {m: short for m in modes}, counted=True)
+        late = [m for m in modes if _best(self.rows, m) is None]
         if late:
-            rows[:] = [r for r in rows if r["mode"] not in late]
-            stage([(m, p) for m, p in grid0 if m in late], 0, {m: t_final for m in modes})
-        # The refinement: each pass moves each parameter of each mode's best so far, in turn, by the
-        # square root of the previous step; its cutoff is that best's time.
+            self.rows[:] = [r for r in self.rows if r["mode"] not in late]
+            self.stage([(m, p) for m, p in grid0 if m in late], 0, {m: t_final for m in modes})
+
+    def refinement(self, refine: int) -> None:
+        """``refine`` passes: each moves each parameter of each mode's best so far, in turn, by the
+        square root of the previous step; its cutoff is that best's time."""
+        rows = self.rows
         seen = {(r["mode"], tuple(r["params"].items())) for r in rows}
         steps = {}
-        for mode in modes:
+        for mode in self.modes:
             best = _best(rows, mode)
             if best is not None:
-                steps[mode] = {k: _step(space[k], v) for k, v in best["params"].items()}
+                steps[mode] = {k: _step(self.space[k], v) for k, v in best["params"].items()}
         for number in range(1, refine + 1):
             refined, cutoff = [], {}
             for mode, step in steps.items():
                 best = _best(rows, mode)
                 assert best is not None  # steps holds the modes that have one
                 cutoff[mode] = best["time_to_goal"]
-                for name, value in best["params"].items():
-                    step[name] = math.sqrt(step[name])
-                    for v in _moved(value, step[name], name):
-                        params = tuple((k, v if k == name else w) for k, w in best["params"].items())
-                        if (mode, params) not in seen:
-                            seen.add((mode, params))
-                            refined.append((mode, params))
+                refined += _neighbours(mode, best["params"], step, seen)
             if refined:
-                stage(refined, number, cutoff)
-        # Each mode's fastest candidate, run once more over the whole horizon (the next one if it fails).
+                self.stage(refined, number, cutoff)
+
+    def verified(self) -> dict[str, TunedPair]:
+        """Each mode's fastest candidate, run once more over the whole horizon (the next one if it
+        fails, its row then saying so): ``mode -> TunedPair`` for the modes where one passed."""
+        rows, bar = self.rows, self.bar
         tuned: dict[str, TunedPair] = {}
-        for mode in modes:
+        for mode in self.modes:
             ranked = sorted(
                 (i for i, r in enumerate(rows) if r["mode"] == mode and r["status"] == "arrived"),
                 key=lambda i: (rows[i]["time_to_goal"], rows[i]["max_abs_u"], i),
@@ -682,35 +784,30 @@ def tune(
             for i in ranked:
                 bar.total += 1
                 bar.set_postfix_str(f"{mode}: the run over the whole horizon", refresh=False)
-                pair = _verify(scene, mode, rows[i]["params"], t_final)
+                pair = _verify(self.scene, mode, rows[i]["params"], self.t_final)
                 bar.update()
                 if pair is not None:
                     tuned[mode] = pair
                     break
                 rows[i]["status"] = "failed its run over the whole horizon"
-    finally:
-        bar.close()
-        cleanup()
-    if not tuned:
-        reasons = "; ".join(f"{m}: {_common_reason(rows, m)}" for m in modes)
-        raise InfeasibleError(
-            f"bounds: no candidate arrived safely within t_final = {t_final:g} s ({reasons}); widen the "
-            "bounds or the grid, or give a longer t_final"
-        )
-    winner = min(tuned.values(), key=lambda p: (p.time_to_goal, MODES.index(p.mode)))
-    return TuneResult(
-        certificate=winner.certificate,
-        c=winner.c,
-        mode=winner.mode,
-        weights=dict(winner.weights),
-        time_to_goal=winner.time_to_goal,
-        min_clearance=winner.min_clearance,
-        max_abs_u=winner.max_abs_u,
-        modes=tuned,
-        candidates=rows,
-        settings=dict(bounds=bounds, dt=dt, goal_tol=goal_tol, t_final=t_final, solver=solver),
-        scene=scene,
-    )
+        return tuned
+
+
+def _neighbours(mode: str, best: dict, step: dict, seen: set) -> list[tuple[str, tuple]]:
+    """The points of one refinement pass around ``best`` (a mode's best parameters) not ``seen`` yet.
+
+    Each parameter in turn moves either side by the square root of its previous step (``step`` is
+    updated in place); the new points are added to ``seen``.
+    """
+    out = []
+    for name, value in best.items():
+        step[name] = math.sqrt(step[name])
+        for v in _moved(value, step[name], name):
+            params = tuple((k, v if k == name else w) for k, w in best.items())
+            if (mode, params) not in seen:
+                seen.add((mode, params))
+                out.append((mode, params))
+    return out
 
 
 def _row(mode: str, params: tuple, number: int, res: dict) -> dict:
