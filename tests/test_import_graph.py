@@ -315,3 +315,35 @@ def test_every_tool_module_imports_on_its_own(module):
         [sys.executable, "-c", f"import {module}"], capture_output=True, text=True, timeout=60
     )
     assert res.returncode == 0, res.stderr
+
+
+#: Private names of the standard library and of named tuples that a module may use.
+_ALLOWED_PRIVATE = {"sys._getframe", "_replace", "_asdict", "_fields", "_make"}
+
+
+def _private_reads(source: str) -> list[str]:
+    """``obj._name`` reads in ``source`` whose ``obj`` is not ``self`` or ``cls``: others' privates."""
+    out = []
+    for node in ast.walk(ast.parse(source)):
+        if not (
+            isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__")
+        ):
+            continue
+        if isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"):
+            continue
+        text = ast.unparse(node)
+        if node.attr in _ALLOWED_PRIVATE or text in _ALLOWED_PRIVATE:
+            continue
+        out.append(text)
+    return out
+
+
+def test_no_module_reads_another_objects_private_members():
+    """Each stage owns its state: no module of the package reads ``other._x`` (DESIGN.md, the layout)."""
+    found = {m: _private_reads(f.read_text()) for m, f in _modules().items()}
+    assert {m: r for m, r in found.items() if r} == {}
+
+
+def test_the_private_read_check_finds_one():
+    src = "def f(ctrl, self):\n    a = ctrl._design\n    b = self._own\n    c = out._replace(u=1)\n"
+    assert _private_reads(src) == ["ctrl._design"]

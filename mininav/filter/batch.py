@@ -384,7 +384,7 @@ def _solve_box(filt, Unom, Lg, inv_na, bh, viol, nnorm, rows):
     if not rows.any():
         return U, infeasible
     abh = np.abs(bh[rows])
-    s = np.maximum(np.where(viol[rows] > 0.0, abh, np.minimum(abh, filt._box_scale)), nnorm[rows])
+    s = np.maximum(np.where(viol[rows] > 0.0, abh, np.minimum(abh, filt.box_scale)), nnorm[rows])
     s = np.where(s == 0.0, 1.0, s)
     inv = 1.0 / s
     ic = inv[:, None]

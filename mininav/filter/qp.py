@@ -258,8 +258,9 @@ class MinimallyInvasiveFilter:
         self._lbl = None if lb is None else lb.tolist()
         self._ubl = None if ub is None else ub.tolist()
         self._g0 = self._G[0]
-        # Scale of the QP: |u| <= |nu| + |b| without bounds; a finite box caps it.
-        self._box_scale = math.inf if lb is None else float(np.max(np.abs(np.concatenate([lb, ub]))))
+        #: The largest bound's size, ``max |lb_i|, |ub_i|`` (inf without bounds): the QP's scale, as
+        #: ``|u| <= |nu| + |b|`` without bounds and a finite box caps it (the one-state and batched filters).
+        self.box_scale = math.inf if lb is None else float(np.max(np.abs(np.concatenate([lb, ub]))))
         self._solve = self.backend.solve
         self._lie = system.lie_derivatives
         self._evaluate = certificate.evaluate
@@ -465,7 +466,7 @@ class MinimallyInvasiveFilter:
         else:
             # The solution's size: |u|, delta <= |nu| + |bh| when nu violates the row; when only the
             # box is violated, the box caps it (scaling by a far-away |bh| cost Clarabel accuracy).
-            s = max(abs(bh) if viol > 0.0 else min(abs(bh), self._box_scale), nnorm) or 1.0
+            s = max(abs(bh) if viol > 0.0 else min(abs(bh), self.box_scale), nnorm) or 1.0
             inv = 1.0 / s
             q, g0, h = self._q, self._g0, self._h
             for i, v in enumerate(nl):
