@@ -66,12 +66,12 @@ class PathFollowingController:
         ``"daqp"``, ``"qpsolvers:<name>"``), or None for the explicit law with
         no QP.
     safe_level : "exact", "sampled", "sampled-raw" or callable
-        How ``d`` is computed (:func:`mininav.safety.make_safe_level`).
+        How ``d`` is computed (:func:`mininav.make_safe_level`).
     alpha3, sigma, bounds, slack, rtol, time_limit, solver_options
         Passed to :class:`MinimallyInvasiveFilter` (``sigma`` defaults to the given certificate's
         :attr:`~mininav.Certificate.decay_fraction`, else 0.5).  ``bounds`` are hard
         limits: the safe level is capped
-        (:class:`~mininav.safety.BoxCappedLevel`, the certificate's
+        (:class:`~mininav.core.safety.BoxCappedLevel`, the certificate's
         ``box_level``) so that the explicit law stays in the box inside the
         tube, which keeps the bounded QP feasible and its fallback in the box
         (a fallback outside the tube is clipped to it).  With ``solver=None``

@@ -354,7 +354,7 @@ class MinimallyInvasiveFilter:
     def fallback_input(self, u_ze: np.ndarray) -> np.ndarray:
         """The fallback: the explicit law ``u_ze(x)``, clipped to the bounds (bounds are hard limits).
 
-        Inside the controller's capped tube (:class:`~mininav.safety.BoxCappedLevel`) the law is in
+        Inside the controller's capped tube (:class:`~mininav.core.safety.BoxCappedLevel`) the law is in
         the box already, and it is returned as it is; only outside it (a start outside the tube)
         does the clip act.  Without bounds it is ``u_ze`` itself.
         """

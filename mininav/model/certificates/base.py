@@ -135,7 +135,7 @@ class Certificate:
         """The largest level ``d`` with ``lb <= u_ze(x) <= ub`` on all of ``{V_ze(x) <= d}``, or None.
 
         With input bounds the controller caps its safe level by this
-        (:class:`~mininav.safety.BoxCappedLevel`): inside the capped tube the
+        (:class:`~mininav.core.safety.BoxCappedLevel`): inside the capped tube the
         explicit law is in the box, so the bounded QP is feasible and its
         fallback honours the bounds.  None (the default): unknown.  With
         ``ze=None``: the level when it is the same for every ``z_e``, else None.
