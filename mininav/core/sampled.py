@@ -6,7 +6,7 @@ What changes when the controller is designed for a zero-order hold of period ``h
    (:class:`~mininav.model.discrete.DiscreteQuadraticCertificate`), so that
    ``V`` decreases from sample to sample under the held explicit law.
 2. **The safe level** includes the motion between samples
-   (:class:`~mininav.safety.SampledDataLevel`): the held interval's ellipse
+   (:class:`~mininav.core.safety.SampledDataLevel`): the held interval's ellipse
    for linear plants, a Lipschitz margin on the output's travel for the
    unicycles.
 3. **The governor steps in discrete time**, with eq. (19) at the end of the

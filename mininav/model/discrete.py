@@ -168,7 +168,7 @@ class DiscreteQuadraticCertificate(QuadraticCertificate):
         """``s_h r^2``: the level that keeps the held interval in ``dist(z_e, O)`` (see the class).
 
         Not :meth:`radial_level` (the at-sample ``lambda_min(S) r^2`` it inherits, which the
-        continuous maths keeps): :class:`~mininav.safety.SampledDataLevel` uses this one.
+        continuous maths keeps): :class:`~mininav.core.safety.SampledDataLevel` uses this one.
         """
         s = self.hold_factor
         if type(r) is float:
