@@ -40,7 +40,7 @@ def test_the_times_are_charged_to_the_work_they_name(monkeypatch):
     import functools
     import types
 
-    from mininav.controller import PathFollowingController
+    from mininav.core.controller import PathFollowingController
     from mininav.tools.bench import integrations
 
     clock, depth = [0.0], [0]

@@ -75,8 +75,14 @@ def test_the_sampling_instants_are_the_held_samples_of_the_run():
 
 
 def test_the_sampled_steps_are_timed_against_the_raw_osqp_call(hot):
-    assert hot["kind"].startswith("native osqp") and hot["qps"] > 0
-    assert set(hot["ratios"]) == STEPS and set(hot["median_us"]) == {"raw_osqp", *STEPS}
+    # The baseline is the bare OSQP loop on the bounded QPs the osqp controller solved at these states.
+    assert hot["kind"] == "native osqp (update + solve, with the box)" and hot["qps"] > 0
+    assert set(hot["ratios"]) == STEPS and set(hot["median_us"]) == {
+        "raw_osqp",
+        "raw_osqp_continuous",
+        *STEPS,
+    }
+    assert set(hot["ratios_to_continuous_raw"]) == STEPS
     assert all(np.isfinite(v) and v > 0 for v in [*hot["ratios"].values(), *hot["median_us"].values()])
     assert hot["states"] == 20 and hot["blocks"] == 2
     # Every controller stepped at every instant; the QP ones through their filter, the explicit one not.
@@ -170,3 +176,31 @@ def test_the_table_shows_the_sampled_lines(hot, batch):
     assert "sampled step, dt=0.05 |u_i|<=5, 20 sampling instants" in table
     assert "simulate_batch dt=0.05 vs its numpy floor" in table and "N=16:" in table
     assert all(start in table for start in TARGETS)
+
+
+def test_the_boxed_raw_replay_solves_the_controllers_own_qps():
+    """Independent reference: the bare OSQP loop's answers are the osqp backend's on the same bounded QPs."""
+    from mininav.tools.bench.raw import native_replay
+    from mininav.tools.bench.recording import recording_filter
+
+    ctrl = _quiet_controllers()["step_osqp"]
+    sc = mn.scenarios.paper("double_integrator")
+    rec = recording_filter(ctrl.filter)
+    twin = ctrl.replace()
+    twin.filter = rec
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            traj = mn.simulate(ctrl, sc.x0, 1.0, dt=0.05)
+            for s in sampling_instants(traj, 0.05, 10):
+                twin.step(*s)
+    finally:
+        records = rec.backend.stop()
+    assert records and all(lb is not None for (_, _, _, lb, _), _ in records)
+    fn, args, kind = native_replay(ctrl.filter, records, [])
+    assert kind == "native osqp (update + solve, with the box)"
+    for a, ((_, G, h, lb, ub), sol) in zip(args, records, strict=True):
+        x = np.asarray(fn(*a).x)
+        assert sol is not None
+        np.testing.assert_allclose(x, sol, atol=1e-6)  # OSQP's tolerance, both polished
+        assert G[0] @ x <= h[0] + 1e-6 and np.all(x >= lb - 1e-6) and np.all(x <= ub + 1e-6)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import mininav as mn
-from mininav.safety import BoxCappedLevel
+from mininav.core.safety import BoxCappedLevel
 from mininav.solvers import available_solvers, make_backend, register_backend, unregister_backend
 from mininav.solvers.base import Backend
 

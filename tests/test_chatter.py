@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 import mininav as mn
-from mininav.governor import Governor
+from mininav.core.governor import Governor
 from mininav.sim.checks import CHATTER_WINDOW, input_chatter
 
 DT = 0.1

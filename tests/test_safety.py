@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import mininav as mn
-from mininav.safety import QuadraticLevel, RadialLevel, SampledLevel
+from mininav.core.safety import QuadraticLevel, RadialLevel, SampledLevel
 
 
 @pytest.fixture(scope="module")

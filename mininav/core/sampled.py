@@ -158,8 +158,8 @@ class SampledDesign:
         meets the decrease is its root; then ``lam`` is halved until the
         clearance holds.  ``lam = 0`` (the explicit law) is the fallback.
         """
-        evaluate = self.certificate.evaluate
-        x_ex = self.hold.next_state(x, u_ze)
+        evaluate, hold = self.certificate.evaluate, self.hold
+        x_ex = hold.next_state(x, u_ze)
         V_ex = evaluate(x_ex, ze)[0] if x_ex is not None else V
         cap = V - sigma * (V - V_ex)
         if V <= d:
@@ -196,12 +196,19 @@ class SampledDesign:
             if lam <= 1e-3:
                 break
             uc = u if lam == 1.0 else u_ze + lam * du  # the filter's own input, when it passes
-            X = self.hold.states(x, uc)
+            if hold.linear:  # the two ends first: a positive end bound passes what the grid would
+                x1 = hold.next_state(x, uc)
+                Vn = evaluate(x1, ze)[0]
+                if math.isfinite(Vn) and Vn <= cap + 1e-12 * max(1.0, V):
+                    ends = None if x1 is None else hold.end_clearance(self.obstacles, x, x1, uc)
+                    if ends is not None and ends > 0.0:
+                        return uc, x1, None
+            X = hold.states(x, uc)
             if X is None:
                 detail = "the held interval could not be integrated"
             else:
                 Vn = evaluate(X[-1], ze)[0]
-                clr = self.hold.clearance(self.obstacles, X, uc)
+                clr = hold.clearance(self.obstacles, X, uc)
                 if not math.isfinite(Vn) or Vn > cap + 1e-12 * max(1.0, V):
                     detail = _above_detail(Vn, cap)
                 elif not clr > 0.0:
@@ -320,7 +327,11 @@ class SampledDesign:
             uc = np.where((lp == 1.0)[:, None], u[p], uze[p] + lp[:, None] * du[p])
             S = hold.states_batch(x[p], uc)
             Vn = cert.evaluate_batch(S[:, -1], ze[p])[0]
-            clr = hold.clearance_batch(self.obstacles, S, uc)
+            ends = hold.end_clearance_batch(self.obstacles, x[p], S[:, -1], uc)
+            clr = np.full(len(p), -np.inf) if ends is None else np.array(ends, dtype=float)
+            grid = ~(clr > 0.0)  # the two ends first: the grid only where their bound does not pass
+            if grid.any():
+                clr[grid] = hold.clearance_batch(self.obstacles, S[grid], uc[grid])
             high = ~np.isfinite(Vn) | (Vn > limit[p])
             blocked = ~high & ~(clr > 0.0)
             good = ~high & ~blocked

@@ -247,6 +247,7 @@ class HoldModel:
             )
             nA = float(np.linalg.norm(system.A, 2))
             self._speed_growth = math.exp(nA * self.h / self.points)
+            self._hold_growth = math.exp(nA * self.h)  # the same bound over the whole hold
         # The capabilities, probed once: a bound on the output's speed over a grid step, and a
         # closed-form hold (ControlAffineSystem.hold_speeds / hold_states; None where there is none).
         delta = self.h / self.points
@@ -342,3 +343,53 @@ class HoldModel:
         L = np.maximum(sp[:, :-1], sp[:, 1:])
         delta = self.h / self.points
         return np.min(0.5 * (dist[:, :-1] + dist[:, 1:] - L * delta), axis=1)
+
+    def end_clearance(self, obstacles, x0: np.ndarray, x1: np.ndarray, u: np.ndarray) -> float | None:
+        """A lower bound on the clearance over the whole hold from its two ends: the grid of one step.
+
+        ``(dist(z_0) + dist(z_1) - L h) / 2`` with ``L`` the larger end speed (:meth:`clearance` with
+        ``points = 1``).  Where ``|z'|`` is convex in ``t`` (the double integrator, the unicycles) it
+        never exceeds the bound of the finer grid, so a positive value passes the check that
+        :meth:`clearance` would pass, at the cost of two distance queries.  None when the speed over
+        the hold has no bound (:attr:`speed_bounded` False).
+        """
+        if len(obstacles) == 0:
+            return math.inf
+        if self.linear:
+            CA, CB = self._CA, self._CB
+            s0 = math.hypot(*(CA @ x0 + CB @ u).tolist())
+            s1 = math.hypot(*(CA @ x1 + CB @ u).tolist())
+            L = max(s0, s1) if self._affine_speed else max(s0, s1) * self._hold_growth
+        elif self.speed_bounded:
+            sp = self.system.hold_speeds(np.stack((x0, x1)), u, self.h)
+            if sp is None:
+                return None
+            L = float(np.max(sp))
+        else:
+            return None
+        h_of = self.system.h
+        d0 = float(obstacles.distance(h_of(x0)))
+        d1 = float(obstacles.distance(h_of(x1)))
+        return 0.5 * (d0 + d1 - L * self.h)
+
+    def end_clearance_batch(self, obstacles, X0: np.ndarray, X1: np.ndarray, U: np.ndarray):
+        """:meth:`end_clearance` per row, ``(N,)``, or None (no speed bound)."""
+        N = X0.shape[0]
+        if len(obstacles) == 0:
+            return np.full(N, np.inf)
+        if self.linear:
+            s0 = np.linalg.norm(X0 @ self._CA.T + U @ self._CB.T, axis=1)
+            s1 = np.linalg.norm(X1 @ self._CA.T + U @ self._CB.T, axis=1)
+            L = np.maximum(s0, s1) if self._affine_speed else np.maximum(s0, s1) * self._hold_growth
+        elif self.speed_bounded:
+            L = np.empty(N)
+            for i in range(N):
+                sp = self.system.hold_speeds(np.stack((X0[i], X1[i])), U[i], self.h)
+                if sp is None:
+                    return None
+                L[i] = float(np.max(sp))
+        else:
+            return None
+        Z = self.system.h_batch(np.concatenate((X0, X1)))
+        dist = np.asarray(obstacles.distance(Z), dtype=float)
+        return 0.5 * (dist[:N] + dist[N:] - L * self.h)

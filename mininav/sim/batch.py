@@ -7,8 +7,8 @@ over N states: at each sample ``t_k = k dt`` one
 linear plant moves by its exact discretization (``expm``, the propagators of
 the single loop) as one matrix product over the batch; a nonlinear plant is
 integrated robot by robot with the single loop's integrator
-(:func:`scipy.integrate.solve_ivp`, DOP853, the same tolerances), so the two
-agree.  The controller is the one designed for ``dt``
+(:func:`~mininav.model.discrete.held_flow`: the system's closed-form hold where it has one, else
+DOP853 at the same tolerances), so the two agree.  The controller is the one designed for ``dt``
 (:func:`mininav.sim.loop.designed_for`), with the same guarantee between
 samples as the single loop.
 
@@ -31,11 +31,11 @@ from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .._progress import check_progress, progress_bar
 from .._validation import as_float_array, positive, real
 from ..errors import FallbackWarning, InvalidArgumentError, SimulationCheckWarning
+from ..model.discrete import held_flow
 from ..model.systems import LinearSystem
 from .checks import PromiseRows, input_chatter, user_stacklevel
 from .loop import designed_for
@@ -540,7 +540,7 @@ class _Run:
             self.alive[idx[bad]] = False
         good = ~bad
         self.X[idx[good]] = Xn[good]
-        self.Tau[idx[good]] = np.clip(self.Tau[idx[good]] + Td[good] * h_k, 0.0, 2.0 * self.ctrl.path.length)
+        self.Tau[idx[good]] = self.ctrl.governor.advance(self.Tau[idx[good]], Td[good], h_k)
 
     def _propagators(self, h: float) -> tuple[np.ndarray, np.ndarray]:
         """The exact discretization ``(A_h, B_h)`` of the linear plant over ``h`` [s], computed once."""
@@ -586,28 +586,20 @@ class _Run:
             self.promises.clearance(tj, self.obstacles.distance(self.system.h_batch(Xs)), sel)
 
     def _hold_nonlinear(self, tk, h_k, idx, Xa, U, inner) -> np.ndarray:
-        """A nonlinear plant's states after the hold, robot by robot (the single loop's integrator).
+        """A nonlinear plant's states after the hold, robot by robot (the single loop's integrator,
+        :func:`~mininav.model.discrete.held_flow`).
 
         The integrator's outputs at the ``inner`` times are checked for clearance (a failed
         integration: nan states, no verdict between the samples).
         """
         system = self.system
-        f, g = system.f, system.g
         Xn = np.empty_like(Xa)
         Zi = np.empty((len(idx), len(inner), system.p))
+        offsets = np.append(inner - tk, h_k)
         for j in range(len(idx)):
-            uj = U[j]
-
-            def plant(t, y, uj=uj):
-                return f(y) + g(y) @ uj
-
-            sol = solve_ivp(
-                plant, (tk, tk + h_k), Xa[j], method="DOP853", rtol=self.rtol, atol=self.atol,
-                t_eval=np.append(inner, tk + h_k),
-            )  # fmt: skip
-            ok = sol.success and sol.y.shape[1] == len(inner) + 1
-            Xn[j] = sol.y[:, -1] if ok else np.nan
-            Zi[j] = system.h_batch(sol.y[:, :-1].T) if ok else np.nan
+            Y = held_flow(system, Xa[j], U[j], offsets, self.rtol, self.atol)[0]
+            Xn[j] = np.nan if Y is None else Y[-1]
+            Zi[j] = np.nan if Y is None else system.h_batch(Y[:-1])
         if len(inner) and len(self.obstacles):
             for c in range(len(inner)):
                 fine = self.obstacles.distance(Zi[:, c])

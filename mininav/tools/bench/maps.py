@@ -23,6 +23,7 @@ import numpy as np
 
 from ..._progress import NoBar, check_progress, progress_bar
 from ...core.controller import PathFollowingController
+from ...core.safety import make_safe_level
 from ...geometry import worlds
 from ...geometry.circles import Circles
 from ...geometry.grid import OccupancyGrid
@@ -31,7 +32,6 @@ from ...geometry.points import PointCloud
 from ...geometry.polygons import Polygons
 from ...model import default_certificate
 from ...model.systems import DoubleIntegrator
-from ...core.safety import make_safe_level
 from ...sim.continuous import simulate
 from .report import write_json
 

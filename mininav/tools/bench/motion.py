@@ -49,12 +49,12 @@ from ... import scenarios
 from ..._progress import check_progress, progress_bar
 from ...baselines.cbf_qp import CBFQP, held_clearance, simulate_cbf
 from ...core.controller import PathFollowingController
+from ...core.path_nominal import PathNominal
 from ...errors import InfeasibleError, InvalidArgumentError
 from ...geometry import Circles, Path
 from ...geometry.planning import plan_path
 from ...model.certificates import QuadraticCertificate
 from ...model.systems import DoubleIntegrator
-from ...core.path_nominal import PathNominal
 from ...sim.continuous import simulate
 from .report import write_json
 

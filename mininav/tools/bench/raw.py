@@ -48,21 +48,25 @@ def time_calls(fn, args_list, reps: int = 1) -> np.ndarray:
     return out
 
 
-def _osqp(backend, data):
+def _osqp(backend, data, boxes=None):
+    """The bare OSQP loop on the recorded QPs: one persistent workspace, ``update`` + ``solve``.
+
+    ``boxes`` (one ``(lb, ub)`` per QP) adds the identity rows of the input box below the CLF row,
+    as the backend builds them (column-major: each column holds its CLF entry, then its box 1).
+    """
     import osqp
     import scipy.sparse as sp
 
     k = len(data[0][0])
     s = osqp.OSQP()
+    if boxes is None:
+        A = sp.csc_matrix(np.ones((1, k)))
+        lo, hi = np.array([-np.inf]), np.array([0.0])
+    else:
+        A = sp.csc_matrix(np.vstack([np.ones((1, k)), np.eye(k)]))
+        lo, hi = np.r_[-np.inf, -np.ones(k)], np.r_[0.0, np.ones(k)]
     with _quiet_stdout():
-        s.setup(
-            sp.triu(sp.eye(k, format="csc"), format="csc"),
-            np.zeros(k),
-            sp.csc_matrix(np.ones((1, k))),
-            np.array([-np.inf]),
-            np.array([0.0]),
-            **backend.settings,
-        )
+        s.setup(sp.triu(sp.eye(k, format="csc"), format="csc"), np.zeros(k), A, lo, hi, **backend.settings)
     update = s.update
     # As the backend calls it: osqp 1.1 warns on every solve() without an explicit raise_error.
     try:
@@ -71,14 +75,27 @@ def _osqp(backend, data):
         solve = partial(s.solve, raise_error=False)
     except TypeError:  # osqp < 1.1
         solve = s.solve
-    prepared = [(q, np.ascontiguousarray(G[0]), h) for q, G, h in data]
+    if boxes is None:
+        prepared = [(q, np.ascontiguousarray(G[0]), h) for q, G, h in data]
 
-    def call(i):
-        q, ax, h = prepared[i]
-        update(q=q, Ax=ax, u=h)
+        def call(i):
+            q, ax, h = prepared[i]
+            update(q=q, Ax=ax, u=h)
+            return solve()
+
+        return call
+    ones = np.ones(k)
+    full = [
+        (q, np.column_stack([G[0], ones]).reshape(-1), np.r_[-np.inf, lb], np.r_[h, ub])
+        for (q, G, h), (lb, ub) in zip(data, boxes, strict=True)
+    ]
+
+    def call_boxed(i):
+        q, ax, l_, u_ = full[i]
+        update(q=q, Ax=ax, l=l_, u=u_)
         return solve()
 
-    return call
+    return call_boxed
 
 
 def _clarabel(backend, data):
@@ -159,16 +176,17 @@ def native_replay(filt, records, rows):
     if not records:
         return None, [], None
     unbounded = all(lb is None and ub is None for (_, _, _, lb, ub), _ in records)
+    boxed = all(lb is not None and ub is not None for (_, _, _, lb, ub), _ in records)
     data = [(q, G, h) for (q, G, h, _, _), _ in records]
     makers = {"osqp": _osqp, "clarabel": _clarabel, "daqp": _daqp}
-    if (
-        unbounded
-        and name in makers
-        and hasattr(backend, "settings")
-        and all(G.shape[0] == 1 for _, G, _ in data)
-    ):
+    one_row = all(G.shape[0] == 1 for _, G, _ in data)
+    if unbounded and name in makers and hasattr(backend, "settings") and one_row:
         fn = makers[name](backend, data)
         return fn, [(i,) for i in range(len(data))], f"native {name} (update + solve)"
+    if boxed and name == "osqp" and hasattr(backend, "settings") and one_row:  # the bounded QPs
+        boxes = [(np.asarray(lb, float), np.asarray(ub, float)) for (_, _, _, lb, ub), _ in records]
+        fn = _osqp(backend, data, boxes)
+        return fn, [(i,) for i in range(len(data))], "native osqp (update + solve, with the box)"
     # Any other backend: its own bare call on each recorded problem.
     calls = []
     for (q, G, h, lb, ub), _ in records:

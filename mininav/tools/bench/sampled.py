@@ -5,9 +5,11 @@ On the paper's double-integrator scene (:func:`mininav.scenarios.paper`), with c
 
 * :func:`sampled_hot_path_ratios`: ``ctrl.step`` with osqp and with the closed form (around the
   scene's naive nominal) and the explicit law (``solver=None``), at the sampling instants of a
-  sampled run, against the bare native OSQP call of the continuous hot path
-  (:func:`~mininav.tools.bench.measure.paper_di_raw_osqp`, the same call on the same QPs),
-  interleaved in blocks of one run (:func:`~mininav.tools.bench.measure.interleaved_ratios`).
+  sampled run, against the bare native OSQP call on the QPs the osqp controller solves there
+  (:func:`own_raw_osqp`: bounded, as its backend receives them), interleaved in blocks of one run
+  (:func:`~mininav.tools.bench.measure.interleaved_ratios`); the continuous hot path's raw call
+  (:func:`~mininav.tools.bench.measure.paper_di_raw_osqp`, unbounded QPs) is timed in the same
+  blocks for reference.
 * :func:`sampled_batch_ratios`: :func:`mininav.simulate_batch` of the explicit law against
   :func:`sampled_floor`, a bare numpy loop of the same law and hold, interleaved.
 
@@ -29,6 +31,8 @@ from ...model.discrete import zoh
 from ...sim.batch import simulate_batch
 from ...sim.continuous import simulate
 from .measure import interleaved_ratios, paper_di_raw_osqp
+from .raw import native_replay
+from .recording import RecordingBackend, recording_filter
 
 __all__ = [
     "DT",
@@ -85,10 +89,13 @@ def sampled_hot_path_ratios(
 
     The states are the sampling instants of ``simulate(ctrl_osqp, x0, t_final, dt=dt)`` (the
     osqp controller of :func:`sampled_controllers`; ``n_qps`` of them, evenly spaced), and every
-    controller steps at the same ``(t, x, tau)``.  The baseline is the continuous hot path's
-    (:func:`~mininav.tools.bench.measure.paper_di_raw_osqp` on the paper DI stream of ``t_final``
-    and ``n_qps``: the bare OSQP call on 2-variable QPs), timed in the same blocks as the steps
-    (:func:`~mininav.tools.bench.measure.interleaved_ratios`), so each ratio comes from one run.
+    controller steps at the same ``(t, x, tau)``.  The baseline is the bare native OSQP call on the
+    QPs the osqp controller hands its backend at those states (:func:`own_raw_osqp`: the bounded
+    QPs, so that the osqp ratio is mininav's cost around the solver, as the continuous goal's is),
+    timed in the same blocks as the steps (:func:`~mininav.tools.bench.measure.interleaved_ratios`),
+    so each ratio comes from one run.  The continuous hot path's raw call
+    (:func:`~mininav.tools.bench.measure.paper_di_raw_osqp`, 2-variable QPs without bounds) runs in
+    the same blocks: ``ratios_to_continuous_raw`` gives the steps over it.
 
     Returns
     -------
@@ -111,13 +118,18 @@ def sampled_hot_path_ratios(
         status = {
             name: dict(Counter(str(ctrl.step(*s)[2].status) for s in states)) for name, ctrl in ctrls.items()
         }
-        calls: dict[str, Any] = {"raw_osqp": (raw_fn, raw_args)}
+        own_fn, own_args, own_kind = own_raw_osqp(ctrls["step_osqp"], states)
+        calls: dict[str, Any] = {"raw_osqp": (own_fn, own_args)}
         calls.update({name: (ctrl.step, states) for name, ctrl in ctrls.items()})
+        calls["raw_osqp_continuous"] = (raw_fn, raw_args)
         ratios, median_us = interleaved_ratios(calls, blocks)
+    continuous = ratios.pop("raw_osqp_continuous", None)
     return dict(
         ratios=ratios,
         median_us=median_us,
-        kind=kind,
+        # the same steps over the continuous hot path's raw call (unbounded QPs), for reference
+        ratios_to_continuous_raw=({k: v * continuous for k, v in ratios.items()} if continuous else {}),
+        kind=own_kind,
         states=len(states),
         qps=len(raw_args),
         blocks=blocks,
@@ -125,6 +137,27 @@ def sampled_hot_path_ratios(
         bound=bound,
         status=status,
     )
+
+
+def own_raw_osqp(ctrl, states):
+    """The bare native OSQP call on the QPs ``ctrl`` (osqp) hands its backend at ``states``.
+
+    A twin of the controller (:meth:`~mininav.PathFollowingController.replace`) with its filter on a
+    recording backend (:func:`~mininav.tools.bench.recording.recording_filter`) steps at each
+    ``(t, x, tau)``; the QPs it records (bounded, normalized and scaled as the backend sees them)
+    are replayed by :func:`~mininav.tools.bench.raw.native_replay`.  Returns ``(fn, args, kind)``.
+    """
+    twin = ctrl.replace()
+    recorder = recording_filter(twin.filter)
+    backend = recorder.backend
+    assert isinstance(backend, RecordingBackend)
+    twin.filter = recorder
+    try:
+        for s in states:
+            twin.step(*s)
+    finally:
+        records = backend.stop()
+    return native_replay(ctrl.filter, records, [])
 
 
 def sampled_floor(ctrl, X0, steps: int, bound: float = BOUND, taus=None, record: bool = False):
