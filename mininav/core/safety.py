@@ -252,7 +252,10 @@ class BoxCappedLevel(SafeLevel):
             inner = self.level.batch(X, Ze)
         else:
             inner = [self.level(x, ze) for x, ze in zip(X, Ze, strict=True)]
-        caps = np.array([self.cap(ze) for ze in np.asarray(Ze, dtype=float)], dtype=float).reshape(len(X))
+        if self._constant is not None:
+            caps = np.full(len(X), self._constant)
+        else:
+            caps = np.array([self.cap(ze) for ze in np.asarray(Ze, dtype=float)], dtype=float).reshape(len(X))
         return np.minimum(np.asarray(inner, dtype=float), caps)
 
 

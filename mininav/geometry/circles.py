@@ -132,6 +132,9 @@ class Circles(Obstacles):
             return float(np.min(np.linalg.norm(self.centers - z, axis=1) - self.radii))
         if len(self.radii) > 16 and len(z) * len(self.radii) > 20_000:
             return self._batch_by_tree(z)
+        if self.dim == 2:  # the planar case by hypot, without the (N, k, 2) difference array
+            D = np.hypot(z[:, :1] - self._cx[None], z[:, 1:] - self._cy[None])
+            return np.min(D - self.radii[None, :], axis=1)
         diff = z[:, None, :] - self.centers[None, :, :]
         return np.min(np.linalg.norm(diff, axis=2) - self.radii[None, :], axis=1)
 

@@ -581,9 +581,13 @@ class _Run:
         """
         As, Bs = self._propagators(h_k / self.sub)
         BU = Us @ Bs.T
-        for tj in inner:
-            Xs = Xs @ As.T + BU
-            self.promises.clearance(tj, self.obstacles.distance(self.system.h_batch(Xs)), sel)
+        grid = np.empty((len(inner),) + Xs.shape)
+        for j in range(len(inner)):
+            Xs = grid[j] = Xs @ As.T + BU
+        dist = np.asarray(self.obstacles.distance(self.system.h_batch(grid.reshape(-1, Xs.shape[1]))))
+        dist = dist.reshape(len(inner), len(sel))  # one distance query for the whole grid
+        for j, tj in enumerate(inner):
+            self.promises.clearance(tj, dist[j], sel)
 
     def _hold_nonlinear(self, tk, h_k, idx, Xa, U, inner) -> np.ndarray:
         """A nonlinear plant's states after the hold, robot by robot (the single loop's integrator,
