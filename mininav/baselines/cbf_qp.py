@@ -40,13 +40,12 @@ import time
 from typing import NamedTuple
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .._validation import as_vector, positive
 from ..errors import InvalidArgumentError
 from ..filter.qp import parse_bounds
 from ..geometry.circles import Circles
-from ..model.discrete import zoh
+from ..model.discrete import held_flow, zoh
 from ..model.systems import ControlAffineSystem, DoubleIntegrator, LinearSystem
 from ..sim.trajectory import Trajectory
 from ..solvers import make_backend
@@ -265,22 +264,23 @@ def held_clearance(obstacles, X, U, dt: float, sub: int = 8) -> float:
 
 
 def _hold(system, x, u, dt: float, sub: int = 8):
-    """``(x(dt), z at sub points inside the hold)`` for a nonlinear plant under a held ``u`` (DOP853)."""
-
-    def plant(t, y):
-        return system.f(y) + system.g(y) @ u
-
+    """``(x(dt), z at sub points inside the hold)`` for a nonlinear plant under a held ``u``: mininav's
+    own hold integrator (:func:`~mininav.model.discrete.held_flow`), so both loops run the same hold;
+    NaN where it fails."""
     s = dt * np.arange(1, sub + 1) / sub
-    sol = solve_ivp(plant, (0.0, dt), x, method="DOP853", rtol=1e-10, atol=1e-12, t_eval=s)
-    return sol.y[:, -1].copy(), system.h_batch(sol.y.T)
+    Y = held_flow(system, np.asarray(x, dtype=float), np.asarray(u, dtype=float), s)[0]
+    if Y is None:
+        return np.full(system.n, np.nan), np.full((sub, system.p), np.nan)
+    return Y[-1].copy(), system.h_batch(Y)
 
 
 def simulate_cbf(baseline: CBFQP, x0, t_final: float, *, dt: float = 0.005) -> tuple[Trajectory, dict]:
     """The baseline in a closed loop with a zero-order hold of period ``dt`` [s].
 
     The double integrator is propagated by its exact ZOH; a nonlinear plant (the extended
-    unicycle of :class:`~mininav.baselines.LookaheadCBFQP`) by DOP853 on each hold
-    (``rtol = 1e-10``), its clearance checked at 8 points inside every hold.
+    unicycle of :class:`~mininav.baselines.LookaheadCBFQP`) by mininav's hold integrator on each hold
+    (:func:`~mininav.model.discrete.held_flow`, DOP853 at ``rtol = 1e-10``), its clearance checked at
+    8 points inside every hold.
 
     Returns
     -------
