@@ -1135,20 +1135,7 @@ NOT_TWINS: dict[str, str] = {
 #: Cases whose twin disagrees with its original beyond rounding (defects): {(twin, case label): reason}.
 #: The equivalence test skips them and :func:`test_known_mismatch` runs each as an
 #: ``xfail(strict=True)``, so the defect stays visible and its fix is noticed (then remove the entry).
-_OVERFLOW = (
-    "defect: filter_batch's vectorized closed form (mininav/filter/batch.py, filter_batch -> _closed_form) "
-    "skips the overflow rule of filter_prepared that filter_batch_prepared applies (|nu| > 1e15 "
-    "max(1, |u_ze|): fall back to the explicit law, code 'nominal_nonfinite'): row 3 (nu = [1e16, 1e16]) "
-    "comes back 'unchanged' as [1e16, 1e16] (with bounds (-3, 3): 'modified' as [3, 3]) where solve() "
-    "gives the explicit law, 'nominal_nonfinite' ([13.82, -1.756]; with bounds [3, -2.431]); row 5 "
-    "(nu = [1e300, -1e300]) falls back to the same input with code 'solution_nonfinite' (with bounds "
-    "'no_solution') instead of 'nominal_nonfinite'"
-)
-KNOWN_MISMATCHES: dict[tuple[str, str], str] = {
-    (twin, label): _OVERFLOW
-    for twin in ("filter_batch", "MinimallyInvasiveFilter.filter_batch")
-    for label in ("closed form, overflowing nominals", "closed form, bounds, overflowing nominals")
-}
+KNOWN_MISMATCHES: dict[tuple[str, str], str] = {}
 
 
 # ---------------------------------------------------------------------------

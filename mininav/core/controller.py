@@ -434,10 +434,7 @@ class PathFollowingController:
             t = check_time(t)
         if nu is not None:
             if self.filter is None:
-                raise InvalidArgumentError(
-                    "nu needs a QP: an external action is filtered by the QP, and this controller has "
-                    "solver=None (the explicit law); give solver= (e.g. 'osqp')"
-                )
+                raise _needs_qp("nu")
             nu = as_vector("nu", nu, self._m)
         u, tau_dot, V, d, ze, nominal, out = self.control(t, x, tau, nu)
         if out is None:
@@ -550,10 +547,7 @@ class PathFollowingController:
         t = check_time(t)
         if Nu is not None:
             if self.filter is None:
-                raise InvalidArgumentError(
-                    "Nu needs a QP: external actions are filtered by the QP, and this controller has "
-                    "solver=None (the explicit law); give solver= (e.g. 'osqp')"
-                )
+                raise _needs_qp("Nu")
             Nu = as_float_array("Nu", Nu)
             if Nu.shape != (N, m):
                 raise InvalidArgumentError(f"Nu must have shape ({N}, {m}), got shape {Nu.shape}")
@@ -661,3 +655,11 @@ class PathFollowingController:
 def _first_bad(A) -> int:
     A = A.reshape(len(A), -1)
     return int(np.flatnonzero(~np.all(np.isfinite(A), axis=1))[0])
+
+
+def _needs_qp(name: str) -> InvalidArgumentError:
+    """The error of an external action given to a controller without a QP (``solver=None``)."""
+    return InvalidArgumentError(
+        f"{name} needs a QP: an external action is filtered by the QP, and this controller has "
+        "solver=None (the explicit law); give solver= (e.g. 'osqp')"
+    )

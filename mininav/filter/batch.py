@@ -138,6 +138,9 @@ def filter_batch(filt, X, Ze, Unom):
     if not vectorizes(filt):
         return _loop(filt, X, Ze, Unom, start)
     V, G, Uze = filt.certificate.evaluate_batch(X, Ze)
+    with np.errstate(over="ignore", invalid="ignore"):  # overflowing nominals: the loop says why
+        if not np.all(_rownorm(Unom) <= NU_OVERFLOW * np.maximum(1.0, _rownorm(Uze))):
+            return _loop(filt, X, Ze, Unom, start)
     Lf, Lg = system.lie_derivatives_batch(X, G)
     try:
         alpha = filt.decay_batch(V, Lf, _rowdot(Lg, Uze))
