@@ -162,7 +162,14 @@ class Governor:
         return tau
 
     def step(
-        self, tau: float, V: float, d: float, h: float, accept=None, tries: int = TRIES, margin=None
+        self,
+        tau: float,
+        V: float,
+        d: float,
+        h: float,
+        accept=None,
+        tries: int = TRIES,
+        margin=None,
     ) -> float:
         """``tau_{k+1}`` of the discrete-time governor of a controller designed for the period ``h``.
 
@@ -171,17 +178,18 @@ class Governor:
 
         ``tau_{k+1} - tau_k <= h c margin(tau_{k+1})``, i.e. ``margin(tau) - (tau - tau_k) / (c h) >= 0``,
 
-        for a root ``tau`` of the test in ``[tau_k, tau_k + h (2T - tau_k)]`` (the rate cap of
-        eq. (19), clipped to ``2T``), or that top when it passes, while the state is in the tube
-        (``V <= d`` at the sample; outside it the reference waits, as eq. (19)'s rate is 0).  The
-        search uses what the test is: ``margin`` changes slowly along the path against the
-        linear term, so ``t_1 = tau_k + c h margin(tau_k)`` (the root of a margin frozen at
-        ``tau_k``) brackets the root with ``tau_k`` when it fails, and the bracket is narrowed by
-        regula falsi (Anderson-Bjorck) to a relative width of ``REFINE_TOL`` (at most ``REFINE``
-        evaluations), keeping its passing end; when ``t_1`` passes, the top is tried and, failing,
-        brackets the root with ``t_1``.  About five evaluations of ``margin`` a step on the paper's
-        scenes (the halving from the top it replaces took about fourteen).  Every returned ``tau``
-        passes ``margin >= (tau - tau_k) / (c h) >= 0``, so the guarantee is that of the test
+        for the largest ``tau`` the search finds in ``[tau_k, tau_k + h (2T - tau_k)]`` (the rate cap
+        of eq. (19), clipped to ``2T``), while the state is in the tube (``V <= d`` at the sample;
+        outside it the reference waits, as eq. (19)'s rate is 0).  The candidates are a ladder: the
+        top, then the step halved, ``tries`` rungs at most, tried from the top.  The highest rung
+        that passes wins when it is the top; otherwise the bracket between it and the rung above
+        (``[tau_k, the lowest rung]`` when none passes and ``tau_k`` does) is narrowed by regula
+        falsi (Anderson-Bjorck) to a relative width of ``REFINE_TOL`` (at most ``REFINE``
+        evaluations), keeping its passing end.  The test need not be monotone in ``tau``: past a
+        corner of the path the reference can come back near the robot, so the rung, not the first
+        root above ``tau_k``, picks the bracket (about eleven evaluations of ``margin`` a step on
+        the paper's scenes; fourteen with Illinois).  Every returned ``tau`` passes
+        ``margin >= (tau - tau_k) / (c h) >= 0``, so the guarantee is that of the test
         ``V <= d_h`` at the next sample; ``tau_k`` when ``tau_k`` itself fails it.
 
         Why not eq. (19) at the sample (forward Euler, the top ``tau_k + h c (d - V)``): the test at
@@ -193,7 +201,7 @@ class Governor:
 
         With ``accept`` (a bool test, kept for users' own tests): the forward-Euler step, the largest
         ``tau`` in ``[tau_k, tau_k + h c (d - V)]`` that passes, by halving the step (``tries``
-        times at most: the only use of ``tries``) and bisecting between the first passed and the
+        times at most) and bisecting between the first passed and the
         last failed candidate.  Only tested candidates are returned.
         """
         if (accept is None) == (margin is None):
@@ -211,20 +219,17 @@ class Governor:
         def test(tc: float) -> float:
             return margin(tc) - (tc - tau) * lead
 
-        g_lo = margin(tau)
-        if not g_lo >= 0.0:  # tau_k fails the test at the next sample: the reference waits
-            return tau
-        lo = tau
-        t1 = tau + g_lo / lead  # the root if the margin did not change along the path
-        if t1 < top:
-            g1 = test(t1)
-            if not g1 >= 0.0:
-                return _refine(tau, g_lo, t1, g1, test)
-            lo, g_lo = t1, g1
-        g_top = test(top)
-        if g_top >= 0.0:
-            return top
-        return _refine(lo, g_lo, top, g_top, test)
+        cand, hi, g_hi = top, math.nan, math.nan
+        for _ in range(tries):  # halve the step until a candidate passes
+            g = test(cand)
+            if g >= 0.0:
+                return cand if cand == top else _refine(cand, g, hi, g_hi, test)
+            hi, g_hi = cand, g
+            cand = tau + 0.5 * (cand - tau)
+            if not cand > tau:
+                break
+        g_lo = margin(tau)  # none passed: the bracket [tau_k, the smallest failed candidate]
+        return _refine(tau, g_lo, hi, g_hi, test) if g_lo >= 0.0 else tau
 
     def step_batch(self, Tau, V, D, h: float, margin) -> np.ndarray:
         """:meth:`step` (with ``margin=``) per row: ``tau_{k+1}`` for N robots, one masked loop.
@@ -244,25 +249,25 @@ class Governor:
 
         lo, hi = Tau.copy(), np.full(N, np.nan)
         g_lo, g_hi = np.full(N, np.nan), np.full(N, np.nan)
-        p = np.flatnonzero(live)
+        cand = top.copy()
+        pending = live.copy()
+        for _ in range(TRIES):  # halve the step until a candidate passes
+            p = np.flatnonzero(pending)
+            if not len(p):
+                break
+            g = test(p, cand[p])
+            acc = g >= 0.0
+            lo[p[acc]], g_lo[p[acc]] = cand[p[acc]], g[acc]
+            hi[p[~acc]], g_hi[p[~acc]] = cand[p[~acc]], g[~acc]
+            pending[p[acc]] = False
+            won = p[acc]
+            live[won[cand[won] == top[won]]] = False  # the top passed: no bracket to narrow
+            cand = np.where(pending, Tau + 0.5 * (cand - Tau), cand)
+            pending &= cand > Tau
+        p = np.flatnonzero(live & np.isnan(g_lo))  # none passed: [tau_k, the smallest failed candidate]
         if len(p):
             g_lo[p] = margin(p, Tau[p])
-            live[p[~(g_lo[p] >= 0.0)]] = False  # tau_k fails: the reference waits
-        t1 = Tau + g_lo / lead
-        near = live & (t1 < top)  # the root if the margin did not change along the path
-        p = np.flatnonzero(near)
-        if len(p):
-            g1 = test(p, t1[p])
-            passed = g1 >= 0.0
-            lo[p[passed]], g_lo[p[passed]] = t1[p[passed]], g1[passed]
-            hi[p[~passed]], g_hi[p[~passed]] = t1[p[~passed]], g1[~passed]
-        p = np.flatnonzero(live & np.isnan(hi))  # the rows whose bracket needs the top
-        if len(p):
-            g_top = test(p, top[p])
-            won = g_top >= 0.0
-            lo[p[won]] = top[p[won]]
-            live[p[won]] = False
-            hi[p[~won]], g_hi[p[~won]] = top[p[~won]], g_top[~won]
+            live[p[~(g_lo[p] >= 0.0)]] = False
         _refine_batch(lo, g_lo, hi, g_hi, live, test)
         return lo
 
