@@ -1,5 +1,6 @@
 """The reference governor, eq. (19) with the sign of NOTES E1."""
 
+import numpy as np
 import pytest
 
 import mininav as mn
@@ -22,3 +23,39 @@ def test_tau_is_capped_at_2T():
 def test_gain_must_be_positive():
     with pytest.raises(mn.MininavError, match="c must be a finite number > 0"):
         mn.Governor(c=0.0, length=1.0)
+
+
+def test_the_level_bound_skips_only_rungs_that_fail_and_changes_no_answer():
+    """Governor.step with bound= (the safe level's upper_along) returns what it returns without it, on
+    the paper DI scene designed for dt = 0.05 inside |u_i| <= 5 and at random states, while calling
+    margin fewer times; and the bound is an upper bound of the level within delta of the reference."""
+    import warnings
+
+    sc = mn.scenarios.paper("double_integrator")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ctrl = sc.controller(solver=None, bounds=([-5, -5], [5, 5]), dt=0.05)
+    level, cert, path, gov = ctrl.level, ctrl.certificate, ctrl.path, ctrl.governor
+    rng = np.random.default_rng(5)
+    calls = {"with": 0, "without": 0}
+    for _ in range(300):
+        tau = float(rng.uniform(0.0, path.length))
+        ze = path(tau)
+        x1 = np.r_[ze + rng.normal(0.0, 0.05, 2), rng.normal(0.0, 0.1, 2)]
+        V, d = cert.evaluate(x1, ze)[0], level(x1, ze)
+        bound = level.upper_along(ze)
+        deltas = rng.uniform(0.0, 1.0, 8)
+        for delta, ub in zip(deltas, bound(deltas), strict=True):  # an upper bound within delta
+            for _ in range(3):
+                tc = min(tau + delta * rng.uniform(), 2 * path.length)
+                assert level(x1, path(tc)) <= ub * (1 + 1e-12) + 1e-15
+
+        def margin(tc, key, x1=x1):
+            calls[key] += 1
+            zc = path(tc)
+            return float(level(x1, zc)) - float(cert.evaluate(x1, zc)[0])
+
+        a = gov.step(tau, V, d, 0.05, margin=lambda tc: margin(tc, "with"), bound=bound)
+        b = gov.step(tau, V, d, 0.05, margin=lambda tc: margin(tc, "without"))
+        assert a == b
+    assert calls["with"] < 0.7 * calls["without"]

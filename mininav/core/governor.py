@@ -84,6 +84,12 @@ def _refine(lo: float, g_lo: float, hi: float, g_hi: float, test) -> float:
     return lo
 
 
+def _fails_surely(upper, need):
+    """The test ``margin - need >= 0`` fails for sure when the margin's upper bound is below ``need``
+    by more than rounding (a relative 1e-9, an absolute 1e-12): floats or arrays."""
+    return upper * (1.0 + 1e-9) + 1e-12 < need
+
+
 def _refine_batch(lo, g_lo, hi, g_hi, live, test) -> None:
     """:func:`_refine` on the rows ``live`` of the brackets ``[lo, hi]``, in place (``lo``: the answers)."""
     side = np.zeros(lo.shape[0], dtype=int)
@@ -170,6 +176,7 @@ class Governor:
         accept=None,
         tries: int = TRIES,
         margin=None,
+        bound=None,
     ) -> float:
         """``tau_{k+1}`` of the discrete-time governor of a controller designed for the period ``h``.
 
@@ -191,6 +198,12 @@ class Governor:
         the paper's scenes; fourteen with Illinois).  Every returned ``tau`` passes
         ``margin >= (tau - tau_k) / (c h) >= 0``, so the guarantee is that of the test
         ``V <= d_h`` at the next sample; ``tau_k`` when ``tau_k`` itself fails it.
+
+        ``bound(deltas)`` (optional) gives upper bounds on ``margin(tau_k + delta)`` for an array of
+        offsets (the level's :meth:`~mininav.core.safety.SafeLevel.upper_along`, as ``V >= 0``): a
+        rung whose bound is below its linear term fails for sure and is skipped without an
+        evaluation (with a relative slack of 1e-9 against rounding), the same rungs fail, and the
+        answer is the same; its value is computed only when it brackets the root.
 
         Why not eq. (19) at the sample (forward Euler, the top ``tau_k + h c (d - V)``): the test at
         the next sample then lands ``tau_{k+1}`` on the tube's edge, ``V = d_h``, where the next
@@ -219,24 +232,37 @@ class Governor:
         def test(tc: float) -> float:
             return margin(tc) - (tc - tau) * lead
 
-        cand, hi, g_hi = top, math.nan, math.nan
-        for _ in range(tries):  # halve the step until a candidate passes
-            g = test(cand)
-            if g >= 0.0:
-                return cand if cand == top else _refine(cand, g, hi, g_hi, test)
-            hi, g_hi = cand, g
-            cand = tau + 0.5 * (cand - tau)
+        ladder = [top]  # the top, then the step halved while it stays above tau_k
+        for _ in range(tries - 1):
+            cand = tau + 0.5 * (ladder[-1] - tau)
             if not cand > tau:
                 break
+            ladder.append(cand)
+        ub = None if bound is None else np.asarray(bound(np.array(ladder) - tau), dtype=float).tolist()
+        hi, g_hi = math.nan, math.nan
+        for i, cand in enumerate(ladder):  # from the top until a rung passes
+            if ub is not None and _fails_surely(ub[i], (cand - tau) * lead):
+                hi, g_hi = cand, None  # fails without an evaluation; its value only if it brackets
+                continue
+            g = test(cand)
+            if g >= 0.0:
+                if cand == top:
+                    return cand
+                return _refine(cand, g, hi, test(hi) if g_hi is None else g_hi, test)
+            hi, g_hi = cand, g
+        if g_hi is None:
+            g_hi = test(hi)
         g_lo = margin(tau)  # none passed: the bracket [tau_k, the smallest failed candidate]
         return _refine(tau, g_lo, hi, g_hi, test) if g_lo >= 0.0 else tau
 
-    def step_batch(self, Tau, V, D, h: float, margin) -> np.ndarray:
+    def step_batch(self, Tau, V, D, h: float, margin, bound=None) -> np.ndarray:
         """:meth:`step` (with ``margin=``) per row: ``tau_{k+1}`` for N robots, one masked loop.
 
         ``margin(rows, Tc)`` gives the margins of the rows ``rows`` (an index array) at the
         candidates ``Tc`` (same length); a row whose state is not finite should give NaN (it then
-        keeps ``tau_k``, as it fails every test).  Row by row the steps are those of :meth:`step`.
+        keeps ``tau_k``, as it fails every test).  ``bound(deltas, rows)`` (optional) bounds the
+        margins from above, as :meth:`step`'s ``bound`` does per row.  Row by row the steps are those
+        of :meth:`step`.
         """
         Tau = np.asarray(Tau, dtype=float)
         N = Tau.shape[0]
@@ -251,12 +277,20 @@ class Governor:
         g_lo, g_hi = np.full(N, np.nan), np.full(N, np.nan)
         cand = top.copy()
         pending = live.copy()
+        unknown = np.zeros(N, dtype=bool)  # hi failed for sure, without an evaluation
         for _ in range(TRIES):  # halve the step until a candidate passes
             p = np.flatnonzero(pending)
             if not len(p):
                 break
-            g = test(p, cand[p])
+            if bound is not None:
+                ub = np.asarray(bound(cand[p] - Tau[p], p), dtype=float)
+                sure = _fails_surely(ub, (cand[p] - Tau[p]) * lead)
+                s_ = p[sure]
+                hi[s_], g_hi[s_], unknown[s_] = cand[s_], np.nan, True
+                p = p[~sure]
+            g = test(p, cand[p]) if len(p) else np.zeros(0)
             acc = g >= 0.0
+            unknown[p[~acc]] = False  # a rung that failed on evaluation is the new hi
             lo[p[acc]], g_lo[p[acc]] = cand[p[acc]], g[acc]
             hi[p[~acc]], g_hi[p[~acc]] = cand[p[~acc]], g[~acc]
             pending[p[acc]] = False
@@ -264,6 +298,9 @@ class Governor:
             live[won[cand[won] == top[won]]] = False  # the top passed: no bracket to narrow
             cand = np.where(pending, Tau + 0.5 * (cand - Tau), cand)
             pending &= cand > Tau
+        q = np.flatnonzero(live & unknown & ~np.isnan(hi))  # the skipped rungs that bracket a root
+        if len(q):
+            g_hi[q] = test(q, hi[q])
         p = np.flatnonzero(live & np.isnan(g_lo))  # none passed: [tau_k, the smallest failed candidate]
         if len(p):
             g_lo[p] = margin(p, Tau[p])

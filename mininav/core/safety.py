@@ -59,6 +59,17 @@ class SafeLevel:
         """
         return np.array([self(x, ze) for x, ze in zip(X, Ze, strict=True)], dtype=float).reshape(len(X))
 
+    def upper_along(self, Ze):
+        """A bound on the level near the references: ``f(delta, rows=None)``, or None (the default).
+
+        ``f`` bounds ``d(x, ze')`` from above for every state ``x`` and every ``ze'`` within ``delta``
+        of ``ze`` (``Ze`` one reference (p,), or N of them (N, p) with ``rows`` selecting them), so
+        that the discrete governor skips, without evaluating, the candidates whose test must fail
+        (:meth:`~mininav.Governor.step`, ``bound=``): along an arc-length path,
+        ``|s(tau + delta) - s(tau)| <= delta``.
+        """
+        return None
+
 
 class RadialLevel(SafeLevel):
     """Exact ``d(z_e) = g(max(0, dist(z_e, O)))`` (eq. 26 for isotropic eta; ``d_rot`` of NOTES E6).
@@ -88,6 +99,19 @@ class RadialLevel(SafeLevel):
         finite = dist < np.inf
         out[finite] = np.asarray(self.radial(np.maximum(dist[finite], 0.0)), dtype=float)
         return out
+
+    def upper_along(self, Ze):
+        """``g(max(0, dist(ze) + delta))``: ``dist`` is 1-Lipschitz and ``g`` increasing (see the base)."""
+        dist0 = np.asarray(self.obstacles.distance(np.asarray(Ze, float)), dtype=float)
+        radial = self.radial
+
+        def f(delta, rows=None):
+            d0 = dist0 if rows is None else dist0[rows]
+            r = np.maximum(d0 + np.asarray(delta, dtype=float), 0.0)
+            with np.errstate(invalid="ignore"):
+                return np.where(np.isfinite(r), np.asarray(radial(np.where(np.isfinite(r), r, 0.0))), np.inf)
+
+        return f
 
 
 class SampledDataLevel(RadialLevel):
@@ -245,6 +269,17 @@ class BoxCappedLevel(SafeLevel):
         d = self.level(x, ze)
         c = self.cap(ze)
         return c if c < d else d
+
+    def upper_along(self, Ze):
+        """The obstacle level's bound, capped by a constant box level (see :meth:`SafeLevel.upper_along`)."""
+        probe = getattr(self.level, "upper_along", None)
+        inner = probe(Ze) if callable(probe) else None
+        cap = self._constant
+        if cap is None:
+            return inner  # the cap varies with ze: the inner level's bound alone (min <= inner)
+        if inner is None:
+            return lambda delta, rows=None: np.full(np.shape(delta), cap)
+        return lambda delta, rows=None: np.minimum(inner(delta, rows), cap)
 
     def batch(self, X: np.ndarray, Ze: np.ndarray) -> np.ndarray:
         """The capped level at the rows of ``X`` and ``Ze``."""

@@ -264,7 +264,9 @@ class SampledDesign:
                 zc = path(tc)
                 return float(level(x_next, zc)) - float(evaluate(x_next, zc)[0])
 
-            tau_next = governor.step(tau, V, d, h, margin=margin)
+            probe = getattr(level, "upper_along", None)
+            bound = probe(ze) if callable(probe) else None  # skips the rungs that must fail
+            tau_next = governor.step(tau, V, d, h, margin=margin, bound=bound)
         return ControlOutcome(u, (tau_next - tau) / h, V, d, ze, out.nominal, filt)
 
     # ------------------------------------------------------------------ N rows
@@ -383,7 +385,9 @@ class SampledDesign:
             Zc = path(tc)
             return np.asarray(level.batch(Xn[rows], Zc), dtype=float) - evaluate(Xn[rows], Zc)[0]
 
-        tau_next = governor.step_batch(Tau, np.where(finite, V, np.nan), D, h, margin)
+        probe = getattr(level, "upper_along", None)
+        bound = probe(Ze) if callable(probe) else None  # skips the rungs that must fail
+        tau_next = governor.step_batch(Tau, np.where(finite, V, np.nan), D, h, margin, bound)
         reasons = np.full(len(X), None, dtype=object)
         for i in np.flatnonzero(failed):
             reasons[i] = reason_text("hold_check_failed", detail=detail[i])
