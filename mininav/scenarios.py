@@ -208,20 +208,7 @@ def pd_to_goal(goal, kp: float = 4.0, kd: float = 4.0, dim: int | None = None) -
     def nu(t, x):
         return -kp * (x[:k] - goal) - kd * x[k:]
 
-    if k != 2 or goal.shape != (2,) or np.ndim(kp) != 0 or np.ndim(kd) != 0:
-        return nu
-    # The planar case on Python floats: the same operations in the same order as the array
-    # expression (so the same numbers, bit for bit), without its six small-array operations.
-    nkp, fkd = -float(kp), float(kd)
-    g0, g1 = goal.tolist()
-
-    def nu2(t, x):
-        if type(x) is not np.ndarray or x.shape != (4,) or x.dtype != np.float64:
-            return nu(t, x)
-        p0, p1, v0, v1 = x.tolist()
-        return np.array((nkp * (p0 - g0) - fkd * v0, nkp * (p1 - g1) - fkd * v1))
-
-    return nu2
+    return nu
 
 
 def go_to_goal(
