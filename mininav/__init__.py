@@ -35,6 +35,7 @@ from .filter import batch as batch  # mn.batch.filter_batch, right after `import
 from .geometry import (
     Circles,
     Inflated,
+    MovingCircles,
     Obstacles,
     OccupancyGrid,
     Path,
@@ -109,6 +110,7 @@ __all__ = [
     "MinimallyInvasiveFilter",
     "MininavError",
     "MininavWarning",
+    "MovingCircles",
     "Obstacles",
     "OccupancyGrid",
     "OutsideTubeWarning",

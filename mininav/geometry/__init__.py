@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from .circles import Circles
 from .grid import OccupancyGrid
+from .moving import MovingCircles
 from .obstacles import Inflated, Obstacles, PathClearance, Union
 from .path import Path
 from .planning import plan_path
@@ -14,6 +15,7 @@ from .sdf import read_sdf_world
 __all__ = [
     "Circles",
     "Inflated",
+    "MovingCircles",
     "Obstacles",
     "OccupancyGrid",
     "Path",

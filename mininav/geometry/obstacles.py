@@ -13,6 +13,11 @@ for by name, never by type:
 * :meth:`Obstacles.draw` - figures;
 * :meth:`Obstacles.extent` - a bounding box (the planner).
 
+A set that moves (:class:`~mininav.MovingCircles`, or a union holding one) has
+``moving`` True and no distance without a time: :meth:`Obstacles.at` gives the
+static set at an instant, :meth:`Obstacles.swept` the static set of every place
+it can reach over a horizon.  A static set is its own answer to both.
+
 The geometry knows nothing of systems: points in, numbers out.
 """
 
@@ -24,7 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._validation import positive
+from .._validation import check_time, positive
 from ..errors import InvalidArgumentError
 from .path import Path
 
@@ -63,9 +68,13 @@ class Obstacles:
     ----------
     dim : int
         ``p``, the dimension of the output space.
+    moving : bool
+        True when some part of the set moves (then :meth:`at` / :meth:`swept` give static sets,
+        and :meth:`distance` needs a time); False for a static set.
     """
 
     dim: int
+    moving: bool = False
 
     # ------------------------------------------------------------- required
     def distance(self, z):
@@ -146,6 +155,21 @@ class Obstacles:
         """Draw the set on matplotlib axes (planar sets); ``label`` names it in a legend."""
         raise InvalidArgumentError(f"obstacles of type {type(self).__name__} cannot be drawn")
 
+    # ---------------------------------------------------------------- time
+    def at(self, t) -> Obstacles:
+        """The set at time ``t`` [s], a static set: a static set returns itself."""
+        check_time(t)
+        return self
+
+    def swept(self, t, horizon) -> Obstacles:
+        """A static set holding every point any obstacle can occupy during ``[t, t + horizon]``.
+
+        ``horizon`` [s] is finite and >= 0.  A static set returns itself.
+        """
+        check_time(t)
+        positive("horizon", horizon, allow_zero=True)
+        return self
+
     # ---------------------------------------------------------- combinators
     def __or__(self, other: Obstacles) -> Obstacles:
         return Union([self, other])
@@ -167,7 +191,9 @@ def _check_obstacles(name: str, value) -> Obstacles:
 class Union(Obstacles):
     """The union of obstacle sets of one dimension: ``distance`` is the smallest of theirs.
 
-    Build one with ``a | b``.  It is as exact as its parts.
+    Build one with ``a | b``.  It is as exact as its parts.  It moves (``moving``) when a part
+    does: then :meth:`at` and :meth:`swept` give the union of the parts' static sets (the static
+    parts as they are), and the queries without a time raise, as the moving parts do.
     """
 
     parts: tuple[Obstacles, ...]
@@ -184,6 +210,26 @@ class Union(Obstacles):
             raise InvalidArgumentError(f"parts must share one dimension, got dimensions {sorted(dims)}")
         self.parts = tuple(flat)
         self.dim = flat[0].dim
+        self.moving = any(p.moving for p in flat)
+
+    def at(self, t) -> Obstacles:
+        """The union at time ``t`` [s]: each part's set at ``t`` (itself when static)."""
+        if not self.moving:
+            return super().at(t)
+        return Union([p.at(t) for p in self.parts])
+
+    def swept(self, t, horizon) -> Obstacles:
+        """The union of the parts' swept sets over ``[t, t + horizon]`` (static parts as they are)."""
+        if not self.moving:
+            return super().swept(t, horizon)
+        return Union([p.swept(t, horizon) for p in self.parts])
+
+    def inflate(self, radius: float) -> Obstacles:
+        """The union grown by ``radius``; a moving union grows each part (exact: growing distributes
+        over a union), so that its moving parts stay moving."""
+        if not self.moving:
+            return super().inflate(radius)
+        return Union([p.inflate(radius) for p in self.parts])
 
     def __len__(self) -> int:
         return sum(len(p) for p in self.parts)
@@ -267,6 +313,15 @@ class Inflated(Obstacles):
         self.base = _check_obstacles("base", base)
         self.radius = positive("radius", radius, allow_zero=True)
         self.dim = base.dim
+        self.moving = base.moving
+
+    def at(self, t) -> Obstacles:
+        """The base set at time ``t``, grown (itself when static)."""
+        return self.base.at(t).inflate(self.radius) if self.moving else super().at(t)
+
+    def swept(self, t, horizon) -> Obstacles:
+        """The base set's swept set, grown (itself when static)."""
+        return self.base.swept(t, horizon).inflate(self.radius) if self.moving else super().swept(t, horizon)
 
     def __len__(self) -> int:
         return len(self.base)
