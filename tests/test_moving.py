@@ -314,3 +314,18 @@ def test_draw_at_a_time():
     assert len(ax.patches) == 5
     np.testing.assert_allclose(ax.patches[0].center, _circling(1.0)[0])
     plt.close(fig)
+
+
+@pytest.mark.parametrize("p", [2, 3])
+def test_no_discs_keep_their_dimension(p):
+    for nobody in (
+        mn.MovingCircles(lambda t: np.zeros((0, p)), 0.3, 1.0),
+        mn.MovingCircles(np.zeros((0, p)), 0.3, 0.0),
+        mn.MovingCircles.from_samples([0.0, 1.0], np.zeros((2, 0, p)), 0.3),
+    ):
+        assert len(nobody) == 0 and nobody.dim == p
+        for S in (nobody.at(1.0), nobody.swept(1.0, 0.5)):
+            assert S.dim == p and len(S) == 0
+        u = nobody | mn.Circles(np.ones((1, p)), [1.0])
+        assert u.at(1.0).distance(np.zeros(p)) == pytest.approx(np.sqrt(p) - 1.0)
+        assert nobody.extent() is None

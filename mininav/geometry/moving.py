@@ -243,6 +243,9 @@ class MovingCircles(Obstacles):
         position lies in its grown disc.  ``horizon`` [s] must be finite and >= 0.
         """
         h = positive("horizon", horizon, allow_zero=True)
+        if len(self) == 0:
+            check_time(t)
+            return self._empty()
         if self._fixed is not None:
             check_time(t)
             hit = self._cache.get(h)
@@ -252,10 +255,16 @@ class MovingCircles(Obstacles):
                 hit = self._cache[h] = Circles(self._fixed, self.radii + self.max_speed * h)
             return hit
         c = self.centers_at(t)
-        r = self.radii + self.max_speed * h if h > 0 else self.radii
-        if len(r) == 0:
-            return Circles(np.zeros((0, self.dim)), r)
-        return _Snapshot(c, r)
+        return _Snapshot(c, self.radii + self.max_speed * h if h > 0 else self.radii)
+
+    def _empty(self) -> Circles:
+        """No discs, in this set's dimension (``Circles`` reads an empty array as planar)."""
+        out = _Snapshot(np.zeros((0, 2)), np.zeros(0))
+        if self.dim != 2:
+            out.centers = np.zeros((0, self.dim))
+            out.centers.setflags(write=False)
+            out.dim = self.dim
+        return out
 
     def inflate(self, radius: float) -> MovingCircles:
         """The same tracks with every radius grown by ``radius`` >= 0 (exact)."""
