@@ -24,6 +24,7 @@ from ..info import BatchStepInfo, ControlOutcome, FilterOutcome, StepInfo
 from ..model.certificates.check import check_certificate as _check_certificate
 from ..model.certificates.check import enforce as _enforce_certificate
 from .governor import Governor
+from .moving import ObstacleSensor, static_part
 from .nominal import CheckedNominal, check_signature
 from .safety import cap_to_box, level_kind, make_safe_level
 from .sampled import SampledDesign
@@ -186,10 +187,25 @@ class PathFollowingController:
             check_signature(nominal, system.n)
         if not (isinstance(strict, (bool, np.bool_)) or (isinstance(strict, str) and strict == "nominal")):
             raise InvalidArgumentError(f"strict must be True, False or 'nominal', got {strict!r}")
-        clearance, arc, idx = obstacles.path_clearance(path)
+        #: What the controller sees of obstacles that move (None for a static set): their positions at
+        #: its samples and their speed bounds (:class:`~mininav.core.moving.ObstacleSensor`).
+        self.sensor: ObstacleSensor | None = None
+        seen = obstacles  # what the stages read: the set itself, or the sensor's view of the moving one
+        if getattr(obstacles, "moving", False):
+            if dt is None:
+                raise InvalidArgumentError(
+                    "obstacles that move need a controller designed for its period: give dt= (the "
+                    "controller reads their positions at its samples and bounds their motion over a "
+                    "hold by their max_speed; Concepts, 'A world that moves')"
+                )
+            self.sensor = ObstacleSensor(obstacles, positive("dt", dt))
+            seen = self.sensor.live
+        still = static_part(obstacles)  # only what stands still can be checked against the path now
+        clearance, arc, idx = (math.inf, 0.0, -1) if still is None else still.path_clearance(path)
         if clearance <= 0.0:
+            assert still is not None
             raise InfeasibleError(
-                f"path passes through {obstacles.describe(idx)} at arc length {arc:.4g}: the safe level d "
+                f"path passes through {still.describe(idx)} at arc length {arc:.4g}: the safe level d "
                 "is 0 there; the path must keep a positive clearance"
             )
         self.system = system
@@ -207,7 +223,9 @@ class PathFollowingController:
         self.dt = None if dt is None else positive("dt", dt)
         self._design = None
         if self.dt is not None:  # the DARE pair, the level with the motion between samples, ...
-            self._design = SampledDesign(system, path, obstacles, self.certificate, self.dt, safe_level)
+            self._design = SampledDesign(
+                system, path, seen, self.certificate, self.dt, safe_level, sensor=self.sensor
+            )
             self.certificate = self._design.certificate
         self.governor = Governor(c, path.length)
         self.c = self.governor.c
@@ -220,7 +238,7 @@ class PathFollowingController:
                 f"points_per_circle must be an integer >= 3, got {points_per_circle!r}"
             )
         self.level = (
-            make_safe_level(self.certificate, obstacles, safe_level, points_per_circle)
+            make_safe_level(self.certificate, seen, safe_level, points_per_circle)
             if self._design is None
             else self._design.level
         )
@@ -305,6 +323,8 @@ class PathFollowingController:
         ControlOutcome
             ``(u, tau_dot, V, d, z_e, nominal, filter)``.
         """
+        if self.sensor is not None:  # obstacles that move: their positions now, swept over two holds
+            self.sensor.observe(t)
         ze = self.path(tau)
         V, grad, u_ze = self._evaluate(x, ze)
         d = self.level(x, ze)
@@ -490,6 +510,8 @@ class PathFollowingController:
         ``X`` a finite float64 array (N, n), ``Tau`` (N,) in ``[0, 2T]``, ``Nu`` None or (N, m).
         Returns ``(U, Tau_dot, info)`` as :meth:`step_batch` does.
         """
+        if self.sensor is not None:  # obstacles that move: their positions at this sample
+            self.sensor.observe(t)
         design = self._design
         if design is None:
             return self._continuous_batch(t, X, Tau, Nu)[:3]

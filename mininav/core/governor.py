@@ -240,17 +240,18 @@ class Governor:
             ladder.append(cand)
         ub = None if bound is None else np.asarray(bound(np.array(ladder) - tau), dtype=float).tolist()
         hi, g_hi = math.nan, math.nan
+        g_hi_known = True  # False: hi failed for sure, without an evaluation
         for i, cand in enumerate(ladder):  # from the top until a rung passes
             if ub is not None and _fails_surely(ub[i], (cand - tau) * lead):
-                hi, g_hi = cand, None  # fails without an evaluation; its value only if it brackets
+                hi, g_hi_known = cand, False  # its value only if it brackets the root
                 continue
             g = test(cand)
             if g >= 0.0:
                 if cand == top:
                     return cand
-                return _refine(cand, g, hi, test(hi) if g_hi is None else g_hi, test)
-            hi, g_hi = cand, g
-        if g_hi is None:
+                return _refine(cand, g, hi, g_hi if g_hi_known else test(hi), test)
+            hi, g_hi, g_hi_known = cand, g, True
+        if not g_hi_known:
             g_hi = test(hi)
         g_lo = margin(tau)  # none passed: the bracket [tau_k, the smallest failed candidate]
         return _refine(tau, g_lo, hi, g_hi, test) if g_lo >= 0.0 else tau

@@ -56,10 +56,19 @@ class SampledDesign:
         The period [s].
     safe_level : str or callable
         Only ``"exact"`` (the default) is designed for a period; a callable is used as given.
+    sensor : ObstacleSensor, optional
+        For obstacles that move: ``obstacles`` is its view (``sensor.live``); the governor's test at
+        the next sample reads the wider set (``sensor.widen()``), and a held input whose interval is
+        not clear falls back to holding the robot still where the system can
+        (:meth:`~mininav.ControlAffineSystem.rest_input`; Concepts, "A world that moves").
     """
 
-    def __init__(self, system, path, obstacles, certificate, h: float, safe_level="exact") -> None:
+    def __init__(
+        self, system, path, obstacles, certificate, h: float, safe_level="exact", sensor=None
+    ) -> None:
         self.h = h
+        #: The view of obstacles that move (:class:`~mininav.core.moving.ObstacleSensor`), or None.
+        self.sensor = sensor
         #: The filter's sigma and the controller's floor (set by the controller once its filter is built).
         self.sigma = 0.5
         self.floor = 0.0
@@ -98,9 +107,12 @@ class SampledDesign:
         table = None
         if isinstance(certificate, DiscreteQuadraticCertificate):
             pass  # its radial level already covers the held interval (the ellipse of M(t))
-        elif self.speed is not None and len(obstacles):
+        elif self.speed is not None and (len(obstacles) or sensor is not None):
             _, pts = path.sample(0.02)
-            r_max = float(np.max(obstacles.distance(pts))) + 0.1
+            dist = np.asarray(obstacles.distance(pts), dtype=float) if len(obstacles) else np.zeros(1)
+            r_max = float(np.max(np.where(np.isfinite(dist), dist, 0.0))) + 0.1
+            if sensor is not None:  # obstacles that move come and go: tabulate far beyond today's
+                r_max += 10.0
             table = hold_margin_table(certificate.radial_level, self.speed, h, r_max)
         radial = (
             certificate.hold_radial_level
@@ -118,7 +130,7 @@ class SampledDesign:
         the safe level, the certificate's ``output_speed_bound`` (``level_margin`` says whether the
         level has its margin).
         """
-        if len(self.obstacles) == 0:
+        if len(self.obstacles) == 0 and self.sensor is None:
             return
         missing = []
         if not self.hold.speed_bounded:
@@ -252,9 +264,13 @@ class SampledDesign:
                     math.nan,
                     filt.iterations,
                 )
+        if self.sensor is not None and x_next is None:  # an input the hold check did not clear
+            u, filt, x_next = self._clear_or_rest(x, u, filt)
         if x_next is None:
             x_next = self.hold.next_state(x, u)
         h = self.h
+        if self.sensor is not None:
+            self.sensor.widen()  # the next sample's obstacles lie inside swept(t_k, 3h)
         if x_next is None or not np.all(np.isfinite(x_next)):
             tau_next = tau
         else:
@@ -268,6 +284,26 @@ class SampledDesign:
             bound = probe(ze) if callable(probe) else None  # skips the rungs that must fail
             tau_next = governor.step(tau, V, d, h, margin=margin, bound=bound)
         return ControlOutcome(u, (tau_next - tau) / h, V, d, ze, out.nominal, filt)
+
+    def _clear_or_rest(self, x, u, filt):
+        """Obstacles that move: ``u`` (the explicit law, or a fallback) kept when its held interval is clear
+        of the swept obstacles, else the system's rest input, which holds the robot still (passive
+        safety: a contact can then only happen at rest).  Returns ``(u, filter outcome, x_next or None)``."""
+        hold = self.hold
+        X = hold.states(x, u)
+        if X is not None and hold.clearance(self.obstacles, X, u) > 0.0:
+            return u, filt, X[-1]
+        rest = self.system.rest_input(x)
+        if rest is None:  # nothing holds this system still: the input stays, and the run will say so
+            return u, filt, None
+        reason = reason_text(
+            "hold_check_failed",
+            detail="the held interval meets the obstacles' reach (they move); the robot holds still",
+        )
+        solve_time = 0.0 if filt is None else filt.solve_time
+        code = "hold_check_failed"
+        out = FilterOutcome(rest, "fallback", False, True, reason, code, solve_time, 0.0, math.nan, None)
+        return rest, out, None
 
     # ------------------------------------------------------------------ N rows
     @property
@@ -385,6 +421,8 @@ class SampledDesign:
             Zc = path(tc)
             return np.asarray(level.batch(Xn[rows], Zc), dtype=float) - evaluate(Xn[rows], Zc)[0]
 
+        if self.sensor is not None:
+            self.sensor.widen()  # the next sample's obstacles lie inside swept(t_k, 3h)
         probe = getattr(level, "upper_along", None)
         bound = probe(Ze) if callable(probe) else None  # skips the rungs that must fail
         tau_next = governor.step_batch(Tau, np.where(finite, V, np.nan), D, h, margin, bound)

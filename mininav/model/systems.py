@@ -156,6 +156,24 @@ class ControlAffineSystem:
         """
         return None
 
+    def rest_input(self, x: np.ndarray) -> np.ndarray | None:
+        """An input that holds the state still, ``f(x) + g(x) u = 0``, or None where none does.
+
+        The least-squares solution, kept when it zeroes the state's rate to rounding
+        (``|f + g u| <= 1e-12 max(1, |f|)``): for the kinematic unicycle ``u = 0`` anywhere (it stops at
+        once); for the double integrator and the extended unicycle only where the velocity is already
+        zero (they must brake first).  A controller among obstacles that move falls back to it when
+        no held input keeps clear of them (passive safety; Concepts, "A world that moves").
+        """
+        x = np.asarray(x, dtype=float)
+        fx = np.asarray(self.f(x), dtype=float)
+        gx = np.asarray(self.g(x), dtype=float).reshape(self.n, self.m)
+        u, *_ = np.linalg.lstsq(gx, -fx, rcond=None)
+        scale = max(1.0, float(np.linalg.norm(fx)))
+        if not np.all(np.isfinite(u)) or float(np.linalg.norm(fx + gx @ u)) > 1e-12 * scale:
+            return None
+        return u
+
     def hold_states(self, x: np.ndarray, u: np.ndarray, t: np.ndarray) -> np.ndarray | None:
         """The states ``(len(t), n)`` at the offsets ``t`` from ``x`` under the held ``u``, in closed form.
 

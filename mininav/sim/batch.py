@@ -393,6 +393,11 @@ def _checked_starts(ctrl, X0, record, every, nominal) -> np.ndarray:
         ``X0`` is not a finite (N, n) array, ``record`` is not ``"all"`` or ``"summary"``, ``every``
         is not an integer >= 1, or ``nominal`` is not a callable (or is given to the explicit law).
     """
+    if getattr(ctrl, "sensor", None) is not None:
+        raise InvalidArgumentError(
+            "simulate_batch does not run obstacles that move yet: simulate each robot with "
+            "mn.simulate(ctrl, x0, t_final), which judges the run against where the obstacles were"
+        )
     n = ctrl.system.n
     X = np.array(as_float_array("X0", X0), dtype=float)
     if X.ndim != 2 or X.shape[1] != n:

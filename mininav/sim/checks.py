@@ -50,7 +50,8 @@ class BrokenPromise(NamedTuple):
     Attributes
     ----------
     promise : str
-        ``"clearance"``, ``"tube"``, ``"tau"`` or ``"integration"``.
+        ``"clearance"``, ``"tube"``, ``"tau"``, ``"integration"``, or among obstacles that move
+        ``"obstacle_speed"`` (one moved faster than its declared bound; :mod:`mininav.sim.moving`).
     time : float
         When it first broke [s].
     detail : str
@@ -280,6 +281,8 @@ def warn_start(controller, x0: np.ndarray, stacklevel: int | None = None) -> flo
     the clearance (``inf`` with no obstacles).
     """
     obstacles = controller.obstacles
+    if getattr(obstacles, "moving", False):
+        obstacles = obstacles.at(0.0)  # where they are at the start
     if not len(obstacles):
         return float("inf")
     z = controller.system.h_batch(np.asarray(x0, dtype=float)[None, :])

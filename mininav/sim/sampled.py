@@ -77,6 +77,7 @@ from ..model.discrete import held_flow, zoh
 from ..model.systems import LinearSystem
 from .checks import check_promises, input_chatter, warn_broken, warn_chatter, warn_fallbacks
 from .loop import ClosedLoop, GoalHold, designed_for
+from .moving import moving_clearance, passive_promises
 from .trajectory import Trajectory
 
 __all__ = ["simulate_sampled"]
@@ -169,6 +170,8 @@ def simulate_sampled(
     stopped = False
     loop = ClosedLoop(controller)
     loop.reset(real("tau0", tau0))
+    if getattr(controller, "sensor", None) is not None:
+        controller.sensor.reset()  # a new run: no positions seen yet
     sub = max(1, int(math.ceil(dt / sample_dt - 1e-9)))
     n_holds = max(1, int(math.ceil(t_final / dt - 1e-9)))
     linear = isinstance(system, LinearSystem)
@@ -269,14 +272,21 @@ def simulate_sampled(
         success, message = False, f"state became non-finite at t = {t[-1] if keep else 0.0:.6g}"
     V = np.empty(len(t))
     D = np.empty(len(t))
+    sensor = getattr(controller, "sensor", None)
     for i in range(len(t)):
+        if sensor is not None:  # the tube as the controller saw it at the row's sample
+            sensor.show(dt * math.floor(t[i] / dt + 1e-9), 2.0 * dt)
         V[i], D[i] = controller.tube(X[i], tau_arr[i])
     Z = system.h_batch(X)
     obstacles = controller.obstacles
-    clearance = obstacles.distance(Z) if len(obstacles) else np.full(len(t), np.inf)
     # V <= d is promised at the sampling instants t_k = k dt (the first row of each hold).
     instants = np.flatnonzero(np.isclose(t / dt, np.round(t / dt), rtol=0.0, atol=1e-9))
-    broken = check_promises(t, V, D, tau_arr, clearance, tube_rows=instants)
+    if sensor is None:
+        clearance = obstacles.distance(Z) if len(obstacles) else np.full(len(t), np.inf)
+        broken = check_promises(t, V, D, tau_arr, clearance, tube_rows=instants)
+    else:  # obstacles that move: the truth at each row, and the promise of passive safety
+        clearance = moving_clearance(obstacles, t, Z)
+        broken = passive_promises(t, Z, V, D, tau_arr, clearance, sensor)
     chatter = input_chatter(t[instants], U[instants])  # the held inputs, one per sampling instant
     if broken:
         success = False

@@ -1,0 +1,150 @@
+"""A controller among obstacles that move (issue 22): what it sees, what it promises, the verdict."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import mininav as mn
+from mininav.core.moving import ObstacleSensor, static_part
+
+BOX = ([-2.0, -4.0], [2.0, 4.0])
+PATH = mn.Path.polyline([[0.0, 0.0], [8.0, 0.0]])
+
+
+def _crossing(start: float, speed: float = 1.0, declared: float | None = None) -> mn.MovingCircles:
+    """Two people crossing the path (x = 3 upwards, x = 5 downwards) from ``start`` s on."""
+
+    def centers(t):
+        a = max(0.0, t - start)
+        b = max(0.0, t - start - 0.5)
+        return np.array([[3.0, -3.0 + speed * a], [5.0, 3.0 - speed * b]])
+
+    return mn.MovingCircles(centers, [0.5, 0.5], speed if declared is None else declared)
+
+
+def _unicycle(obstacles, **kw):
+    system = mn.Unicycle()
+    nominal = mn.PathNominal(system, PATH, lookahead=0.6, bounds=BOX)
+    return mn.PathFollowingController(
+        system, PATH, obstacles, solver="closed-form", nominal=nominal, bounds=BOX, dt=0.1, **kw
+    )
+
+
+def test_obstacles_that_move_need_a_controller_designed_for_its_period():
+    with pytest.raises(mn.InvalidArgumentError, match="give dt="):
+        mn.PathFollowingController(mn.Unicycle(), PATH, _crossing(0.0), solver="closed-form")
+
+
+def test_a_static_scene_has_no_sensor_and_the_static_part_is_checked_against_the_path():
+    ctrl = _unicycle(mn.Circles([[4.0, 1.0]], [0.3]))
+    assert ctrl.sensor is None
+    with pytest.raises(mn.InfeasibleError, match="path passes through"):
+        _unicycle(mn.Circles([[4.0, 0.0]], [0.3]) | _crossing(0.0))
+    both = mn.Circles([[4.0, 1.0]], [0.3]) | _crossing(0.0)
+    assert static_part(both) is not None and not static_part(both).moving
+    assert static_part(_crossing(0.0)) is None
+
+
+@pytest.mark.parametrize("start", [0.0, 1.0, 2.0])
+def test_people_crossing_the_path_never_meet_the_moving_robot(start):
+    """The kinematic unicycle among two people crossing its path at 1 m/s: it arrives, and no contact
+    happens while it moves (passive safety holds; here no contact at all)."""
+    ctrl = _unicycle(_crossing(start))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", mn.MininavWarning)  # no speed-bound warning: the people keep theirs
+        traj = mn.simulate(ctrl, np.zeros(3), 25.0)
+    assert traj.success, traj.message
+    assert not [b for b in traj.broken if b.promise in ("clearance", "obstacle_speed")]
+    assert traj.min_clearance > 0.0
+    assert traj.final_error < 0.1
+
+
+def test_a_person_faster_than_declared_is_named_and_the_run_fails():
+    """The negative control: a person walking at 1 m/s declared at 0.5 m/s; the controller sees it from
+    the positions at its samples, warns naming it, and the run is not a success, contact or not."""
+    ctrl = _unicycle(_crossing(0.5, speed=1.0, declared=0.5))
+    with pytest.warns(mn.MininavWarning, match=r"moving circle \d .* over its declared bound 0.5"):
+        traj = mn.simulate(ctrl, np.zeros(3), 25.0)
+    assert not traj.success
+    (b,) = [b for b in traj.broken if b.promise == "obstacle_speed"]
+    assert "moving circle" in b.detail and "0.5 m/s" in b.detail
+
+
+def test_a_contact_at_rest_is_not_the_robots_doing():
+    """A person walks straight through a robot that has arrived: the robot holds still (the unicycle's
+    rest input), the contact happens at rest, and the promise of passive safety is kept."""
+    path = mn.Path.polyline([[0.0, 0.0], [1.0, 0.0]])
+
+    def centers(t):
+        return np.array([[1.0, -4.0 + 1.0 * max(0.0, t - 3.0)]])
+
+    system = mn.Unicycle()
+    ctrl = mn.PathFollowingController(
+        system, path, mn.MovingCircles(centers, [0.4], 1.0), solver=None, bounds=BOX, dt=0.1
+    )
+    with pytest.warns(mn.FallbackWarning, match="hold_check_failed"):  # the steps it held still
+        traj = mn.simulate(ctrl, np.array([1.0, 0.0, 0.0]), 10.0, tau0=path.length)
+    assert traj.min_clearance < 0.0  # the person walked into it
+    assert traj.success, traj.message  # ... while it stood still
+    hit = traj.clearance < 0.0
+    assert np.all(np.abs(traj.u[hit, 0]) <= 1e-12)  # v = 0 through the contact
+
+
+def test_the_rest_input_holds_the_state_still_where_the_system_can():
+    assert np.allclose(mn.Unicycle().rest_input(np.array([1.0, 2.0, 0.3])), 0.0)
+    di = mn.DoubleIntegrator()
+    assert di.rest_input(np.array([0.0, 0.0, 1.0, 0.0])) is None  # it must brake first
+    u = di.rest_input(np.zeros(4))
+    assert u is not None and np.allclose(di.f(np.zeros(4)) + di.g(np.zeros(4)) @ u, 0.0)
+    assert mn.ExtendedUnicycle().rest_input(np.array([0.0, 0.0, 0.0, 1.0, 0.0])) is None
+
+
+def test_simulate_batch_refuses_obstacles_that_move():
+    ctrl = _unicycle(_crossing(0.0))
+    with pytest.raises(mn.InvalidArgumentError, match="obstacles that move"):
+        mn.simulate_batch(ctrl, np.zeros((2, 3)), 1.0, 0.1)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(st.tuples(st.floats(-3, 3), st.floats(-3, 3)), min_size=1, max_size=4),
+    st.lists(st.tuples(st.floats(-1, 1), st.floats(-1, 1)), min_size=4, max_size=4),
+    st.floats(0.0, 5.0),
+    st.floats(0.01, 0.3),
+    st.tuples(st.floats(-4, 4), st.floats(-4, 4)),
+)
+def test_the_wider_set_of_one_sample_holds_the_next_samples_set(starts, vels, t, h, z):
+    """The governor's test at t_k reads swept(t_k, 3h); the next sample's level reads swept(t_k + h, 2h),
+    which lies inside it for obstacles within their speed bound: so the distance, hence the level,
+    can only grow from the one the test used (the decrease of d over a hold never exceeds the bound)."""
+    k = len(starts)
+    c0 = np.array(starts, dtype=float)
+    v = np.array(vels[:k], dtype=float)
+    vbar = np.linalg.norm(v, axis=1) + 1e-12
+    people = mn.MovingCircles(lambda s: c0 + s * v, np.full(k, 0.3), vbar)
+    z = np.array(z, dtype=float)
+    wide = float(people.swept(t, 3.0 * h).distance(z))
+    nxt = float(people.swept(t + h, 2.0 * h).distance(z))
+    assert nxt >= wide - 1e-12
+    truth = min(float(people.at(t + s * h).distance(z)) for s in np.linspace(0.0, 1.0, 11))
+    assert float(people.swept(t, h).distance(z)) <= truth + 1e-12  # the hold's reach covers the truth
+
+
+def test_the_sensor_reads_positions_at_the_samples_only():
+    calls = []
+
+    def centers(t):
+        calls.append(t)
+        return np.array([[3.0, -3.0 + t]])
+
+    sensor = ObstacleSensor(mn.MovingCircles(centers, [0.3], 1.0), 0.1)
+    calls.clear()
+    for k in range(5):
+        sensor.observe(0.1 * k)
+        sensor.widen()
+    assert calls and max(calls) <= 0.4 + 1e-12  # never a time after the last sample
