@@ -324,12 +324,24 @@ _ALLOWED_PRIVATE = {"sys._getframe", "_replace", "_asdict", "_fields", "_make"}
 def _private_reads(source: str) -> list[str]:
     """``obj._name`` reads in ``source`` whose ``obj`` is not ``self`` or ``cls``: others' privates."""
     out = []
-    for node in ast.walk(ast.parse(source)):
+    tree = ast.parse(source)
+    # An alternative constructor builds its own instance (``out = cls.__new__(cls)``) and may set it up.
+    built = {
+        t.id
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Assign)
+        and isinstance(node.value, ast.Call)
+        and isinstance(node.value.func, ast.Attribute)
+        and node.value.func.attr == "__new__"
+        for t in node.targets
+        if isinstance(t, ast.Name)
+    }
+    for node in ast.walk(tree):
         if not (
             isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__")
         ):
             continue
-        if isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"):
+        if isinstance(node.value, ast.Name) and node.value.id in ("self", "cls", *built):
             continue
         text = ast.unparse(node)
         if node.attr in _ALLOWED_PRIVATE or text in _ALLOWED_PRIVATE:
@@ -347,3 +359,5 @@ def test_no_module_reads_another_objects_private_members():
 def test_the_private_read_check_finds_one():
     src = "def f(ctrl, self):\n    a = ctrl._design\n    b = self._own\n    c = out._replace(u=1)\n"
     assert _private_reads(src) == ["ctrl._design"]
+    built = "def g(cls):\n    out = cls.__new__(cls)\n    out._x = 1\n    other._y = 2\n"
+    assert _private_reads(built) == ["other._y"]  # an alternative constructor sets up its own instance
