@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from . import scenarios_barn as _barn
+from . import scenarios_crowd as _crowd
 from .errors import InfeasibleError, InvalidArgumentError
-from .geometry import Circles, Obstacles, Path
+from .geometry import Circles, MovingCircles, Obstacles, Path
 from .model.certificates import ExtendedUnicycleCertificate, QuadraticCertificate
 from .model.systems import ControlAffineSystem, DoubleIntegrator, ExtendedUnicycle
 
@@ -30,6 +31,8 @@ __all__ = [
     "naive_nominal",
     "PAPER_SCENES",
     "barn",
+    "CrowdScenario",
+    "crowd",
 ]
 
 #: (center, radius) of the reconstructed Fig. 1 obstacles (NOTES).
@@ -195,6 +198,70 @@ def barn(world, system: str = "unicycle", **kwargs) -> BarnScenario:
     (default: from ``path_files/path_N.npy``): see :func:`mininav.scenarios_barn.barn_task`.
     """
     return BarnScenario(**_barn.barn_task(world, system, **kwargs))
+
+
+@dataclass(frozen=True)
+class CrowdScenario(Scenario):
+    """A crowd (:func:`crowd`): a :class:`Scenario` whose obstacles are people walking across the path.
+
+    Attributes
+    ----------
+    obstacles : Obstacles
+        ``people``, or ``static | people``.
+    goal : ndarray (2,)
+        The path's end.
+    people : MovingCircles
+        The pedestrians: discs of ``person_radius + robot_radius`` on straight tracks, each
+        declaring its true speed as its bound (but the liar's).
+    static : Circles or None
+        The static circles (inflated by ``robot_radius``), or None.
+    robot_radius, person_radius, speed : float
+        [m], [m], the people's top speed [m/s].
+    liar : int or None
+        The person who walks faster than its declared bound (the negative control).
+    seed : int
+    bounds : (lb, ub)
+        The robot's input bounds.
+    system_name : str
+        ``"unicycle"`` or ``"double_integrator"``.
+    """
+
+    goal: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    people: MovingCircles | None = None
+    static: Circles | None = None
+    robot_radius: float = 0.2
+    person_radius: float = 0.3
+    speed: float = 1.0
+    liar: int | None = None
+    seed: int = 0
+    bounds: tuple = ()
+    system_name: str = "unicycle"
+
+    def controller(self, **kwargs):
+        """The recommended controller (:func:`mininav.scenarios_crowd.crowd_controller`)."""
+        return _crowd.crowd_controller(self, **kwargs)
+
+    def without_people(self) -> CrowdScenario:
+        """The same scene with the people removed (the static circles stay): the time-to-goal baseline."""
+        still = self.static if self.static is not None else Circles(np.zeros((0, 2)), np.zeros(0))
+        return replace(self, name=f"{self.name}-empty", obstacles=still, people=None, liar=None)
+
+
+def crowd(seed: int, n_people=10, system: str = "unicycle", speed: float = 1.0, **kwargs) -> CrowdScenario:
+    """Pedestrians crossing a straight corridor at bounded speed, seeded.
+
+    A path of 10 m from the origin in a seeded direction; ``n_people`` (an integer, or a pair
+    ``(lo, hi)`` drawn with the seed) discs of radius 0.3 m plus the robot's 0.2 m, on straight
+    tracks across the path at speeds in ``[speed / 2, speed]`` [m/s], each declaring its true speed
+    as its bound, none within 1 m of the start or the goal at t = 0; 60 s.  ``system`` is
+    ``"unicycle"`` (``|v| <= 2``, ``|w| <= 4``) or ``"double_integrator"`` (``|u_i| <= 5``);
+    ``scene.controller()`` is the recommended controller (10 Hz hold) and
+    ``scene.without_people()`` the same scene without the people.  ``liar=i``: person ``i`` walks
+    twice as fast as it declares (the negative control).  The other keyword arguments (``length``,
+    ``n_static``, ``person_radius``, ``robot_radius``, ``t_final``): see
+    :func:`mininav.scenarios_crowd.crowd_task`.
+    """
+    return CrowdScenario(**_crowd.crowd_task(seed, n_people, system, speed, **kwargs))
 
 
 # ---------------------------------------------------------------------------

@@ -470,14 +470,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         metavar="N",
-        help="with --barn: worlds run at once, in a process pool (default: every core; 1: in this process)",
+        help="with --barn or --crowd: runs at once, in a process pool (default: every core; 1: in this "
+        "process)",
     )
     parser.add_argument(
         "--robot",
-        choices=("unicycle", "extended_unicycle", "cbf_qp"),
-        default="unicycle",
-        help="with --barn: the robot (default unicycle); cbf_qp: the look-ahead CLF-CBF-QP baseline on the "
-        "extended unicycle, same limits",
+        default=None,
+        metavar="R",
+        help="with --barn: unicycle (default), extended_unicycle, or cbf_qp (the look-ahead CLF-CBF-QP "
+        "baseline on the extended unicycle, same limits); with --crowd: a comma-separated list of "
+        "unicycle, double_integrator (default both)",
+    )
+    parser.add_argument(
+        "--crowd",
+        type=int,
+        default=None,
+        metavar="N",
+        help="N seeded crowds (5-20 people crossing at up to 1 m/s) for each robot, with and without the "
+        "people, and a negative control (a person faster than it declares)",
     )
     parser.add_argument(
         "--limit", type=int, default=None, metavar="N", help="with --barn: only the first N worlds (by N)"
@@ -494,6 +504,10 @@ def run_from_args(args: argparse.Namespace) -> int:
         from .barn import main as barn_main
 
         return barn_main(args)
+    if getattr(args, "crowd", None) is not None:
+        from .crowd import main as crowd_main
+
+        return crowd_main(args)
     if getattr(args, "maps", False):
         from .maps import main as maps_main
 
