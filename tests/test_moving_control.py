@@ -148,3 +148,59 @@ def test_the_sensor_reads_positions_at_the_samples_only():
         sensor.observe(0.1 * k)
         sensor.widen()
     assert calls and max(calls) <= 0.4 + 1e-12  # never a time after the last sample
+
+
+@pytest.mark.parametrize("start", [0.0, 1.0, 2.0])
+def test_the_double_integrator_brakes_so_that_any_contact_finds_it_at_rest(start):
+    """|u_i| <= 5 at 10 Hz among three people crossing at 1 m/s: the double integrator cannot stop at
+    once, so it accepts an input only when braking from the next state stays clear of their reach, and
+    brakes otherwise. People may walk into it, but never while it moves."""
+
+    def centers(t):
+        a = max(0.0, t - start)
+        return np.array([[3.0, -3.0 + a], [5.0, 3.0 - max(0.0, a - 0.5)], [6.5, -3.0 + max(0.0, a - 1.0)]])
+
+    system = mn.DoubleIntegrator()
+    box = ([-5.0, -5.0], [5.0, 5.0])
+    people = mn.MovingCircles(centers, [0.5, 0.5, 0.5], 1.0)
+    nominal = mn.PathNominal(system, PATH, lookahead=0.6, bounds=box)
+    ctrl = mn.PathFollowingController(
+        system, PATH, people, solver="closed-form", nominal=nominal, bounds=box, dt=0.1
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mn.FallbackWarning)
+        traj = mn.simulate(ctrl, np.zeros(4), 30.0)
+    assert traj.success, traj.message
+    assert traj.final_error < 0.05
+    hit = traj.clearance < 0.0
+    if hit.any():  # any contact found the robot at rest
+        from mininav.sim.moving import MOVING_SPEED, output_speeds
+
+        assert np.all(output_speeds(traj.t, traj.z)[hit] <= MOVING_SPEED)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-3, 3), st.floats(-3, 3), st.floats(0.02, 0.3), st.floats(0.5, 6.0))
+def test_the_braking_manoeuvre_stays_on_its_segment_and_ends_at_rest(v0, v1, h, a_max):
+    """DoubleIntegrator.braking, held as a sampled loop holds it: every output lies on the segment it
+    returns, and the state is at rest after `duration` (inside the box at every step)."""
+    system = mn.DoubleIntegrator()
+    x = np.array([1.0, -2.0, v0, v1])
+    box = (np.full(2, -a_max), np.full(2, a_max))
+    u, seg, duration = system.braking(x, h, *box)
+    Ad, Bd = mn.model.discrete.zoh(system, h)
+    a, b = seg[0], seg[-1]
+    fine = np.linspace(0.0, 1.0, 11)
+    t = 0.0
+    while t < duration - 1e-12:
+        u = system.braking(x, h, *box)[0]
+        assert np.all(np.abs(u) <= a_max * (1 + 1e-12))
+        for s in fine:  # the outputs inside the hold lie on the segment
+            p, g = mn.model.discrete.zoh(system, s * h) if s > 0 else (np.eye(4), np.zeros((4, 2)))
+            z = (p @ x + g @ u)[:2]
+            ab = b - a
+            lam = 0.0 if not ab.any() else float(np.clip((z - a) @ ab / (ab @ ab), 0.0, 1.0))
+            assert np.linalg.norm(z - (a + lam * ab)) <= 1e-9 * (1 + np.linalg.norm(ab))
+        x = Ad @ x + Bd @ u
+        t += h
+    assert np.linalg.norm(x[2:]) <= 1e-9 * (1 + abs(v0) + abs(v1))

@@ -308,6 +308,7 @@ class PathFollowingController:
             if self.filter is not None and self.filter.lb is not None and self.filter.ub is not None:
                 self._nu_box = (self.filter.lb, self.filter.ub)
                 self._nu_box_lists = (self.filter.lb.tolist(), self.filter.ub.tolist())
+            self._design.box = self._nu_box if self._nu_box is not None else self._box
 
     # ------------------------------------------------------------------ step
     def control(self, t: float, x: np.ndarray, tau: float, nu: np.ndarray | None = None) -> ControlOutcome:

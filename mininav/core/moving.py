@@ -157,6 +157,17 @@ class ObstacleSensor:
         self._last, self._t = (t, now), t
         self.live.point(self.obstacles.swept(t, 2.0 * self.h))
 
+    @property
+    def time(self) -> float | None:
+        """The last sample's time [s] (None before the first)."""
+        return self._t
+
+    def reach(self, horizon: float) -> Obstacles:
+        """Every point an obstacle can occupy within ``horizon`` seconds of the last sample."""
+        if self._t is None:
+            raise InvalidArgumentError("ObstacleSensor.reach() needs a sample: call observe(t) first")
+        return self.obstacles.swept(self._t, float(horizon))
+
     def widen(self) -> None:
         """Show ``O_k+ = swept(t_k, 3h)``: what the governor's test at the next sample may use."""
         if self._t is None:

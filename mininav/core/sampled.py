@@ -69,6 +69,8 @@ class SampledDesign:
         self.h = h
         #: The view of obstacles that move (:class:`~mininav.core.moving.ObstacleSensor`), or None.
         self.sensor = sensor
+        #: The input box ``(lb, ub)`` (set by the controller), for the braking manoeuvre; None: no box.
+        self.box: tuple | None = None
         #: The filter's sigma and the controller's floor (set by the controller once its filter is built).
         self.sigma = 0.5
         self.floor = 0.0
@@ -264,8 +266,11 @@ class SampledDesign:
                     math.nan,
                     filt.iterations,
                 )
-        if self.sensor is not None and x_next is None:  # an input the hold check did not clear
-            u, filt, x_next = self._clear_or_rest(x, u, filt)
+        if self.sensor is not None:  # obstacles that move: clear of their reach, or brake, or rest
+            u_ex = self.certificate.evaluate(x, ze)[2]
+            if fallback_input is not None:
+                u_ex = fallback_input(u_ex)
+            u, filt, x_next = self._passive(x, u, filt, x_next, u_ex)
         if x_next is None:
             x_next = self.hold.next_state(x, u)
         h = self.h
@@ -285,25 +290,74 @@ class SampledDesign:
             tau_next = governor.step(tau, V, d, h, margin=margin, bound=bound)
         return ControlOutcome(u, (tau_next - tau) / h, V, d, ze, out.nominal, filt)
 
-    def _clear_or_rest(self, x, u, filt):
-        """Obstacles that move: ``u`` (the explicit law, or a fallback) kept when its held interval is clear
-        of the swept obstacles, else the system's rest input, which holds the robot still (passive
-        safety: a contact can then only happen at rest).  Returns ``(u, filter outcome, x_next or None)``."""
-        hold = self.hold
-        X = hold.states(x, u)
-        if X is not None and hold.clearance(self.obstacles, X, u) > 0.0:
-            return u, filt, X[-1]
-        rest = self.system.rest_input(x)
-        if rest is None:  # nothing holds this system still: the input stays, and the run will say so
+    def _passive(self, x, u, filt, x_next, u_ex):
+        """Among obstacles that move: ``u`` when it is clear of their reach, else the explicit law ``u_ex``
+        when it is, else the system's rest input or its braking manoeuvre (Concepts, "A world that
+        moves").  Returns ``(u, filter outcome, x_next or None)``.
+
+        An input is clear when its held interval keeps a positive clearance from every point the
+        obstacles can reach during it (``x_next`` given: the hold check showed it) and, for a system
+        that cannot stop at once (no rest input at the next state), when braking from the next state
+        (:meth:`~mininav.ControlAffineSystem.braking`) stays clear of their reach until it is at rest.
+        Braking is applied only as the rest of a manoeuvre that an earlier sample showed clear.
+        """
+        passed = self._clear(x, u, x_next)
+        if passed is not None:
+            return u, filt, passed
+        if u_ex is not u:
+            passed = self._clear(x, u_ex, None)
+            if passed is not None:
+                return (
+                    u_ex,
+                    self._fallback(
+                        u_ex, filt, "the filtered input's hold or braking meets the obstacles' reach"
+                    ),
+                    passed,
+                )
+        system = self.system
+        rest = system.rest_input(x)
+        if rest is not None:
+            return (
+                rest,
+                self._fallback(
+                    rest, filt, "the held interval meets the obstacles' reach; the robot holds still"
+                ),
+                None,
+            )
+        lb, ub = self.box if self.box is not None else (None, None)
+        brake = system.braking(x, self.h, lb, ub)
+        if brake is None:  # nothing known to stop it: the input stays, and the run will say so
             return u, filt, None
-        reason = reason_text(
-            "hold_check_failed",
-            detail="the held interval meets the obstacles' reach (they move); the robot holds still",
+        return (
+            brake[0],
+            self._fallback(brake[0], filt, "the obstacles' reach is near; the robot brakes"),
+            None,
         )
+
+    def _clear(self, x, u, x_next):
+        """``x_next`` when ``u`` is clear of the moving obstacles' reach (see :meth:`_passive`), else None."""
+        hold, system, sensor = self.hold, self.system, self.sensor
+        if x_next is None:
+            X = hold.states(x, u)
+            if X is None or not hold.clearance(self.obstacles, X, u) > 0.0:
+                return None
+            x_next = X[-1]
+        if system.rest_input(x_next) is not None:
+            return x_next
+        lb, ub = self.box if self.box is not None else (None, None)
+        brake = system.braking(x_next, self.h, lb, ub)
+        if brake is None:
+            return None
+        _, outputs, duration = brake
+        reach = sensor.reach(self.h + duration)
+        return x_next if _polyline_clearance(reach, outputs) > 0.0 else None
+
+    @staticmethod
+    def _fallback(u, filt, detail: str) -> FilterOutcome:
+        reason = reason_text("hold_check_failed", detail=detail)
         solve_time = 0.0 if filt is None else filt.solve_time
         code = "hold_check_failed"
-        out = FilterOutcome(rest, "fallback", False, True, reason, code, solve_time, 0.0, math.nan, None)
-        return rest, out, None
+        return FilterOutcome(u, "fallback", False, True, reason, code, solve_time, 0.0, math.nan, None)
 
     # ------------------------------------------------------------------ N rows
     @property
@@ -468,3 +522,24 @@ def _pmax(a, b):
 def _pmin(a, b):
     """Python's ``min(a, b)`` per element: ``b`` only where ``b < a``."""
     return np.where(b < a, b, a)
+
+
+#: The spacing [m] of the points at which a braking manoeuvre's outputs are checked.
+BRAKE_SPACING = 0.02
+
+
+def _polyline_clearance(obstacles, points: np.ndarray) -> float:
+    """A lower bound on the clearance of the polyline through ``points`` (M, p): its points every
+    :data:`BRAKE_SPACING` at most, less half the spacing (the distance is 1-Lipschitz)."""
+    if len(obstacles) == 0:
+        return math.inf
+    pts = [points[:1]]
+    for a, b in zip(points[:-1], points[1:], strict=True):
+        n = max(1, int(math.ceil(float(np.linalg.norm(b - a)) / BRAKE_SPACING)))
+        pts.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
+    P = np.vstack(pts)
+    spacing = max(
+        [float(np.linalg.norm(b - a)) for a, b in zip(points[:-1], points[1:], strict=True)] + [0.0]
+    )
+    step = spacing / max(1, int(math.ceil(spacing / BRAKE_SPACING))) if spacing > 0 else 0.0
+    return float(np.min(np.asarray(obstacles.distance(P), dtype=float))) - 0.5 * step

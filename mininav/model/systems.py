@@ -174,6 +174,19 @@ class ControlAffineSystem:
             return None
         return u
 
+    def braking(self, x: np.ndarray, h: float, lb=None, ub=None):
+        """The sampled braking manoeuvre from ``x`` under a hold of ``h`` and the box ``[lb, ub]``, or None.
+
+        ``(u0, outputs, duration)``: the first held input, a polyline ``(M, p)`` of outputs that holds
+        every output the manoeuvre passes through until the state is at rest (a rest input exists
+        there), and how long it takes [s].  A controller among obstacles that move accepts an input
+        only when braking from the next state stays clear of the obstacles' reach, and brakes
+        otherwise, so that the robot is at rest whenever it is touched (passive safety; Concepts,
+        "A world that moves").  None (the default): no manoeuvre known (a system with a rest input
+        everywhere needs none).  The double integrator implements it.
+        """
+        return None
+
     def hold_states(self, x: np.ndarray, u: np.ndarray, t: np.ndarray) -> np.ndarray | None:
         """The states ``(len(t), n)`` at the offsets ``t`` from ``x`` under the held ``u``, in closed form.
 
@@ -351,6 +364,45 @@ class DoubleIntegrator(LinearSystem):
 
     def h_batch(self, X):
         return np.asarray(X)[:, : self.dim].copy()
+
+    def braking(self, x, h, lb=None, ub=None):
+        """Brake along ``-v``: ``a_k = -(v_k / |v_k|) min(a_max, |v_k| / h)`` held each period, ``a_max`` the
+        largest deceleration the box allows in every direction (``min_i min(ub_i, -lb_i)``).
+
+        The output moves along the ray of ``v`` only, so the manoeuvre's outputs are the segment from
+        ``p`` to ``p + L v / |v|``, ``L`` the exact travel of the held steps (full steps of
+        ``|v| h - a_max h^2 / 2``, then ``|v| h / 2`` to rest).  None when the box does not hold 0
+        in its interior, or when ``f``/``g`` are overridden.
+        """
+        if not inherits(self, DoubleIntegrator, "f", "g", "h"):
+            return None
+        k = self.dim
+        x = np.asarray(x, dtype=float)
+        p, v = x[:k], x[k:]
+        a_max = math.inf
+        if lb is not None and ub is not None:
+            a_max = float(np.min(np.minimum(np.asarray(ub, float), -np.asarray(lb, float))))
+            if not a_max > 0.0:
+                return None
+        speed = float(np.linalg.norm(v))
+        if speed == 0.0:
+            return np.zeros(k), p[None, :].copy(), 0.0
+        direction = v / speed
+        travel, duration, s = 0.0, 0.0, speed
+        first = None
+        while s > 0.0:
+            a = min(a_max, s / h)
+            if first is None:
+                first = -direction * a
+            if a < s / h:  # a full step at a_max
+                travel += s * h - 0.5 * a * h * h
+                s -= a * h
+            else:  # the last step: to rest at its end
+                travel += 0.5 * s * h
+                s = 0.0
+            duration += h
+        assert first is not None
+        return first, np.vstack([p, p + travel * direction]), duration
 
     def lie_derivatives(self, x, grad):
         k = self.dim
