@@ -66,6 +66,7 @@ nav:
       - "How the robot moves: mininav against a CBF-QP": tutorials/motion.md
       - "Tune the tube: arrive sooner inside your limits": tutorials/tuning.md
       - "BARN: a differential-drive robot through 250 worlds": tutorials/barn.md
+      - "Crowds: people crossing the robot's path": tutorials/crowd.md
       - Use mininav inside your stack: tutorials/stack.md
   - Examples and figures: examples.md
   - API reference:

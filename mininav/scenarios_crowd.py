@@ -26,7 +26,7 @@ from .errors import InvalidArgumentError
 from .geometry import Circles, MovingCircles, Path
 from .model.systems import ControlAffineSystem, DoubleIntegrator, Unicycle
 
-__all__ = ["crowd_task", "crowd_controller", "CrowdTracks", "LIAR_FACTOR", "CROWD_SYSTEMS"]
+__all__ = ["crowd_task", "crowd_controller", "CrowdTracks", "LIAR_FACTOR", "CROWD_SYSTEMS", "START_CLEARANCE"]
 
 #: How many times faster than its declared bound the liar of :func:`crowd_task` walks.
 LIAR_FACTOR = 2.0
