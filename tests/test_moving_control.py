@@ -119,7 +119,7 @@ def test_simulate_batch_refuses_obstacles_that_move():
     st.tuples(st.floats(-4, 4), st.floats(-4, 4)),
 )
 def test_the_wider_set_of_one_sample_holds_the_next_samples_set(starts, vels, t, h, z):
-    """The governor's test at t_k reads swept(t_k, 3h); the next sample's level reads swept(t_k + h, 2h),
+    """The governor's test at t_k reads swept(t_k, 2h); the next sample's level reads swept(t_k + h, h),
     which lies inside it for obstacles within their speed bound: so the distance, hence the level,
     can only grow from the one the test used (the decrease of d over a hold never exceeds the bound)."""
     k = len(starts)
@@ -128,8 +128,8 @@ def test_the_wider_set_of_one_sample_holds_the_next_samples_set(starts, vels, t,
     vbar = np.linalg.norm(v, axis=1) + 1e-12
     people = mn.MovingCircles(lambda s: c0 + s * v, np.full(k, 0.3), vbar)
     z = np.array(z, dtype=float)
-    wide = float(people.swept(t, 3.0 * h).distance(z))
-    nxt = float(people.swept(t + h, 2.0 * h).distance(z))
+    wide = float(people.swept(t, 2.0 * h).distance(z))
+    nxt = float(people.swept(t + h, h).distance(z))
     assert nxt >= wide - 1e-12
     truth = min(float(people.at(t + s * h).distance(z)) for s in np.linspace(0.0, 1.0, 11))
     assert float(people.swept(t, h).distance(z)) <= truth + 1e-12  # the hold's reach covers the truth

@@ -6,10 +6,10 @@ never reads the obstacles' future.  At each sample ``t_k`` its
 :class:`ObstacleSensor` reads the positions at ``t_k`` and builds, from the
 declared speed bounds ``vbar``, the discs each obstacle can reach:
 
-* ``O_k = swept(t_k, 2h)`` (radius ``r + 2 vbar h``) for the safe level, the
-  filter and the check of the held interval ``[t_k, t_k + h]`` (which needs
-  ``swept(t_k, h)``: ``O_k`` holds it);
-* ``O_k+ = swept(t_k, 3h)`` for the discrete governor's test at the next sample:
+* ``O_k = swept(t_k, h)`` (radius ``r + vbar h``: every point a disc can reach
+  during the hold ``[t_k, t_k + h]``) for the safe level, the filter and the
+  check of the held interval;
+* ``O_k+ = swept(t_k, 2h)`` for the discrete governor's test at the next sample:
   every disc of ``O_{k+1}`` lies inside ``O_k+`` (its centre moves by at most
   ``vbar h``), so ``d(O_k+) <= d(O_{k+1})``, and a reference the governor accepts
   at ``t_k`` is still in the tube at ``t_{k+1}``, whatever the obstacles did.
@@ -131,10 +131,11 @@ class ObstacleSensor:
         self._warned = set()
 
     def observe(self, t: float) -> None:
-        """The sample at ``t``: read the positions, check the speeds since the last sample, show ``O_k``."""
+        """The sample at ``t``: read the positions, check the speeds since the last sample, show ``O_k``
+        (the discs swept over one hold)."""
         t = float(t)
         if self._t == t:  # the same sample again (a loop's last row, a re-evaluation): nothing new
-            self.live.point(self.obstacles.swept(t, 2.0 * self.h))
+            self.live.point(self.obstacles.swept(t, self.h))
             return
         now = [np.asarray(p.centers_at(t), dtype=float) for p in self.parts]
         if self._last is not None and t > self._last[0]:
@@ -155,7 +156,7 @@ class ObstacleSensor:
                             stacklevel=4,
                         )
         self._last, self._t = (t, now), t
-        self.live.point(self.obstacles.swept(t, 2.0 * self.h))
+        self.live.point(self.obstacles.swept(t, self.h))
 
     @property
     def time(self) -> float | None:
@@ -169,10 +170,10 @@ class ObstacleSensor:
         return self.obstacles.swept(self._t, float(horizon))
 
     def widen(self) -> None:
-        """Show ``O_k+ = swept(t_k, 3h)``: what the governor's test at the next sample may use."""
+        """Show ``O_k+ = swept(t_k, 2h)``: what the governor's test at the next sample may use."""
         if self._t is None:
             raise InvalidArgumentError("ObstacleSensor.widen() needs a sample: call observe(t) first")
-        self.live.point(self.obstacles.swept(self._t, 3.0 * self.h))
+        self.live.point(self.obstacles.swept(self._t, 2.0 * self.h))
 
     def show(self, t: float, horizon: float) -> None:
         """Show ``swept(t, horizon)`` without reading a sample (what a run's tube is judged against)."""

@@ -275,7 +275,7 @@ class SampledDesign:
             x_next = self.hold.next_state(x, u)
         h = self.h
         if self.sensor is not None:
-            self.sensor.widen()  # the next sample's obstacles lie inside swept(t_k, 3h)
+            self.sensor.widen()  # the next sample's obstacles lie inside swept(t_k, 2h)
         if x_next is None or not np.all(np.isfinite(x_next)):
             tau_next = tau
         else:
@@ -476,7 +476,7 @@ class SampledDesign:
             return np.asarray(level.batch(Xn[rows], Zc), dtype=float) - evaluate(Xn[rows], Zc)[0]
 
         if self.sensor is not None:
-            self.sensor.widen()  # the next sample's obstacles lie inside swept(t_k, 3h)
+            self.sensor.widen()  # the next sample's obstacles lie inside swept(t_k, 2h)
         probe = getattr(level, "upper_along", None)
         bound = probe(Ze) if callable(probe) else None  # skips the rungs that must fail
         tau_next = governor.step_batch(Tau, np.where(finite, V, np.nan), D, h, margin, bound)

@@ -275,7 +275,7 @@ def simulate_sampled(
     sensor = getattr(controller, "sensor", None)
     for i in range(len(t)):
         if sensor is not None:  # the tube as the controller saw it at the row's sample
-            sensor.show(dt * math.floor(t[i] / dt + 1e-9), 2.0 * dt)
+            sensor.show(dt * math.floor(t[i] / dt + 1e-9), dt)
         V[i], D[i] = controller.tube(X[i], tau_arr[i])
     Z = system.h_batch(X)
     obstacles = controller.obstacles
