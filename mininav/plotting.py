@@ -9,6 +9,9 @@ matplotlib is imported inside the functions, so ``import mininav`` never needs i
 * :func:`plot_comparison` - several runs on the same scene, side by side, with
   their clearances over time (for instance a naive nominal and its filtered
   version).
+* :func:`plot_crowd_frames` - a strip of frames of one run among people that
+  move (:func:`mininav.scenarios.crowd`): the people, the robot and its trail
+  at a few instants.
 * :func:`plot_scene` and :func:`plot_level_sets` - the building blocks, to draw
   into your own axes.
 """
@@ -19,14 +22,24 @@ import math
 
 import numpy as np
 
-from .errors import InvalidArgumentError, MininavError
+from .errors import ExtraNotInstalledError, InvalidArgumentError, MininavError
 
-__all__ = ["plot_trajectory", "plot_comparison", "plot_scene", "plot_level_sets", "level_set_times"]
+__all__ = [
+    "plot_trajectory",
+    "plot_comparison",
+    "plot_crowd_frames",
+    "crowd_frame_times",
+    "plot_scene",
+    "plot_level_sets",
+    "level_set_times",
+]
 
 #: Colours of the paper's figures.
 OBSTACLE, PATH, TRAJECTORY, LEVEL_SET = "black", "tab:red", "tab:blue", "c"
 #: The cells a map file left unknown: neither wall (black) nor free (white).
 UNKNOWN = "0.6"
+#: People (:func:`plot_crowd_frames`): apart, and in contact with the robot.
+PERSON, CONTACT = "tab:orange", "red"
 
 #: Input labels [units] of the shipped systems, by class name.
 _INPUT_LABELS = {
@@ -40,7 +53,9 @@ def _pyplot():
     try:
         import matplotlib.pyplot as plt
     except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError(f"mininav.plotting needs matplotlib: pip install 'mininav[plot]' ({exc})") from exc
+        raise ExtraNotInstalledError(
+            f"mininav.plotting needs matplotlib, which is not installed: pip install 'mininav[plot]' ({exc})"
+        ) from exc
     return plt
 
 
@@ -460,6 +475,235 @@ def plot_comparison(runs, path: str | None = None, *, labels=None, title: str | 
     ax_c.legend(fontsize=8)
     ax_c.grid(alpha=0.3)
     if title is not None:
+        fig.suptitle(title, fontsize=11)
+    if path is not None:
+        fig.savefig(path, dpi=dpi)
+    return fig
+
+
+#: Panels of :func:`plot_crowd_frames` by default, how far ahead its arrows look [s], and how near the
+#: goal the robot is when its default instants stop (a second later) [m].
+_CROWD_FRAMES, _ARROW_AHEAD, _NEAR_GOAL = 8, 1.0, 0.25
+
+
+def crowd_frame_times(traj, times=None) -> np.ndarray:
+    """The instants [s] :func:`plot_crowd_frames` draws: ``times`` checked, or its default.
+
+    The default is 8 instants evenly spaced from the start to one second after the robot came
+    within 0.25 m of the goal to stay (the end of the run if it never did), stretched to include
+    the closest approach (the sample of least clearance), one of them moved onto it.  An integer
+    ``n`` asks for ``n`` such instants.
+
+    Raises
+    ------
+    InvalidArgumentError
+        ``times`` is neither None, an integer >= 1 nor a non-empty 1-D sequence of finite times
+        within the run.
+    """
+    t = np.asarray(traj.t, dtype=float)
+    t0, t1 = float(t[0]), float(t[-1])
+    if times is None or (isinstance(times, (int, np.integer)) and not isinstance(times, bool)):
+        n = _CROWD_FRAMES if times is None else int(times)
+        if n < 1:
+            raise InvalidArgumentError(f"times must be an integer >= 1 (a number of panels), got {times!r}")
+        arrival = traj.time_to_goal(_NEAR_GOAL) if hasattr(traj, "time_to_goal") else float("nan")
+        end = min(arrival + 1.0, t1) if math.isfinite(arrival) else t1
+        clearance = np.asarray(getattr(traj, "clearance", ()), dtype=float)
+        closest = float(t[int(np.argmin(clearance))]) if len(clearance) == len(t) else None
+        if closest is not None:
+            end = max(end, min(closest + 0.5, t1))
+        grid = np.linspace(t0, end, n)
+        if closest is not None and n > 1:
+            grid[int(np.argmin(np.abs(grid - closest)))] = closest
+        return np.unique(grid)
+    try:
+        out = np.asarray(times, dtype=float)
+    except (TypeError, ValueError):
+        out = np.zeros((0, 0))
+    tol = 1e-9 * max(1.0, abs(t1))
+    if (
+        isinstance(times, bool)
+        or out.ndim != 1
+        or out.size == 0
+        or not np.all(np.isfinite(out))
+        or np.any(out < t0 - tol)
+        or np.any(out > t1 + tol)
+    ):
+        raise InvalidArgumentError(
+            f"times must be None, an integer >= 1, or a non-empty 1-D sequence of finite times [s] "
+            f"within the run [{t0:g}, {t1:g}], got {times!r}"
+        )
+    return out
+
+
+def plot_crowd_frames(
+    scene,
+    traj,
+    times=None,
+    *,
+    ncols: int = 4,
+    axes=None,
+    path: str | None = None,
+    title: str | None = None,
+    dpi: int = 130,
+):
+    """A strip of frames of one run among people that move: one small panel per instant.
+
+    Each panel shows the path (red) and its endpoint, the static obstacles (black), the people as
+    discs where they are at that instant (orange; red when in contact with the robot), each with an
+    arrow to where it will be one second later (:meth:`MovingCircles.centers_at`), and the robot as
+    a blue dot at its output ``z(t)`` with its trail so far.  The people's discs already hold the
+    robot's radius (``person_radius + robot_radius``, :func:`mininav.scenarios.crowd`), so the robot
+    is a point: a contact is the dot inside a disc (signed distance ``|z - c_i| - r_i < 0``), and
+    a dot on a disc's edge is the two bodies touching.  Each panel's title gives ``t`` and the
+    robot's speed ``|z'(t)|`` (finite differences of the output samples).
+
+    Parameters
+    ----------
+    scene : CrowdScenario
+        From :func:`mininav.scenarios.crowd`: its ``path``, ``people`` (a :class:`MovingCircles`,
+        or None), ``static`` (Circles or None) and ``name`` are drawn.  Any object with a planar
+        ``path`` and those of the others it has will do.
+    traj : Trajectory
+        The run on ``scene`` (:func:`mininav.simulate`).
+    times : None, int or sequence of float, optional
+        The instants [s], each drawn at the output sample nearest to it.  None: 8 instants evenly
+        spaced from the start to one second after the robot came within 0.25 m of the goal to
+        stay, one of them the closest approach (see :func:`crowd_frame_times`); an integer ``n``:
+        ``n`` such instants.
+    ncols : int
+        Panels per row of the strip.
+    axes : sequence of matplotlib Axes, optional
+        Draw into these (one per instant) instead of a new figure; no legend or title is added.
+    path : str or path-like, optional
+        Write the figure there.
+    title : str, optional
+        Figure title; default: the scene's name, its number of people and the run's smallest
+        clearance.
+    dpi : int
+        Resolution of the written file.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    InvalidArgumentError
+        A bad ``times``, ``ncols`` or ``axes``, a ``scene`` without a path, an empty ``traj``, or
+        a scene that is not planar.
+    ExtraNotInstalledError
+        matplotlib is not installed.
+    """
+    plt = _pyplot()
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle, Patch
+
+    from .geometry import Circles
+
+    if not hasattr(scene, "path"):
+        raise InvalidArgumentError(
+            "scene must be a CrowdScenario (mininav.scenarios.crowd) or have a path, "
+            f"got {type(scene).__name__}"
+        )
+    if not hasattr(traj, "z") or len(traj.t) == 0:
+        raise InvalidArgumentError("traj must be a non-empty Trajectory from mininav.simulate")
+    if isinstance(ncols, bool) or not isinstance(ncols, (int, np.integer)) or ncols < 1:
+        raise InvalidArgumentError(f"ncols must be an integer >= 1, got {ncols!r}")
+    people = getattr(scene, "people", None)
+    static = getattr(scene, "static", None)
+    still = static if static is not None else Circles(np.zeros((0, 2)), np.zeros(0))
+    _check_planar(still, scene.path)
+    if people is not None and people.dim != 2:
+        raise InvalidArgumentError(f"the people must move in the plane (p = 2), got p = {people.dim}")
+    instants = crowd_frame_times(traj, times)
+    t = np.asarray(traj.t, dtype=float)
+    z = np.asarray(traj.z, dtype=float)[:, :2]
+    j = np.searchsorted(t, instants).clip(1, max(1, len(t) - 1))
+    if len(t) > 1:
+        idx = np.where(np.abs(t[j - 1] - instants) <= np.abs(t[j] - instants), j - 1, j)
+        speed = np.linalg.norm(np.gradient(z, t, axis=0), axis=1)
+    else:
+        idx, speed = np.zeros(len(instants), dtype=int), np.zeros(1)
+    n = len(instants)
+    if axes is None:
+        lo, hi = _bounds(scene.path, still, z, margin=1.0)
+        # widen the short side to 60 % of the long one: people come from the side of a straight path
+        widen = np.maximum(0.6 * np.max(hi - lo) - (hi - lo), 0.0) / 2.0
+        lo, hi = lo - widen, hi + widen
+        span = hi - lo
+        cols = min(int(ncols), n)
+        rows = math.ceil(n / cols)
+        side = 3.0
+        height = min(max(side * span[1] / span[0], 1.6), 4.5)
+        fig, grid = plt.subplots(
+            rows, cols, figsize=(side * cols, height * rows + 1.1), squeeze=False, layout="constrained"
+        )
+        panels = list(grid.ravel())
+        for ax in panels[n:]:
+            ax.set_visible(False)
+        panels = panels[:n]
+    else:
+        panels = list(axes)
+        if len(panels) != n:
+            raise InvalidArgumentError(
+                f"axes must hold one Axes per instant: got {len(panels)} for {n} instants"
+            )
+        fig = panels[0].figure
+        lo = hi = None
+    radii = np.zeros(0) if people is None else np.asarray(people.radii, dtype=float)
+    for ax, k in zip(panels, idx, strict=True):
+        tk = float(t[k])
+        plot_scene(ax, scene.path, still, label=False, bounds=None if lo is None else (lo, hi))
+        contact = False
+        if people is not None and len(radii) > 0:
+            centers = np.asarray(people.centers_at(tk), dtype=float)
+            ahead = np.asarray(people.centers_at(tk + _ARROW_AHEAD), dtype=float) - centers
+            touching = np.linalg.norm(centers - z[k], axis=1) - radii < 0.0
+            contact = bool(np.any(touching))
+            for c, r, hit in zip(centers, radii, touching, strict=True):
+                color = CONTACT if hit else PERSON
+                ax.add_patch(
+                    Circle(tuple(c), r, facecolor=color, edgecolor=color, alpha=0.5, lw=0.8, zorder=3.5)
+                )
+            ax.quiver(
+                centers[:, 0],
+                centers[:, 1],
+                ahead[:, 0],
+                ahead[:, 1],
+                angles="xy",
+                scale_units="xy",
+                scale=1.0,
+                width=0.008,
+                color="0.25",
+                zorder=3.6,
+            )
+        ax.plot(z[: k + 1, 0], z[: k + 1, 1], color=TRAJECTORY, lw=1.6, zorder=5)
+        ax.plot(*z[k], "o", color=TRAJECTORY, mec="white", mew=0.6, ms=5.5, zorder=6)
+        ax.set_title(
+            f"t = {tk:.1f} s, |z'| = {speed[k]:.2f} m/s" + (" (contact)" if contact else ""),
+            fontsize=9,
+            color=CONTACT if contact else "black",
+        )
+        ax.tick_params(labelsize=7)
+        ax.set_xlabel("")
+        ax.set_ylabel("")
+    if axes is None:
+        handles = [
+            Line2D([], [], color=PATH, lw=1.6, label="path"),
+            Patch(facecolor=PERSON, alpha=0.5, label="person (radius + robot's)"),
+            Patch(facecolor=CONTACT, alpha=0.5, label="person in contact"),
+            Line2D([], [], color="0.25", lw=1.2, label=f"arrow: where it is {_ARROW_AHEAD:g} s later"),
+            Line2D([], [], color=TRAJECTORY, marker="o", lw=1.2, label="robot z(t) and its trail"),
+        ]
+        if static is not None and len(static):
+            handles.insert(1, Patch(facecolor=OBSTACLE, label="static obstacles"))
+        fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
+        if title is None:
+            count = 0 if people is None else len(people)
+            name = getattr(scene, "name", "crowd")
+            cmin = float(getattr(traj, "min_clearance", np.min(traj.clearance)))
+            title = f"{name}: {count} people, min clearance {cmin:+.3f} m"
         fig.suptitle(title, fontsize=11)
     if path is not None:
         fig.savefig(path, dpi=dpi)

@@ -193,3 +193,83 @@ def test_unknown_map_cells_are_drawn_in_their_own_shade_with_a_legend_entry(tmp_
     assert np.all(free > 0.95), free
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert any(lab.startswith("unknown") and unknown in lab for lab in labels), labels
+
+
+# --------------------------------------------------------------------- a crowd, frame by frame
+@pytest.fixture(scope="module")
+def crowd_run():
+    scene = mn.scenarios.crowd(3, 12, "unicycle", t_final=6.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mn.MininavWarning)
+        traj = mn.simulate(scene.controller(), scene.x0, scene.t_final)
+    return scene, traj
+
+
+def test_crowd_frames_draw_one_panel_per_instant_and_colour_the_contacts(tmp_path, crowd_run):
+    """One titled panel per instant, the file written, and a disc red exactly when the robot is inside it."""
+    from mininav.plotting import CONTACT, PERSON, crowd_frame_times, plot_crowd_frames
+
+    scene, traj = crowd_run
+    out = tmp_path / "frames.png"
+    fig = plot_crowd_frames(scene, traj, ncols=3, path=out)
+    assert out.exists() and out.stat().st_size > 10_000
+    instants = crowd_frame_times(traj)
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(panels) == len(instants) == 8
+    k = int(np.argmin(traj.clearance))
+    assert traj.clearance[k] < 0, "this scene has a contact (a person walks into the robot at rest)"
+    assert np.any(np.isclose(instants, traj.t[k])), "the closest approach is one of the frames"
+    red, orange = matplotlib.colors.to_rgb(CONTACT), matplotlib.colors.to_rgb(PERSON)
+    seen_red = 0
+    for ax in panels:
+        t = float(ax.get_title().split("t = ")[1].split(" s")[0])
+        i = int(np.argmin(np.abs(traj.t - t)))
+        discs = [p for p in ax.patches if isinstance(p, matplotlib.patches.Circle)]
+        assert len(discs) == len(scene.people)
+        centers = scene.people.centers_at(traj.t[i])
+        for disc, c, r in zip(discs, centers, scene.people.radii, strict=True):
+            inside = np.linalg.norm(traj.z[i] - c) < r
+            assert np.allclose(disc.get_facecolor()[:3], red if inside else orange)
+            seen_red += inside
+        assert ("contact" in ax.get_title()) == any(np.allclose(d.get_facecolor()[:3], red) for d in discs)
+    assert seen_red >= 1  # the person who walks into the robot at rest (t = 5.4 s) is drawn red
+    fig = plot_crowd_frames(scene, traj, times=[0.0, 2.5, 6.0], ncols=4)
+    assert [ax.get_title().split(",")[0] for ax in fig.axes if ax.get_visible()] == [
+        "t = 0.0 s",
+        "t = 2.5 s",
+        "t = 6.0 s",
+    ]
+
+
+@pytest.mark.parametrize("times", [[], [[1.0, 2.0]], [float("nan")], [-1.0], [99.0], "soon", 0, True])
+def test_crowd_frames_refuse_bad_times(crowd_run, times):
+    from mininav.plotting import plot_crowd_frames
+
+    scene, traj = crowd_run
+    with pytest.raises(mn.InvalidArgumentError, match="times must be"):
+        plot_crowd_frames(scene, traj, times=times)
+
+
+def test_crowd_frames_refuse_bad_ncols_and_axes(crowd_run):
+    from mininav.plotting import plot_crowd_frames
+
+    scene, traj = crowd_run
+    with pytest.raises(mn.InvalidArgumentError, match="ncols must be an integer >= 1"):
+        plot_crowd_frames(scene, traj, ncols=0)
+    _, axes = plt.subplots(1, 2)
+    with pytest.raises(mn.InvalidArgumentError, match="axes must hold one Axes per instant: got 2 for 3"):
+        plot_crowd_frames(scene, traj, times=[0.0, 1.0, 2.0], axes=axes)
+
+
+def test_bench_crowd_plot_draws_the_run_of_closest_approach(tmp_path, capsys):
+    """``mininav bench --crowd N --plot``: the figure is of the row with the smallest clearance."""
+    from mininav.tools.bench.crowd import plot_crowd
+
+    rows = [dict(seed=0, system="unicycle", min_clearance=0.2, error=None),
+            dict(seed=1, system="unicycle", min_clearance=-0.1, error=None),
+            dict(seed=2, system="unicycle", min_clearance=-9.0, error="SolverError: x")]  # fmt: skip
+    report = dict(scenes=3, people=[5, 20], speed=1.0, t_final=3.0, systems=["unicycle"], runs=rows)
+    out = tmp_path / "crowd.png"
+    assert plot_crowd(report, str(out))["seed"] == 1
+    assert out.stat().st_size > 10_000
+    assert "crowd-unicycle-1" in capsys.readouterr().out
