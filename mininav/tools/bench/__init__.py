@@ -408,7 +408,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--plot",
         metavar="PATH",
         default=None,
-        help="write the latency distributions per backend (needs matplotlib)",
+        help="write the latency distributions per backend (needs matplotlib); with --barn or --crowd, "
+        "that mode's figure",
     )
     parser.add_argument(
         "--workers",
@@ -487,7 +488,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="N",
         help="N seeded crowds (5-20 people crossing at up to 1 m/s) for each robot, with and without the "
-        "people, and a negative control (a person faster than it declares)",
+        "people, and a negative control (a person faster than it declares) (--plot: the run of closest "
+        "approach as a strip of frames)",
     )
     parser.add_argument(
         "--limit", type=int, default=None, metavar="N", help="with --barn: only the first N worlds (by N)"

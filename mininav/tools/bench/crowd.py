@@ -15,7 +15,8 @@ run's own verdict (``traj.broken``, ``traj.min_clearance``, ``traj.time_to_goal(
 Then the negative control: in the first few scenes person 0 walks twice as fast as it declares
 (``liar=0``); each such run must warn (a :class:`~mininav.MininavWarning` naming the person) and
 have ``traj.success`` False with ``"obstacle_speed"`` broken.  Scenes run in a process pool
-(``--jobs``).
+(``--jobs``).  ``--plot FILE.png`` draws the run of closest approach as a strip of frames
+(:func:`mininav.plotting.plot_crowd_frames`).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from ..._progress import check_progress, progress_bar
 from ...errors import InvalidArgumentError, MininavError, MininavWarning
 from .report import write_json
 
-__all__ = ["run_crowd", "run_scene", "format_crowd", "main", "CROWD_ROBOTS", "GOAL_TOL"]
+__all__ = ["run_crowd", "run_scene", "format_crowd", "plot_crowd", "main", "CROWD_ROBOTS", "GOAL_TOL"]
 
 #: The robots ``--robot`` accepts (comma-separated).
 CROWD_ROBOTS = ("unicycle", "double_integrator")
@@ -256,8 +257,45 @@ def format_crowd(report: dict) -> str:
     return "\n".join(lines)
 
 
+def plot_crowd(report: dict, path: str) -> dict:
+    """Draw the run of closest approach (scene 0 when every run failed) as a strip of frames to ``path``.
+
+    The run is simulated again here (the report keeps no trajectories).  Returns its row.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ... import scenarios
+    from ...plotting import plot_crowd_frames
+
+    ok = [r for r in report["runs"] if r["error"] is None]
+    row = (
+        min(ok, key=lambda r: r["min_clearance"])
+        if ok
+        else dict(seed=0, system=report["systems"][0], min_clearance=math.nan)
+    )
+    scene = scenarios.crowd(
+        row["seed"], tuple(report["people"]), row["system"], report["speed"], t_final=report["t_final"]
+    )
+    traj, _, _ = _run(scene)
+    which = "the closest approach" if ok else "scene 0 (every run failed)"
+    count = 0 if scene.people is None else len(scene.people)
+    fig = plot_crowd_frames(
+        scene,
+        traj,
+        title=f"mininav bench --crowd {report['scenes']}: {which}, {scene.name} ({count} people), "
+        f"min clearance {traj.min_clearance:+.3f} m",
+    )
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    print(f"figure written to {path} ({scene.name}, {which})")
+    return row
+
+
 def main(args) -> int:
-    """``mininav bench --crowd N [--robot A,B] [--jobs N] [--json PATH]``.
+    """``mininav bench --crowd N [--robot A,B] [--jobs N] [--json PATH] [--plot PATH]``.
 
     Returns 0 when every robot's runs broke no promise of their own and every negative control
     warned and failed, 1 otherwise, 2 on a bad option.
@@ -275,6 +313,15 @@ def main(args) -> int:
     print(format_crowd(report))
     if getattr(args, "json", None):
         write_json(report, args.json)
+    if getattr(args, "plot", None):
+        try:
+            plot_crowd(report, args.plot)
+        except ImportError as exc:
+            print(
+                f"mininav bench: --plot needs matplotlib (pip install 'mininav[plot]'): {exc}",
+                file=sys.stderr,
+            )
+            return 2
     ok = all(s["at_fault"] == 0 and s["errors"] == 0 for s in report["summary"].values())
     ok = ok and all(s["warned"] == s["failed"] == s["runs"] for s in report["negative"].values())
     return 0 if ok else 1
