@@ -204,3 +204,24 @@ def test_the_braking_manoeuvre_stays_on_its_segment_and_ends_at_rest(v0, v1, h, 
         x = Ad @ x + Bd @ u
         t += h
     assert np.linalg.norm(x[2:]) <= 1e-9 * (1 + abs(v0) + abs(v1))
+
+
+def test_step_batch_among_moving_obstacles_is_the_step_row_by_row():
+    """N robots through step_batch among people get the per-state step's inputs, passive fallbacks
+    (braking) included: the batched design defers to the per-state step when obstacles move."""
+    system = mn.DoubleIntegrator()
+    box = ([-5.0, -5.0], [5.0, 5.0])
+    people = mn.MovingCircles(lambda t: np.array([[3.0, -1.0 + t]]), [0.5], 1.0)
+    ctrl = mn.PathFollowingController(system, PATH, people, solver="closed-form", bounds=box, dt=0.1)
+    rng = np.random.default_rng(2)
+    X = np.c_[rng.uniform(1.5, 3.5, 12), rng.uniform(-0.3, 0.3, 12), rng.uniform(0.0, 2.0, 12), np.zeros(12)]
+    Tau = np.clip(X[:, 0], 0.0, PATH.length)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mn.MininavWarning)
+        U, _, info = ctrl.step_batch(0.5, X, Tau)
+        rows = [ctrl.step(0.5, X[i], float(Tau[i])) for i in range(len(X))]
+    assert not info.vectorized
+    for i, (u, _, si) in enumerate(rows):
+        np.testing.assert_allclose(U[i], u, rtol=1e-12, atol=1e-12)
+        assert info.code[i] == si.code
+    assert any("brakes" in (si.reason or "") for _, _, si in rows)  # some rows had to brake

@@ -304,7 +304,7 @@ class SampledDesign:
         passed = self._clear(x, u, x_next)
         if passed is not None:
             return u, filt, passed
-        if u_ex is not u:
+        if not np.array_equal(u_ex, u):  # (the explicit law itself failed above)
             passed = self._clear(x, u_ex, None)
             if passed is not None:
                 return (
@@ -364,8 +364,10 @@ class SampledDesign:
     def batchable(self) -> bool:
         """True when :meth:`hold_check_batch` and :meth:`finish_batch` run as array expressions: a linear
         plant with the DARE pair (its held interval is exact linear algebra, ``V`` at the next sample a
-        quadratic in the step toward the explicit law).  Otherwise
+        quadratic in the step toward the explicit law), among static obstacles.  Otherwise
         :meth:`~mininav.PathFollowingController.step_batch` loops the per-state step."""
+        if self.sensor is not None:  # obstacles that move: the per-state step's passive fallbacks
+            return False
         return self.hold.linear and isinstance(self.certificate, DiscreteQuadraticCertificate)
 
     def hold_check_batch(self, X, U, Ze, V, D, Uze, rows):
