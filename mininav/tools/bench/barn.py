@@ -24,7 +24,7 @@ import numpy as np
 from ..._progress import check_progress, progress_bar
 from ...errors import InvalidArgumentError, MininavError
 from ...geometry import Circles
-from .report import write_json
+from .report import write_outputs
 
 __all__ = [
     "run_barn",
@@ -365,16 +365,7 @@ def main(args) -> int:
         print(f"mininav bench: error: {exc}", file=sys.stderr)
         return 2
     print(format_barn(report))
-    if getattr(args, "json", None):
-        write_json(report, args.json)
-    if getattr(args, "plot", None):
-        try:
-            plot_barn(report, args.plot)
-        except ImportError as exc:
-            print(
-                f"mininav bench: --plot needs matplotlib (pip install 'mininav[plot]'): {exc}",
-                file=sys.stderr,
-            )
-            return 2
+    if write_outputs(report, args, plot_barn):
+        return 2
     s = report["summary"]
     return 0 if s["success"] == s["worlds"] else 1

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..._progress import check_progress, progress_bar
 from ...errors import InvalidArgumentError, MininavError, MininavWarning
-from .report import write_json
+from .report import write_outputs
 
 __all__ = ["run_crowd", "run_scene", "format_crowd", "plot_crowd", "main", "CROWD_ROBOTS", "GOAL_TOL"]
 
@@ -311,17 +311,8 @@ def main(args) -> int:
         print(f"mininav bench: error: {exc}", file=sys.stderr)
         return 2
     print(format_crowd(report))
-    if getattr(args, "json", None):
-        write_json(report, args.json)
-    if getattr(args, "plot", None):
-        try:
-            plot_crowd(report, args.plot)
-        except ImportError as exc:
-            print(
-                f"mininav bench: --plot needs matplotlib (pip install 'mininav[plot]'): {exc}",
-                file=sys.stderr,
-            )
-            return 2
+    if write_outputs(report, args, plot_crowd):
+        return 2
     ok = all(s["at_fault"] == 0 and s["errors"] == 0 for s in report["summary"].values())
     ok = ok and all(s["warned"] == s["failed"] == s["runs"] for s in report["negative"].values())
     return 0 if ok else 1

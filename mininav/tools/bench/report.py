@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 
 __all__ = ["format_table", "plot_latencies"]
 
@@ -13,6 +14,21 @@ def write_json(report, path: str) -> None:
     with open(path, "w") as fh:
         json.dump(report, fh, indent=1, default=float)
     print(f"JSON report written to {path}")
+
+
+def write_outputs(report, args, plot) -> int:
+    """A bench report's ``--json FILE`` and ``--plot FILE`` (``plot(report, path)``): 0, or 2 when the
+    plot needs matplotlib and it is missing (said on stderr)."""
+    if getattr(args, "json", None):
+        write_json(report, args.json)
+    if getattr(args, "plot", None):
+        try:
+            plot(report, args.plot)
+        except ImportError as exc:
+            why = f"mininav bench: --plot needs matplotlib (pip install 'mininav[plot]'): {exc}"
+            print(why, file=sys.stderr)
+            return 2
+    return 0
 
 
 def _fmt(v, spec=".1f", none="-"):
