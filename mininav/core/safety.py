@@ -101,17 +101,30 @@ class RadialLevel(SafeLevel):
         return out
 
     def upper_along(self, Ze):
-        """``g(max(0, dist(ze) + delta))``: ``dist`` is 1-Lipschitz and ``g`` increasing (see the base)."""
+        """``g(max(0, dist(ze) + delta))`` from above: ``dist`` is 1-Lipschitz and ``g`` increasing (see
+        the base).  ``g`` is read from a table of its values on a geometric grid of radii (built once),
+        at the first grid radius at or above the argument: an upper bound at the cost of a lookup,
+        whatever ``g`` costs (the unicycles' solve a Newton iteration per radius)."""
         dist0 = np.asarray(self.obstacles.distance(np.asarray(Ze, float)), dtype=float)
-        radial = self.radial
+        radii, values = self._upper_table()
 
         def f(delta, rows=None):
             d0 = dist0 if rows is None else dist0[rows]
             r = np.maximum(d0 + np.asarray(delta, dtype=float), 0.0)
             with np.errstate(invalid="ignore"):
-                return np.where(np.isfinite(r), np.asarray(radial(np.where(np.isfinite(r), r, 0.0))), np.inf)
+                idx = np.searchsorted(radii, np.where(np.isfinite(r), r, np.inf), side="left")
+            return np.where(idx < len(radii), values[np.minimum(idx, len(radii) - 1)], np.inf)
 
         return f
+
+    def _upper_table(self):
+        """``(r_j, g(r_j))``: 0, then 1e-4 m growing by 1 % a step up to 1e4 m (cached)."""
+        table = self.__dict__.get("_table")
+        if table is None:
+            radii = np.r_[0.0, 1e-4 * 1.01 ** np.arange(int(np.ceil(np.log(1e8) / np.log(1.01))) + 1)]
+            values = np.maximum.accumulate(np.asarray(self.radial(radii), dtype=float))
+            table = self._table = (radii, values)
+        return table
 
 
 class SampledDataLevel(RadialLevel):
