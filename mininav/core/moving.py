@@ -120,13 +120,12 @@ class ObstacleSensor:
         self.live = LiveObstacles(obstacles.at(0.0) if still is None else still, obstacles.dim)
         #: ``(t, part, index, measured speed, bound)`` of every sample pair where an obstacle broke its bound.
         self.violations: list[tuple[float, int, int, float, float]] = []
-        self._last: tuple[float, list[np.ndarray]] | None = None
-        self._t: float | None = None
+        self._last: tuple[float, list[np.ndarray]] | None = None  # the last sample: (t, positions)
         self._warned: set[tuple[int, int]] = set()
 
     def reset(self) -> None:
         """Forget the positions seen (a new run)."""
-        self._last, self._t = None, None
+        self._last = None
         self.violations = []
         self._warned = set()
 
@@ -134,7 +133,7 @@ class ObstacleSensor:
         """The sample at ``t``: read the positions, check the speeds since the last sample, show ``O_k``
         (the discs swept over one hold)."""
         t = float(t)
-        if self._t == t:  # the same sample again (a loop's last row, a re-evaluation): nothing new
+        if self._last is not None and self._last[0] == t:  # the same sample again: nothing new to read
             self.live.point(self.obstacles.swept(t, self.h))
             return
         now = [np.asarray(p.centers_at(t), dtype=float) for p in self.parts]
@@ -155,32 +154,25 @@ class ObstacleSensor:
                             MininavWarning,
                             stacklevel=4,
                         )
-        self._last, self._t = (t, now), t
+        self._last = (t, now)
         self.live.point(self.obstacles.swept(t, self.h))
-
-    @property
-    def time(self) -> float | None:
-        """The last sample's time [s] (None before the first)."""
-        return self._t
 
     def reach(self, horizon: float) -> Obstacles:
         """Every point an obstacle can occupy within ``horizon`` seconds of the last sample."""
-        if self._t is None:
-            raise InvalidArgumentError("ObstacleSensor.reach() needs a sample: call observe(t) first")
-        return self.obstacles.swept(self._t, float(horizon))
+        if self._last is None:
+            raise InvalidArgumentError("ObstacleSensor needs a sample first: call observe(t)")
+        return self.obstacles.swept(self._last[0], float(horizon))
 
     def widen(self) -> None:
         """Show ``O_k+ = swept(t_k, 2h)``: what the governor's test at the next sample may use."""
-        if self._t is None:
-            raise InvalidArgumentError("ObstacleSensor.widen() needs a sample: call observe(t) first")
-        self.live.point(self.obstacles.swept(self._t, 2.0 * self.h))
+        self.live.point(self.reach(2.0 * self.h))
 
     def show(self, t: float, horizon: float) -> None:
         """Show ``swept(t, horizon)`` without reading a sample (what a run's tube is judged against)."""
         self.live.point(self.obstacles.swept(float(t), float(horizon)))
 
     def worst_violation(self) -> tuple[float, int, int, float, float] | None:
-        """The first violation of the fastest obstacle, or None."""
+        """The violation with the largest excess over its bound (the earliest of equals), or None."""
         if not self.violations:
             return None
         return max(self.violations, key=lambda v: (v[3] - v[4], -v[0]))
