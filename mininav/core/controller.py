@@ -324,10 +324,11 @@ class PathFollowingController:
         ControlOutcome
             ``(u, tau_dot, V, d, z_e, nominal, filter)``.
         """
-        if self.sensor is not None:  # obstacles that move: their positions now, swept over two holds
+        if self.sensor is not None:  # obstacles that move: their positions now, swept over the hold
             self.sensor.observe(t)
         ze = self.path(tau)
         V, grad, u_ze = self._evaluate(x, ze)
+        law = u_ze  # the explicit law as the certificate gives it (the finish of a period needs it)
         d = self.level(x, ze)
         tau_dot = self.governor.rate(V, d, tau)
         filt = self.filter
@@ -356,7 +357,7 @@ class PathFollowingController:
                     fo = fo._replace(status="modified")
                 out = _new(ControlOutcome, (fo[0], tau_dot, V, d, ze, nu, fo))
         finish = self._finish
-        return out if finish is None else finish(x, tau, out)
+        return out if finish is None else finish(x, tau, out, law)
 
     def _saturate(self, nu: np.ndarray) -> np.ndarray:
         """``nu`` clipped to the box of a controller designed for a period (``nu`` itself when inside).
@@ -380,13 +381,14 @@ class PathFollowingController:
         relax = self._floor * d - V
         return self._floor_rate * relax if 0.0 < relax < math.inf else 0.0
 
-    def _finish_held(self, x: np.ndarray, tau: float, out: ControlOutcome) -> ControlOutcome:
+    def _finish_held(self, x: np.ndarray, tau: float, out: ControlOutcome, law: np.ndarray) -> ControlOutcome:
         """The finish of a controller designed for its period (``dt=h``), after the continuous step ``out``:
         the check of the held interval (a failed filtered input falls back, ``"hold_check_failed"``) and the
-        discrete governor; ``tau_dot = (tau_{k+1} - tau_k) / h`` is the rate to hold over the period."""
+        discrete governor; ``tau_dot = (tau_{k+1} - tau_k) / h`` is the rate to hold over the period.
+        ``law`` is the certificate's explicit law at ``x`` (the continuous step computed it)."""
         assert self._design is not None
         fallback = None if self.filter is None else self.filter.fallback_input  # bounds are hard limits
-        return self._design.finish(self.governor, self.level, x, tau, out, fallback)
+        return self._design.finish(self.governor, self.level, x, tau, out, fallback, law)
 
     def for_period(self, dt: float) -> PathFollowingController:
         """A copy designed for the sampling period ``dt`` [s] (zero-order hold): safe between samples.

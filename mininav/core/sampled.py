@@ -58,9 +58,10 @@ class SampledDesign:
         Only ``"exact"`` (the default) is designed for a period; a callable is used as given.
     sensor : ObstacleSensor, optional
         For obstacles that move: ``obstacles`` is its view (``sensor.live``); the governor's test at
-        the next sample reads the wider set (``sensor.widen()``), and a held input whose interval is
-        not clear falls back to holding the robot still where the system can
-        (:meth:`~mininav.ControlAffineSystem.rest_input`; Concepts, "A world that moves").
+        the next sample reads the wider set (``sensor.widen()``), and an input that is not clear of
+        their reach falls back to the explicit law, else to holding the robot still or braking
+        (:meth:`~mininav.ControlAffineSystem.rest_input`, :meth:`~mininav.ControlAffineSystem.braking`;
+        Concepts, "A world that moves").
     """
 
     def __init__(
@@ -233,19 +234,24 @@ class SampledDesign:
         return None, None, detail or _NO_INPUT
 
     def finish(
-        self, governor, level, x, tau: float, out: ControlOutcome, fallback_input=None
+        self, governor, level, x, tau: float, out: ControlOutcome, fallback_input=None, law=None
     ) -> ControlOutcome:
         """The continuous step ``out`` made a step of the period: the hold check, the discrete governor.
 
         ``fallback_input(u_ze)`` is the filter's fallback (the explicit law clipped to the bounds): the
         hold check moves a failed input toward it, and falls back to it, so that bounds stay hard limits.
+        ``law``: the certificate's explicit law ``u_ze(x)`` when the caller has it (else evaluated here).
         """
         u, ze, V, d, filt = out.u, out.z_e, out.V, out.d, out.filter
         x_next = None
-        if filt is not None and not filt.fallback:  # the filter's own answer: check it over the hold
-            u_ze = self.certificate.evaluate(x, ze)[2]
+        checked = filt is not None and not filt.fallback  # the filter's own answer: check it over the hold
+        u_ze = None
+        if checked or self.sensor is not None:  # the explicit law, in the box: what a failed input becomes
+            u_ze = self.certificate.evaluate(x, ze)[2] if law is None else law
             if fallback_input is not None:
                 u_ze = fallback_input(u_ze)
+        if filt is not None and not filt.fallback:
+            assert u_ze is not None
             held, x_next, detail = self.hold_check(x, u, ze, V, d, u_ze, self.sigma, self.floor)
             if held is not None:
                 if held is not u:  # moved toward the explicit law over the hold
@@ -267,10 +273,7 @@ class SampledDesign:
                     filt.iterations,
                 )
         if self.sensor is not None:  # obstacles that move: clear of their reach, or brake, or rest
-            u_ex = self.certificate.evaluate(x, ze)[2]
-            if fallback_input is not None:
-                u_ex = fallback_input(u_ex)
-            u, filt, x_next = self._passive(x, u, filt, x_next, u_ex)
+            u, filt, x_next = self._passive(x, u, filt, x_next, u_ze)
         if x_next is None:
             x_next = self.hold.next_state(x, u)
         h = self.h
