@@ -273,9 +273,13 @@ def simulate_sampled(
     V = np.empty(len(t))
     D = np.empty(len(t))
     sensor = getattr(controller, "sensor", None)
+    shown = None
     for i in range(len(t)):
         if sensor is not None:  # the tube as the controller saw it at the row's sample
-            sensor.show(dt * math.floor(t[i] / dt + 1e-9), dt)
+            tk = dt * math.floor(t[i] / dt + 1e-9)
+            if tk != shown:  # the rows of one hold share their sample's set
+                sensor.show(tk, dt)
+                shown = tk
         V[i], D[i] = controller.tube(X[i], tau_arr[i])
     Z = system.h_batch(X)
     obstacles = controller.obstacles
