@@ -194,8 +194,9 @@ class Governor:
         falsi (Anderson-Bjorck) to a relative width of ``REFINE_TOL`` (at most ``REFINE``
         evaluations), keeping its passing end.  The test need not be monotone in ``tau``: past a
         corner of the path the reference can come back near the robot, so the rung, not the first
-        root above ``tau_k``, picks the bracket (about eleven evaluations of ``margin`` a step on
-        the paper's scenes; fourteen with Illinois).  Every returned ``tau`` passes
+        root above ``tau_k``, picks the bracket (on the paper's double integrator at ``dt = 0.05``
+        inside ``|u_i| <= 5``: about six evaluations of ``margin`` a step with ``bound``, thirteen
+        without).  Every returned ``tau`` passes
         ``margin >= (tau - tau_k) / (c h) >= 0``, so the guarantee is that of the test
         ``V <= d_h`` at the next sample; ``tau_k`` when ``tau_k`` itself fails it.
 
