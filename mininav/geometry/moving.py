@@ -45,34 +45,29 @@ class _Snapshot(Circles):
         return None
 
 
-def _radii(value, k: int) -> np.ndarray:
-    r = as_float_array("radii", value)
-    if r.ndim == 0:
-        r = np.full(k, float(r))
-    if r.shape != (k,):
-        raise InvalidArgumentError(
-            f"radii must be a number or have one entry per disc, shape ({k},), got shape {r.shape}"
-        )
-    if not np.all(np.isfinite(r) & (r > 0)):
-        bad = int(np.flatnonzero(~(np.isfinite(r) & (r > 0)))[0])
-        raise InvalidArgumentError(f"radii must be finite and > 0, got radii[{bad}] = {float(r[bad])!r}")
-    return r.copy()
-
-
-def _speeds(value, k: int) -> np.ndarray:
-    v = as_float_array("max_speed", value)
+def _per_disc(name: str, value, k: int, zero: bool) -> np.ndarray:
+    """``value`` as one finite entry per disc (a number broadcasts), ``> 0`` (``>= 0`` with ``zero``)."""
+    v = as_float_array(name, value)
     if v.ndim == 0:
         v = np.full(k, float(v))
     if v.shape != (k,):
         raise InvalidArgumentError(
-            f"max_speed must be a number or have one entry per disc, shape ({k},), got shape {v.shape}"
+            f"{name} must be a number or have one entry per disc, shape ({k},), got shape {v.shape}"
         )
-    if not np.all(np.isfinite(v) & (v >= 0)):
-        bad = int(np.flatnonzero(~(np.isfinite(v) & (v >= 0)))[0])
-        raise InvalidArgumentError(
-            f"max_speed must be finite and >= 0 (a speed bound), got max_speed[{bad}] = {float(v[bad])!r}"
-        )
+    ok = np.isfinite(v) & ((v >= 0) if zero else (v > 0))
+    if not np.all(ok):
+        bad = int(np.flatnonzero(~ok)[0])
+        what = ">= 0 (a speed bound)" if zero else "> 0"
+        raise InvalidArgumentError(f"{name} must be finite and {what}, got {name}[{bad}] = {float(v[bad])!r}")
     return v.copy()
+
+
+def _radii(value, k: int) -> np.ndarray:
+    return _per_disc("radii", value, k, zero=False)
+
+
+def _speeds(value, k: int) -> np.ndarray:
+    return _per_disc("max_speed", value, k, zero=True)
 
 
 class MovingCircles(Obstacles):
