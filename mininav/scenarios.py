@@ -90,12 +90,28 @@ class Scenario:
 
     def controller(self, **kwargs):
         """A :class:`PathFollowingController` for the scene (keyword arguments override)."""
-        from .core.controller import PathFollowingController
+        return self.build_controller(self.obstacles, **kwargs)
 
-        opts = dict(certificate=self.certificate, safe_level=self.safe_level)
+    def build_controller(self, obstacles, defaults=None, lookahead=None, **kwargs):
+        """A :class:`PathFollowingController` on the scene's system and path among ``obstacles``.
+
+        Its options, each overriding the one before: ``defaults``, the scene's certificate and safe
+        level, the scene's ``options``, then ``kwargs``.  With ``lookahead`` (and no ``nominal``
+        given), the nominal is :class:`~mininav.PathNominal` with that lookahead, saturated to the
+        options' ``bounds``: the recommended controllers of :func:`barn` and :func:`crowd`.
+        """
+        from .core.controller import PathFollowingController
+        from .core.path_nominal import PathNominal
+
+        opts = dict(defaults or {})
+        opts.update(certificate=self.certificate, safe_level=self.safe_level)
         opts.update(self.options)
         opts.update(kwargs)
-        return PathFollowingController(self.system, self.path, self.obstacles, **opts)
+        if lookahead is not None and "nominal" not in opts:
+            opts["nominal"] = PathNominal(
+                self.system, self.path, opts["certificate"], lookahead=lookahead, bounds=opts.get("bounds")
+            )
+        return PathFollowingController(self.system, self.path, obstacles, **opts)
 
 
 def paper_obstacles() -> Circles:

@@ -223,26 +223,9 @@ def barn_controller(scene, **kwargs):
     (unicycle: ``|v| <= 2 m/s``, ``|w| <= 4 rad/s``) and a 20 Hz hold, ``dt = 0.05`` s.  Keyword
     arguments override (``nominal=`` too).
     """
-    from .core.controller import PathFollowingController
-    from .core.path_nominal import PathNominal
-
-    opts: dict = dict(
-        c=_GAIN,
-        solver="closed-form",
-        bounds=scene.bounds,
-        dt=_DT,
-        certificate=scene.certificate,
-        safe_level=scene.safe_level,
-    )
-    opts.update(scene.options)
-    opts.update(kwargs)
-    if "nominal" not in opts:
-        opts["nominal"] = PathNominal(
-            scene.system, scene.path, opts["certificate"], lookahead=_LOOKAHEAD, bounds=opts["bounds"]
-        )
-    return PathFollowingController(
-        scene.system, scene.path, scene.obstacles.inflate(scene.robot_radius), **opts
-    )
+    defaults = dict(c=_GAIN, solver="closed-form", bounds=scene.bounds, dt=_DT)
+    obstacles = scene.obstacles.inflate(scene.robot_radius)
+    return scene.build_controller(obstacles, defaults, lookahead=_LOOKAHEAD, **kwargs)
 
 
 def barn_score(scene, traj) -> BarnScore:

@@ -214,21 +214,6 @@ def crowd_controller(scene, **kwargs):
     :class:`~mininav.PathNominal` (lookahead 0.6 m, saturated to ``|v| <= 2``, ``|w| <= 4``); the
     double integrator: ``c = 10`` and the controller's default nominal, ``|u_i| <= 5``.
     """
-    from .core.controller import PathFollowingController
-    from .core.path_nominal import PathNominal
-
-    opts: dict = dict(
-        c=_GAIN[scene.system_name],
-        solver="closed-form",
-        bounds=scene.bounds,
-        dt=_DT,
-        certificate=scene.certificate,
-        safe_level=scene.safe_level,
-    )
-    opts.update(scene.options)
-    opts.update(kwargs)
-    if "nominal" not in opts and scene.system_name == "unicycle":
-        opts["nominal"] = PathNominal(
-            scene.system, scene.path, opts["certificate"], lookahead=_LOOKAHEAD, bounds=opts["bounds"]
-        )
-    return PathFollowingController(scene.system, scene.path, scene.obstacles, **opts)
+    defaults = dict(c=_GAIN[scene.system_name], solver="closed-form", bounds=scene.bounds, dt=_DT)
+    lookahead = _LOOKAHEAD if scene.system_name == "unicycle" else None
+    return scene.build_controller(scene.obstacles, defaults, lookahead=lookahead, **kwargs)

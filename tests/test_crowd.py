@@ -211,3 +211,17 @@ def test_bench_cli_writes_the_json(tmp_path, capsys):
     assert len(report["runs"]) == 1 and len(report["negative_runs"]) == 1
     assert code == (0 if report["summary"]["unicycle"]["at_fault"] == 0 else 1)
     assert "negative control" in capsys.readouterr().out
+
+
+def test_build_controller_layers_the_options_and_makes_the_path_nominal():
+    """Scenario.build_controller: defaults < the scene's certificate and options < keyword arguments;
+    a lookahead gives PathNominal saturated to the bounds, unless a nominal is given."""
+    scene = mn.scenarios.crowd(0, n_people=5)
+    box = ([-1.0, -2.0], [1.0, 2.0])
+    ctrl = scene.build_controller(scene.obstacles, dict(c=5.0, bounds=box, dt=0.1), lookahead=0.6, c=7.0)
+    assert ctrl.c == 7.0 and ctrl.dt == 0.1
+    assert isinstance(ctrl.nominal, mn.PathNominal)
+    u = ctrl.nominal(0.0, np.array([0.0, 0.0, 0.0]))
+    assert np.all(u >= np.array(box[0]) - 1e-12) and np.all(u <= np.array(box[1]) + 1e-12)
+    own = scene.build_controller(scene.obstacles, dict(bounds=box, dt=0.1), lookahead=0.6, nominal=None)
+    assert own.nominal is None  # a given nominal (here: none, the explicit law) is kept
