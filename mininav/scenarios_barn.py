@@ -56,10 +56,12 @@ _CELL, _X0, _Y0 = 0.15, -0.075 - 4.5, 0.075 + 5.0
 #: The path's clearances tried in turn (from the robot's disc) until one is feasible [m].
 _CLEARANCES = (0.25, 0.15, 0.1, 0.05, 0.025)
 #: The recommended controller's knobs: governor gain, the nominal's lookahead [m], the hold [s].
-#: c = 1000, not the issue's hand-set 100: in BARN's narrow gaps d - V is tiny, and tau' = c (d - V)
-#: (eq. 19) crawled there (world 255: 67.3 s at c = 100, 51.1 s at 300, 6.4 s at 1000); any c > 0
-#: keeps the tube, and the sampled design's governor checks each step at the next sample.
-_GAIN, _LOOKAHEAD, _DT = 1000.0, 0.6, 0.05
+#: c = 1e4, not the issue's hand-set 100: in BARN's narrow gaps d is tiny, and tau' = c (d - V)
+#: (eq. 19) holds the reference below c d, so 2 m/s needs c >= 2 / d: world 255 took 67.3 s at
+#: c = 100, 51.1 s at 300, 6.4 s at 1000; world 203 (d ~ 2e-3 in its passage) 16.0 s at 1000 and
+#: 4.9 s at 1e4 (the whole sweep: mean metric 0.4893 -> 0.4903, no world 0.3 s slower).  Any c > 0 keeps
+#: the tube, and the sampled design's governor checks each step at the next sample.
+_GAIN, _LOOKAHEAD, _DT = 1e4, 0.6, 0.05
 #: The input bounds of each system: the unicycle (v [m/s], w [rad/s]), the extended one (a, q).
 _BOUNDS = {"unicycle": ([-2.0, -4.0], [2.0, 4.0]), "extended_unicycle": ([-4.0, -8.0], [4.0, 8.0])}
 
@@ -218,7 +220,7 @@ def barn_controller(scene, **kwargs):
     """The recommended controller for a BARN scene: the path nominal filtered by the closed form.
 
     A :class:`~mininav.PathFollowingController` on ``scene.path`` with the cylinders inflated by
-    ``scene.robot_radius``, governor gain ``c = 1000``, the nominal :class:`~mininav.PathNominal`
+    ``scene.robot_radius``, governor gain ``c = 1e4``, the nominal :class:`~mininav.PathNominal`
     (lookahead 0.6 m, saturated to the bounds) filtered by ``solver="closed-form"``, the bounds
     (unicycle: ``|v| <= 2 m/s``, ``|w| <= 4 rad/s``) and a 20 Hz hold, ``dt = 0.05`` s.  Keyword
     arguments override (``nominal=`` too).

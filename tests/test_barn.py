@@ -166,6 +166,20 @@ def test_a_barn_world_driven_end_to_end():
     assert s.metric == pytest.approx(0.5)
 
 
+def test_a_narrow_passage_does_not_cap_the_reference_speed():
+    """World 203: its passage's tube is so thin (d ~ 2e-3) that tau' = c (d - V) < c d held the
+    reference below 2 m/s at c = 1000 (16.0 s, metric 0.353); the default gain lets it run."""
+    scene = mn.scenarios.barn(BARN / "world_203.world")
+    ctrl = scene.controller()
+    traj = mn.simulate(ctrl, scene.x0, 2.0 * scene.optimal_time, sample_dt=0.01)
+    assert traj.success, traj.message
+    s = scene.score(traj)
+    assert s.success and not s.collided and s.clearance > 0.0
+    assert s.metric == pytest.approx(0.5)  # within 2 OT: BARN's top score
+    # the passage's tube: at c = 1000 its c d is about the top speed, and c (d - V) well below it
+    assert np.nanmin(traj.d) < 2.5e-3
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(not FULL.is_dir(), reason="the 250 BARN worlds are not beside the repository")
 def test_every_barn_world_arrives_without_collision():
