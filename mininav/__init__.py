@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from . import scenarios
 from ._aliases import install as _install_aliases
-from .core import Governor, PathFollowingController, PathNominal, PurePursuit
+from .core import Governor, PathFollowingController, PathNominal, PurePursuit, VelocityPursuit
 from .core.safety import QuadraticLevel, RadialLevel, SafeLevel, SampledLevel, make_safe_level
 from .errors import (
     CertificateWarning,
@@ -124,6 +124,7 @@ __all__ = [
     "PathFollowingController",
     "PathNominal",
     "PurePursuit",
+    "VelocityPursuit",
     "QuadraticCertificate",
     "QuadraticLevel",
     "QuadraticProgram",

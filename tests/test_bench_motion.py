@@ -60,6 +60,7 @@ def test_table_has_the_documented_columns(quick):
         ("filtered PD", "default"),
         ("filtered PD", "tuned"),
         ("filtered path", "tuned"),
+        ("filtered pursuit", "system"),
     }
 
 
@@ -92,6 +93,12 @@ def test_summary_agrees_with_the_rows(quick):
         assert p["no_later"] == (not base["reached"] or min(mine) <= base["t_goal"] + 1e-9)
     deadlocks = sum(r["deadlock"] for r in rows if r["pair"] == f"box {BOX:g}")
     assert s["baseline_deadlocks"] == deadlocks
+    for p in s["per_scene"]:  # the fastest of every mininav row, against the baseline at box 5
+        ours = [r for r in rows if r["scene"] == p["scene"] and r["method"] != "cbf-qp" and r["reached"]]
+        best = min(ours, key=lambda r: r["t_goal"])
+        assert p["fastest"] == best["t_goal"] and p["fastest_method"] == f"{best['method']}, {best['pair']}"
+        assert p["ratio"] == pytest.approx(best["t_goal"] / p["baseline"])
+    assert s["worst_ratio"] == max(p["ratio"] for p in s["per_scene"]) and s["ratio_goal"] == 0.8
 
 
 def test_quick_scene_meets_the_goal_with_the_fixed_pair(quick):
@@ -102,6 +109,7 @@ def test_quick_scene_meets_the_goal_with_the_fixed_pair(quick):
     for p in report["summary"]["per_scene"]:
         assert p["both_tuned_arrive"]
         assert p["no_later"] and p["no_later_than_peer"], p
+        assert p["ratio"] <= 0.8 and p["fastest_method"] == "filtered pursuit, system", p
 
 
 def test_random_scene_keeps_its_circles_start_and_goal_with_a_planned_path():

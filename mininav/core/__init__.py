@@ -9,12 +9,20 @@ One control step runs through them in this order::
         -> for a period h: the held interval and the discrete governor (sampled)
         -> u, tau', StepInfo                                 (controller)
 
-``path_nominal`` holds the shipped nominals (:class:`~mininav.PathNominal`, :class:`~mininav.PurePursuit`).
+``path_nominal`` holds the shipped nominals (:class:`~mininav.PathNominal`,
+:class:`~mininav.PurePursuit`, :class:`~mininav.VelocityPursuit`).
 """
 
 from .controller import PathFollowingController
 from .governor import Governor
-from .path_nominal import PathNominal, PurePursuit
+from .path_nominal import PathNominal, PurePursuit, VelocityPursuit
 from .sampled import SampledDesign
 
-__all__ = ["Governor", "PathFollowingController", "PathNominal", "PurePursuit", "SampledDesign"]
+__all__ = [
+    "Governor",
+    "PathFollowingController",
+    "PathNominal",
+    "PurePursuit",
+    "SampledDesign",
+    "VelocityPursuit",
+]

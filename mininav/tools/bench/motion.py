@@ -8,6 +8,9 @@ and ``|u_i| <= 5`` (:data:`BOX`), in simulated seconds (deterministic).  Methods
   issue ran it, ``|u_i| <= 50`` (:data:`PEER_BOX`);
 * ``filtered path``: :class:`mininav.PathNominal` (the explicit law aimed ahead along the path)
   filtered by osqp, with the tuned pair;
+* ``filtered pursuit``: :class:`mininav.VelocityPursuit` (toward the carrot at the speed the rest
+  of the path allows, :meth:`~mininav.VelocityPursuit.from_bounds`) filtered by osqp, with the
+  system's default certificate and ``c = 1000`` (:data:`PURSUIT_C`): nothing tuned per scene;
 * ``explicit`` and ``filtered PD`` (``solver="osqp"`` around the same PD,
   :func:`mininav.scenarios.pd_to_goal`), each with the scene's *default* pair
   (the scene's certificate, or the system's default, with ``c = 10``) and the
@@ -49,7 +52,7 @@ from ... import scenarios
 from ..._progress import check_progress, progress_bar
 from ...baselines.cbf_qp import CBFQP, held_clearance, simulate_cbf
 from ...core.controller import PathFollowingController
-from ...core.path_nominal import PathNominal
+from ...core.path_nominal import PathNominal, VelocityPursuit
 from ...errors import InfeasibleError, InvalidArgumentError
 from ...geometry import Circles, Path
 from ...geometry.planning import plan_path
@@ -66,6 +69,8 @@ __all__ = [
     "STOP_SPEED",
     "STOP_WINDOW",
     "FIXED_PAIR",
+    "PURSUIT_C",
+    "RATIO_GOAL",
     "MotionScene",
     "forest",
     "collinear",
@@ -93,6 +98,10 @@ STOP_WINDOW = 2.0
 #: The tuned pair with ``--quick`` (no :func:`mininav.tune` run):
 #: ``QuadraticCertificate.lqr(DoubleIntegrator(), Q=diag(1, 1, 0.01, 0.01), R=1e-2)``, ``c = 100``.
 FIXED_PAIR = dict(Q=(1.0, 1.0, 0.01, 0.01), R=1e-2, c=100.0)
+#: The governor gain of the ``filtered pursuit`` rows (with the system's default certificate).
+PURSUIT_C = 1000.0
+#: Issue 21's goal: mininav's fastest arrives in at most this fraction of the baseline's time (box 5).
+RATIO_GOAL = 0.8
 
 
 @dataclass(frozen=True)
@@ -256,7 +265,8 @@ def _run_baseline(scene: MotionScene, box: float) -> dict:
 
 
 def _run_mininav(scene: MotionScene, nominal: str | None, pair: dict) -> dict:
-    """``nominal``: None (the explicit law), or ``"pd"`` / ``"path"`` (:class:`PathNominal`) filtered.
+    """``nominal``: None (the explicit law), or ``"pd"`` / ``"path"`` (:class:`PathNominal`) /
+    ``"pursuit"`` (:class:`VelocityPursuit`) filtered.
 
     ``pair``: ``certificate`` and optionally ``c`` and ``sigma`` (absent: the controller's defaults).
     """
@@ -268,6 +278,8 @@ def _run_mininav(scene: MotionScene, nominal: str | None, pair: dict) -> dict:
     elif nominal == "path":
         nu = PathNominal(DoubleIntegrator(), scene.path, certificate=cert, bounds=box)
         kw.update(solver="osqp", nominal=nu)
+    elif nominal == "pursuit":
+        kw.update(solver="osqp", nominal=VelocityPursuit.from_bounds(DoubleIntegrator(), scene.path, box))
     else:
         kw["solver"] = None
     with warnings.catch_warnings(record=True) as caught:
@@ -328,6 +340,10 @@ def run_motion(
             cases.append(
                 ("filtered path", "tuned", lambda s=scene, k=tuned["filtered"]: _run_mininav(s, "path", k))
             )
+            pursuit = dict(certificate=DoubleIntegrator().default_certificate(), c=PURSUIT_C)
+            cases.append(
+                ("filtered pursuit", "system", lambda s=scene, k=pursuit: _run_mininav(s, "pursuit", k))
+            )
             for method, pair, fn in cases:
                 bar.set_postfix_str(f"{scene.name}: {method}, {pair}")
                 t0 = time.perf_counter()
@@ -362,6 +378,11 @@ def summarize(rows: list[dict]) -> dict:
     filtered PD (NaN if neither arrives); ``no_later`` compares it with the baseline at
     ``|u_i| <= 5`` (True when the baseline does not arrive and mininav does).  The medians are over
     the random scenes (random_scene and forest) where that baseline arrives.
+
+    ``fastest`` is the smallest time to the goal of every mininav row of the scene (its ``method``
+    in ``fastest_method``), and ``ratio`` that over the baseline's time at ``|u_i| <= 5`` (0 when
+    the baseline does not arrive, NaN when no mininav row does); ``worst_ratio`` is the largest
+    over the scenes, against :data:`RATIO_GOAL`.
     """
     scenes = list(dict.fromkeys(r["scene"] for r in rows))
     per_scene = []
@@ -371,6 +392,14 @@ def summarize(rows: list[dict]) -> dict:
         tuned = [_pick(rows, s, m, "tuned") for m in ("explicit", "filtered PD")]
         times = [r["t_goal"] for r in tuned if r["reached"]]
         best = min(times) if times else float("nan")
+
+        ours = [r for r in rows if r["scene"] == s and r["method"] != "cbf-qp" and r["reached"]]
+        quickest = min(ours, key=lambda r: r["t_goal"]) if ours else None
+        fastest = quickest["t_goal"] if quickest else float("nan")
+        if not base["reached"]:
+            ratio = 0.0 if quickest else float("nan")
+        else:
+            ratio = fastest / base["t_goal"]
 
         def no_later(b, best=best):
             return bool(np.isfinite(best) and (not b["reached"] or best <= b["t_goal"] + 1e-9))
@@ -384,6 +413,9 @@ def summarize(rows: list[dict]) -> dict:
                 no_later=no_later(base),
                 no_later_than_peer=no_later(peer),
                 both_tuned_arrive=all(r["reached"] for r in tuned),
+                fastest=fastest,
+                fastest_method=None if quickest is None else f"{quickest['method']}, {quickest['pair']}",
+                ratio=ratio,
             )
         )
     rand = [
@@ -401,6 +433,8 @@ def summarize(rows: list[dict]) -> dict:
         median_t_goal_best_tuned=med("best_tuned"),
         baseline_deadlocks=sum(r["deadlock"] for r in bases),
         baseline_runs=len(bases),
+        worst_ratio=float(max((p["ratio"] for p in per_scene), default=float("nan"))),
+        ratio_goal=RATIO_GOAL,
     )
 
 
@@ -455,6 +489,11 @@ def format_motion(report: dict) -> str:
         f"baseline (box 5) arrives: baseline {_f(s['median_t_goal_baseline'], '.2f')} s, "
         f"best tuned mininav {_f(s['median_t_goal_best_tuned'], '.2f')} s",
         f"baseline deadlocks: {s['baseline_deadlocks']} of {s['baseline_runs']} scenes",
+        "fastest mininav / baseline (box 5), per scene: "
+        + ", ".join(f"{p['scene']} {_f(p['ratio'], '.2f')}" for p in s["per_scene"])
+        + f"; worst {_f(s['worst_ratio'], '.2f')} (goal <= {s['ratio_goal']:g}: "
+        + ("met" if s["worst_ratio"] <= s["ratio_goal"] else "NOT met")
+        + ")",
         "tuned pairs: "
         + "; ".join(
             f"{k}: {v['how']}, c = {v['explicit']['c']:g} (explicit), {v['filtered']['c']:g} (filtered)"
