@@ -61,6 +61,7 @@ def test_table_has_the_documented_columns(quick):
         ("filtered PD", "tuned"),
         ("filtered path", "tuned"),
         ("filtered pursuit", "system"),
+        ("filtered pursuit", "tuned"),
     }
 
 
@@ -78,7 +79,7 @@ def test_values_are_sane(quick):
             assert r["tube"] is None and r["max_row_violation"] <= 1e-6
         else:
             assert r["tube"] is True and r["broken"] == []
-    tuned = [r for r in report["rows"] if r["pair"] == "tuned" and r["method"] != "filtered path"]
+    tuned = [r for r in report["rows"] if r["pair"] == "tuned" and r["method"] in ("explicit", "filtered PD")]
     assert all(r["reached"] for r in tuned)
 
 
@@ -106,6 +107,7 @@ def test_quick_scene_meets_the_goal_with_the_fixed_pair(quick):
     baseline, both tuned modes arrive, safe, in the box and in the tube (checked row by row above)."""
     _, report = quick
     assert report["tuning"]["random-0"]["how"] == "fixed pair"
+    assert report["tuning"]["random-0"]["pursuit"]["how"] == "fixed pair"
     for p in report["summary"]["per_scene"]:
         assert p["both_tuned_arrive"]
         assert p["no_later"] and p["no_later_than_peer"], p
@@ -139,6 +141,7 @@ def test_unseen_scenes_meet_the_per_scene_goal_with_mn_tune():
     assert [p["scene"] for p in report["summary"]["per_scene"]] == ["random-3", "forest-3"]
     for p in report["summary"]["per_scene"]:
         assert p["both_tuned_arrive"] and p["no_later"], p
+        assert p["ratio"] <= 0.8, p  # issue 21: the fastest mode in at most 0.8 of the baseline's time
     for r in report["rows"]:
         if r["method"] != "cbf-qp":
             assert r["min_clearance"] > 0.0 and r["tube"] is True and r["max_u"] <= BOX + 1e-9

@@ -10,7 +10,9 @@ and ``|u_i| <= 5`` (:data:`BOX`), in simulated seconds (deterministic).  Methods
   filtered by osqp, with the tuned pair;
 * ``filtered pursuit``: :class:`mininav.VelocityPursuit` (toward the carrot at the speed the rest
   of the path allows, :meth:`~mininav.VelocityPursuit.from_bounds`) filtered by osqp, with the
-  system's default certificate and ``c = 1000`` (:data:`PURSUIT_C`): nothing tuned per scene;
+  system's default certificate and ``c = 1000`` (:data:`PURSUIT_C`, pair ``system``: nothing tuned
+  per scene), and with the pair :func:`mininav.tune` chose for it on the scene (``tuned``: its
+  filtered mode with this nominal; the fixed pair with ``--quick``);
 * ``explicit`` and ``filtered PD`` (``solver="osqp"`` around the same PD,
   :func:`mininav.scenarios.pd_to_goal`), each with the scene's *default* pair
   (the scene's certificate, or the system's default, with ``c = 10``) and the
@@ -238,6 +240,37 @@ def _tuned_pairs(scene: MotionScene, quick: bool, progress: bool = False) -> tup
     return out, "mn.tune" + (f" (no feasible {', '.join(missing)}: {tn.mode}'s pair)" if missing else "")
 
 
+def _tuned_pursuit(scene: MotionScene, quick: bool, progress: bool = False) -> tuple[dict, str]:
+    """``(kw, how)``: the ``filtered pursuit, tuned`` row's options, from :func:`mininav.tune` of the
+    filtered mode with :class:`~mininav.VelocityPursuit` as the nominal (the fixed pair with ``quick``)."""
+    if quick:
+        cert, c = _fixed_pair()
+        return dict(certificate=cert, c=c), "fixed pair"
+    from ..tune import tune  # loaded for a full run only
+
+    box = (-BOX * np.ones(2), BOX * np.ones(2))
+    system = DoubleIntegrator()
+    tn = tune(
+        system,
+        scene.path,
+        scene.obstacles,
+        x0=scene.x0,
+        bounds=box,
+        dt=DT,
+        goal_tol=GOAL_TOL,
+        nominal=VelocityPursuit.from_bounds(system, scene.path, box),
+        modes=("filtered",),
+        progress=progress,
+    )
+    pair = tn.modes.get("filtered")
+    if pair is None:  # no feasible candidate: the untuned row's pair stands in, and the report says so
+        return dict(certificate=system.default_certificate(), c=PURSUIT_C), "no feasible pair: the system's"
+    kw: dict[str, Any] = dict(certificate=pair.certificate, c=float(pair.c))
+    if pair.sigma is not None:
+        kw["sigma"] = float(pair.sigma)
+    return kw, "mn.tune"
+
+
 def motion_metrics(traj, obstacles) -> dict:
     """The columns of one run (the module's definitions) from a double integrator's sampled trajectory."""
     t_goal = traj.time_to_goal(GOAL_TOL)
@@ -343,6 +376,19 @@ def run_motion(
             pursuit = dict(certificate=DoubleIntegrator().default_certificate(), c=PURSUIT_C)
             cases.append(
                 ("filtered pursuit", "system", lambda s=scene, k=pursuit: _run_mininav(s, "pursuit", k))
+            )
+            t0 = time.perf_counter()
+            bar.set_postfix_str(f"{scene.name}: tuning the pursuit")
+            tuned_vp, how_vp = _tuned_pursuit(scene, quick, draw)
+            tuning[scene.name]["pursuit"] = dict(
+                how=how_vp,
+                seconds=time.perf_counter() - t0,
+                c=tuned_vp["c"],
+                sigma=tuned_vp.get("sigma"),
+                P=np.asarray(tuned_vp["certificate"].P).tolist(),
+            )
+            cases.append(
+                ("filtered pursuit", "tuned", lambda s=scene, k=tuned_vp: _run_mininav(s, "pursuit", k))
             )
             for method, pair, fn in cases:
                 bar.set_postfix_str(f"{scene.name}: {method}, {pair}")
@@ -468,6 +514,15 @@ def format_scenes(report: dict) -> str:
     return "\n".join(out)
 
 
+def _tuning_line(scene: str, v: dict) -> str:
+    vp = v["pursuit"]
+    how = "" if vp["how"] == v["how"] else f", {vp['how']}"
+    return (
+        f"{scene}: {v['how']}, c = {v['explicit']['c']:g} (explicit), {v['filtered']['c']:g} (filtered), "
+        f"{vp['c']:g} (pursuit{how})"
+    )
+
+
 def format_motion(report: dict) -> str:
     """The report as a markdown table and the summary lines."""
     out = [
@@ -494,11 +549,7 @@ def format_motion(report: dict) -> str:
         + f"; worst {_f(s['worst_ratio'], '.2f')} (goal <= {s['ratio_goal']:g}: "
         + ("met" if s["worst_ratio"] <= s["ratio_goal"] else "NOT met")
         + ")",
-        "tuned pairs: "
-        + "; ".join(
-            f"{k}: {v['how']}, c = {v['explicit']['c']:g} (explicit), {v['filtered']['c']:g} (filtered)"
-            for k, v in report["tuning"].items()
-        ),
+        "tuned pairs: " + "; ".join(_tuning_line(k, v) for k, v in report["tuning"].items()),
         f"wall time: {report['wall_time']:.1f} s",
     ]
     return "\n".join(out)
