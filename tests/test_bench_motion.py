@@ -17,6 +17,7 @@ from mininav.tools.bench.motion import (
     format_motion,
     random_planned,
     run_motion,
+    summarize,
 )
 from mininav.tools.cli import main
 
@@ -100,6 +101,21 @@ def test_summary_agrees_with_the_rows(quick):
         assert p["fastest"] == best["t_goal"] and p["fastest_method"] == f"{best['method']}, {best['pair']}"
         assert p["ratio"] == pytest.approx(best["t_goal"] / p["baseline"])
     assert s["worst_ratio"] == max(p["ratio"] for p in s["per_scene"]) and s["ratio_goal"] == 0.8
+
+
+def test_a_scene_where_no_mininav_row_arrives_fails_the_ratio_goal(quick):
+    """A scene that meets it, then one where every mininav row failed: the worst is NaN, not the first's."""
+    _, report = quick
+    failed = [dict(r, scene="copy") for r in report["rows"]]
+    for r in failed:
+        if r["method"] != "cbf-qp":
+            r.update(reached=False, t_goal=math.nan)
+    rows = report["rows"] + failed
+    s = summarize(rows)
+    assert s["per_scene"][0]["ratio"] <= 0.8 and math.isnan(s["per_scene"][1]["ratio"])
+    assert math.isnan(s["worst_ratio"])
+    tuning = dict(report["tuning"], copy=report["tuning"]["random-0"])
+    assert "(goal <= 0.8: NOT met)" in format_motion(dict(report, rows=rows, summary=s, tuning=tuning))
 
 
 def test_quick_scene_meets_the_goal_with_the_fixed_pair(quick):

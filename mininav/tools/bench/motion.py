@@ -479,9 +479,16 @@ def summarize(rows: list[dict]) -> dict:
         median_t_goal_best_tuned=med("best_tuned"),
         baseline_deadlocks=sum(r["deadlock"] for r in bases),
         baseline_runs=len(bases),
-        worst_ratio=float(max((p["ratio"] for p in per_scene), default=float("nan"))),
+        worst_ratio=_worst([p["ratio"] for p in per_scene]),
         ratio_goal=RATIO_GOAL,
     )
+
+
+def _worst(ratios: list[float]) -> float:
+    """The largest ratio; NaN when there is none or a scene has none (no mininav row arrived)."""
+    if not ratios or any(math.isnan(r) for r in ratios):
+        return float("nan")
+    return float(max(ratios))
 
 
 def _f(v, fmt):
