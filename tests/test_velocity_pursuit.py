@@ -64,14 +64,16 @@ def test_velocity_pursuit_refuses_bad_arguments():
         mn.VelocityPursuit(mn.Unicycle(), STRAIGHT, braking=1.0)
     with pytest.raises(mn.InvalidArgumentError, match="braking"):
         mn.VelocityPursuit(DI, STRAIGHT, braking=0.0)
-    with pytest.raises(mn.InvalidArgumentError, match="speed"):
-        mn.VelocityPursuit(DI, STRAIGHT, braking=1.0, speed=-1.0)
+    for bad in (-1.0, math.nan, True, "fast"):
+        with pytest.raises(mn.InvalidArgumentError, match="speed"):
+            mn.VelocityPursuit(DI, STRAIGHT, braking=1.0, speed=bad)
     with pytest.raises(mn.InvalidArgumentError, match="gain"):
         mn.VelocityPursuit(DI, STRAIGHT, braking=1.0, gain=math.nan)
     with pytest.raises(mn.InvalidArgumentError, match="lookahead"):
         mn.VelocityPursuit(DI, STRAIGHT, braking=1.0, lookahead=-1.0)
-    with pytest.raises(mn.InvalidArgumentError, match="fraction"):
-        mn.VelocityPursuit.from_bounds(DI, STRAIGHT, (-5, 5), fraction=1.5)
+    for bad in (1.5, 0.0, True, math.nan):
+        with pytest.raises(mn.InvalidArgumentError, match="fraction"):
+            mn.VelocityPursuit.from_bounds(DI, STRAIGHT, (-5, 5), fraction=bad)
     with pytest.raises(mn.InvalidArgumentError, match="contain 0 strictly inside"):
         mn.VelocityPursuit.from_bounds(DI, STRAIGHT, ([0.0, -1.0], [1.0, 1.0]))
     with pytest.raises(mn.InvalidArgumentError, match=r"x must have shape \(4,\)"):

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from .._validation import as_float_array, positive
+from .._validation import as_float_array, in_range, positive, real
 from ..errors import InvalidArgumentError
 from ..filter.qp import parse_bounds
 from ..geometry import Path
@@ -300,10 +300,11 @@ class VelocityPursuit:
         self.lookahead = self._carrot.lookahead
         #: The deceleration planned for [m/s^2].
         self.braking = positive("braking", braking)
-        if not (isinstance(speed, (int, float, np.floating)) and speed > 0.0):
+        top = real("speed", speed)
+        if not top > 0.0:
             raise InvalidArgumentError(f"speed must be a number > 0 (inf allowed), got {speed!r}")
         #: The top speed [m/s].
-        self.speed = float(speed)
+        self.speed = top
         #: The velocity loop's gain [1/s].
         self.gain = positive("gain", gain)
         #: The box ``(lb, ub)`` the output is clipped to, or None.
@@ -315,15 +316,14 @@ class VelocityPursuit:
         brake at ``fraction`` (in ``(0, 1]``, default 0.7) of the deceleration it allows in every
         direction, ``min_i min(ub_i, -lb_i)``, so that some of the box is left for steering."""
         lb, ub = parse_bounds(bounds, system.m)
-        if not (isinstance(fraction, (int, float)) and 0.0 < fraction <= 1.0):
-            raise InvalidArgumentError(f"fraction must be in (0, 1], got {fraction!r}")
+        share = in_range("fraction", fraction, 0.0, 1.0)
         room = float(min(np.min(ub), np.min(-lb)))
         if not room > 0.0:
             raise InvalidArgumentError(
                 "bounds must contain 0 strictly inside (lb < 0 < ub) to brake in every direction, "
                 f"got {bounds!r}"
             )
-        return cls(system, path, braking=fraction * room, bounds=(lb, ub), **kwargs)
+        return cls(system, path, braking=share * room, bounds=(lb, ub), **kwargs)
 
     def carrot(self, z):
         """The carrot for one output (p,) or N outputs (N, p) (:meth:`PathNominal.carrot`)."""
