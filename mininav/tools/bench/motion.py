@@ -204,6 +204,41 @@ def _fixed_pair():
     return cert, float(FIXED_PAIR["c"])
 
 
+def _box() -> tuple[np.ndarray, np.ndarray]:
+    """The input box ``|u_i| <= BOX`` as ``(lb, ub)``."""
+    return -BOX * np.ones(2), BOX * np.ones(2)
+
+
+def _tune(scene: MotionScene, progress: bool, **options):
+    """:func:`mininav.tune` on the scene, under the bench's box, hold and goal tolerance."""
+    from ..tune import tune  # loaded for a full run only
+
+    return tune(
+        DoubleIntegrator(),
+        scene.path,
+        scene.obstacles,
+        x0=scene.x0,
+        bounds=_box(),
+        dt=DT,
+        goal_tol=GOAL_TOL,
+        progress=progress,
+        **options,
+    )
+
+
+def _options(pair, sigma: bool = True) -> dict:
+    """A tuned pair as controller options: ``certificate``, ``c`` and (``sigma``) its ``sigma`` if any."""
+    kw: dict[str, Any] = dict(certificate=pair.certificate, c=float(pair.c))
+    if sigma and pair.sigma is not None:
+        kw["sigma"] = float(pair.sigma)
+    return kw
+
+
+def _record(kw: dict) -> dict:
+    """A row's options as the report's ``tuning`` holds them."""
+    return dict(c=kw["c"], sigma=kw.get("sigma"), P=np.asarray(kw["certificate"].P).tolist())
+
+
 def _tuned_pairs(scene: MotionScene, quick: bool, progress: bool = False) -> tuple[dict, str]:
     """``({"explicit": kw, "filtered": kw}, how)``: each mode's tuned controller options.
 
@@ -214,28 +249,13 @@ def _tuned_pairs(scene: MotionScene, quick: bool, progress: bool = False) -> tup
     if quick:
         cert, c = _fixed_pair()
         return {m: dict(certificate=cert, c=c) for m in ("explicit", "filtered")}, "fixed pair"
-    from ..tune import tune  # loaded for a full run only
-
-    box = (-BOX * np.ones(2), BOX * np.ones(2))
-    tn = tune(
-        DoubleIntegrator(),
-        scene.path,
-        scene.obstacles,
-        x0=scene.x0,
-        bounds=box,
-        dt=DT,
-        goal_tol=GOAL_TOL,
-        progress=progress,
-    )
+    tn = _tune(scene, progress)
     out = {}
     for mode in ("explicit", "filtered"):
         pair = tn.modes.get(mode)
         if pair is None:  # no feasible candidate: the fastest mode's pair stands in, and the report says so
             pair = tn.modes[tn.mode]
-        kw: dict[str, Any] = dict(certificate=pair.certificate, c=float(pair.c))
-        if mode == "filtered" and pair.sigma is not None:
-            kw["sigma"] = float(pair.sigma)
-        out[mode] = kw
+        out[mode] = _options(pair, sigma=mode == "filtered")
     missing = [m for m in ("explicit", "filtered") if m not in tn.modes]
     return out, "mn.tune" + (f" (no feasible {', '.join(missing)}: {tn.mode}'s pair)" if missing else "")
 
@@ -246,29 +266,16 @@ def _tuned_pursuit(scene: MotionScene, quick: bool, progress: bool = False) -> t
     if quick:
         cert, c = _fixed_pair()
         return dict(certificate=cert, c=c), "fixed pair"
-    from ..tune import tune  # loaded for a full run only
-
-    box = (-BOX * np.ones(2), BOX * np.ones(2))
-    system = DoubleIntegrator()
-    tn = tune(
-        system,
-        scene.path,
-        scene.obstacles,
-        x0=scene.x0,
-        bounds=box,
-        dt=DT,
-        goal_tol=GOAL_TOL,
-        nominal=VelocityPursuit.from_bounds(system, scene.path, box),
-        modes=("filtered",),
-        progress=progress,
-    )
-    pair = tn.modes.get("filtered")
+    nominal = VelocityPursuit.from_bounds(DoubleIntegrator(), scene.path, _box())
+    pair = _tune(scene, progress, nominal=nominal, modes=("filtered",)).modes.get("filtered")
     if pair is None:  # no feasible candidate: the untuned row's pair stands in, and the report says so
-        return dict(certificate=system.default_certificate(), c=PURSUIT_C), "no feasible pair: the system's"
-    kw: dict[str, Any] = dict(certificate=pair.certificate, c=float(pair.c))
-    if pair.sigma is not None:
-        kw["sigma"] = float(pair.sigma)
-    return kw, "mn.tune"
+        return _untuned_pursuit(), "no feasible pair: the system's"
+    return _options(pair), "mn.tune"
+
+
+def _untuned_pursuit() -> dict:
+    """The ``filtered pursuit, system`` row's options: the system's default pair, ``c = PURSUIT_C``."""
+    return dict(certificate=DoubleIntegrator().default_certificate(), c=PURSUIT_C)
 
 
 def motion_metrics(traj, obstacles) -> dict:
@@ -303,7 +310,7 @@ def _run_mininav(scene: MotionScene, nominal: str | None, pair: dict) -> dict:
 
     ``pair``: ``certificate`` and optionally ``c`` and ``sigma`` (absent: the controller's defaults).
     """
-    box = (-BOX * np.ones(2), BOX * np.ones(2))
+    box = _box()
     kw: dict[str, Any] = dict(pair, bounds=box, dt=DT)
     cert = pair["certificate"]
     if nominal == "pd":
@@ -357,12 +364,7 @@ def run_motion(
             bar.set_postfix_str(f"{scene.name}: tuning")
             tuned, how = _tuned_pairs(scene, quick, draw)
             tuning[scene.name] = dict(
-                how=how,
-                seconds=time.perf_counter() - t0,
-                **{
-                    mode: dict(c=kw["c"], sigma=kw.get("sigma"), P=np.asarray(kw["certificate"].P).tolist())
-                    for mode, kw in tuned.items()
-                },
+                how=how, seconds=time.perf_counter() - t0, **{mode: _record(kw) for mode, kw in tuned.items()}
             )
             default = dict(certificate=scene.certificate)
             for nominal, label, mode in ((None, "explicit", "explicit"), ("pd", "filtered PD", "filtered")):
@@ -373,20 +375,15 @@ def run_motion(
             cases.append(
                 ("filtered path", "tuned", lambda s=scene, k=tuned["filtered"]: _run_mininav(s, "path", k))
             )
-            pursuit = dict(certificate=DoubleIntegrator().default_certificate(), c=PURSUIT_C)
+            untuned = _untuned_pursuit()
             cases.append(
-                ("filtered pursuit", "system", lambda s=scene, k=pursuit: _run_mininav(s, "pursuit", k))
+                ("filtered pursuit", "system", lambda s=scene, k=untuned: _run_mininav(s, "pursuit", k))
             )
             t0 = time.perf_counter()
             bar.set_postfix_str(f"{scene.name}: tuning the pursuit")
             tuned_vp, how_vp = _tuned_pursuit(scene, quick, draw)
-            tuning[scene.name]["pursuit"] = dict(
-                how=how_vp,
-                seconds=time.perf_counter() - t0,
-                c=tuned_vp["c"],
-                sigma=tuned_vp.get("sigma"),
-                P=np.asarray(tuned_vp["certificate"].P).tolist(),
-            )
+            seconds = time.perf_counter() - t0
+            tuning[scene.name]["pursuit"] = dict(how=how_vp, seconds=seconds, **_record(tuned_vp))
             cases.append(
                 ("filtered pursuit", "tuned", lambda s=scene, k=tuned_vp: _run_mininav(s, "pursuit", k))
             )
