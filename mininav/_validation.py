@@ -31,8 +31,12 @@ def as_float_array(name: str, value: Any, kind: str = "array") -> np.ndarray:
 
 def per_entry(name: str, value: Any, n: int, each: str, *, zero: bool = False) -> np.ndarray:
     """``value`` as ``n`` finite floats, one per ``each`` (a number broadcasts), ``> 0`` (``>= 0``
-    with ``zero``, a speed bound); a copy."""
-    v = as_float_array(name, value)
+    with ``zero``, a speed bound); a copy.  A string, bytes or a bool is refused, not converted."""
+    v = as_float_array(name, value)  # a non-numeric string raises here, naming the argument
+    if isinstance(value, (str, bytes, bool, np.bool_)):
+        raise InvalidArgumentError(
+            f"{name} must be a number or an array ({n},), one per {each}, got {value!r}"
+        )
     if v.ndim == 0:
         v = np.full(n, float(v))
     if v.shape != (n,):

@@ -118,6 +118,11 @@ def test_the_fleet_refuses_what_would_give_a_wrong_cell():
         mn.Fleet([[0.0, 0.0], [0.3, 0.0]], 0.2)
     with pytest.raises(mn.InvalidArgumentError, match="radii"):
         mn.Fleet([[0.0, 0.0], [3.0, 0.0]], [0.2, -1.0])
+    for bad in (True, "0.2"):  # refused, not read as 1.0 or parsed
+        with pytest.raises(mn.InvalidArgumentError, match="radii"):
+            mn.Fleet([[0.0, 0.0], [3.0, 0.0]], bad)
+    with pytest.raises(mn.InvalidArgumentError, match="max_speed"):
+        mn.MovingCircles([[0.0, 0.0]], 0.3, max_speed=True)
     fleet = mn.Fleet([[0.0, 0.0], [3.0, 0.0]], 0.2)
     with pytest.raises(mn.InvalidArgumentError, match="shape"):
         fleet.observe(0.1, [[0.0, 0.0]])

@@ -136,6 +136,7 @@ GOOD = dict(starts=[[0.0, 0.0], [2.0, 0.0]], goals=[[2.0, 0.0], [0.0, 0.0]], rad
         ("radius", dict(radius=0.0)),
         ("radius", dict(radius=[0.2, 0.2, 0.2])),
         ("radius", dict(radius="0.2")),
+        ("radius", dict(radius=True)),
         ("max_speed", dict(max_speed=-1.0)),
         ("max_speed", dict(max_speed=[1.0, math.inf])),
         ("dt", dict(dt=0.0)),

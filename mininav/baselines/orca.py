@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial.distance import pdist
 
-from .._validation import as_float_array, as_matrix, positive
+from .._validation import as_matrix, per_entry, positive
 from ..errors import ExtraNotInstalledError, InvalidArgumentError
 from ..sim.batch_results import arrival_times
 
@@ -105,22 +105,6 @@ def _pyrvo() -> Any:
         raise ExtraNotInstalledError(
             f'the ORCA baseline needs pyrvo (the RVO2 bindings): pip install "mininav[orca]" ({exc})'
         ) from exc
-
-
-def _per_agent(name: str, value: Any, n: int, unit: str) -> np.ndarray:
-    """``value`` (a number or an array (n,)) as n finite floats > 0."""
-    if isinstance(value, (str, bytes, bool, np.bool_)):
-        raise InvalidArgumentError(f"{name} must be a number or an array ({n},) [{unit}], got {value!r}")
-    arr = as_float_array(name, value)
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,):
-        raise InvalidArgumentError(
-            f"{name} must be a number or an array ({n},) [{unit}], one per agent, got shape {arr.shape}"
-        )
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0.0):
-        raise InvalidArgumentError(f"{name} must be finite and > 0 [{unit}], got {arr.tolist()}")
-    return arr
 
 
 def _check_apart(name: str, points: np.ndarray, radius: np.ndarray) -> None:
@@ -250,8 +234,8 @@ def orca_swap(
     if n == 0:
         raise InvalidArgumentError("starts must hold at least one agent, got shape (0, 2)")
     goals = as_matrix("goals", goals, (n, 2))
-    radius = _per_agent("radius", radius, n, "m")
-    max_speed = _per_agent("max_speed", max_speed, n, "m/s")
+    radius = per_entry("radius", radius, n, "agent")
+    max_speed = per_entry("max_speed", max_speed, n, "agent")
     dt = positive("dt", dt)
     t_final = positive("t_final", t_final)
     if t_final < dt:
