@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 import warnings
 
 import numpy as np
@@ -205,11 +204,9 @@ def test_check_certificate_false_skips_the_numeric_check_with_a_warning():
         _controller(UserPair(LQR.P, LQR.K, kind="shape"), check_certificate=False)
 
 
-def test_a_good_user_pair_is_accepted_quickly_and_runs_like_the_shipped_one():
+def test_a_good_user_pair_is_accepted_and_runs_like_the_shipped_one():
+    # Its cost is a bench target (`mininav bench`: check_certificate [ms]), not a timed assert here.
     good = UserPair(LQR.P, LQR.K)
-    best = min(_time(lambda: _controller(good)) for _ in range(5))
-    # ~15 ms here alone (the check ~8 ms); the bound leaves room for a loaded machine.
-    assert best < 0.15, f"construction with the check took {best * 1e3:.1f} ms"
     ctrl = _controller(good)
     rep = ctrl.certificate_report
     assert rep.ok and rep.states >= 40 and rep.worst_decrease < 0 and rep.worst_gradient_error < 1e-5
@@ -217,7 +214,7 @@ def test_a_good_user_pair_is_accepted_quickly_and_runs_like_the_shipped_one():
     np.testing.assert_allclose(u, SCENE.controller(solver=None).step(0.0, SCENE.x0, 0.0)[0], rtol=1e-12)
 
 
-def test_user_pairs_of_the_unicycles_are_checked_quickly():
+def test_user_pairs_of_the_unicycles_pass_the_check():
     class MyUnicycle(mn.Certificate):
         def __init__(self, inner):
             self.inner, self.system = inner, inner.system
@@ -232,23 +229,12 @@ def test_user_pairs_of_the_unicycles_are_checked_quickly():
     for inner in (mn.UnicycleCertificate(), mn.ExtendedUnicycleCertificate()):
         cert = MyUnicycle(inner)
         rep = mn.check_certificate(cert, inner.system, sc.path, level="radial")
-        assert rep.ok, rep.numeric + rep.structural
-        best = min(
-            _time(lambda c=cert, s=inner.system: mn.check_certificate(c, s, sc.path, level="radial"))
-            for _ in range(3)
-        )
-        assert best < 0.15, f"{type(inner).__name__}: {best * 1e3:.1f} ms"  # ~10 ms alone
+        assert rep.ok and rep.states == 50, rep.numeric + rep.structural
     # The printed law of Sec. IV-C is caught by the check when a user wraps it (NOTES E5).
     rep = mn.check_certificate(
         MyUnicycle(mn.ExtendedUnicycleCertificate("paper")), mn.ExtendedUnicycle(), sc.path
     )
     assert any("eq. (8) fails" in s for s in rep.numeric)
-
-
-def _time(fn) -> float:
-    t0 = time.perf_counter()
-    fn()
-    return time.perf_counter() - t0
 
 
 # ------------------------------------------------------------------ hypothesis: classified correctly

@@ -31,7 +31,8 @@ were built for.  How a failure is reported (:func:`enforce`):
   are skipped (a :class:`~mininav.CertificateWarning` says so unless the class
   says ``certified = True``); the structural ones still run.
 
-The check costs a few milliseconds (about 60 states, ``2 n + 1`` evaluations each).
+The check costs a few milliseconds: 50 states (ten around each of five references), ``2 n + 1``
+evaluations each; ``mininav bench`` measures it on the paper's three systems.
 """
 
 from __future__ import annotations
@@ -102,6 +103,25 @@ def _name(cert) -> str:
 
 def _fmt(v) -> str:
     return np.array2string(np.asarray(v, dtype=float), precision=4, separator=", ", suppress_small=True)
+
+
+class _At:
+    """``at x = [...], ze = [...]`` for a message, formatted only when a message uses it.
+
+    Formatting the two arrays costs more than evaluating the pair: eagerly, it was half of a passing
+    check's time (``mininav bench`` measures the check).
+    """
+
+    __slots__ = ("x", "ze")
+
+    def __init__(self, x, ze):
+        self.x, self.ze = x, ze
+
+    def __str__(self) -> str:
+        return f"at x = {_fmt(self.x)}, ze = {_fmt(self.ze)}"
+
+    def __format__(self, spec: str) -> str:
+        return format(str(self), spec)
 
 
 def _same_system(a, b) -> bool:
@@ -379,14 +399,14 @@ def check_certificate(
     rng = np.random.default_rng(seed)
     alpha3 = _alpha3(certificate)
     samples = []
-    worst_grad = (0.0, "")
+    worst_grad = 0.0
     for ze in _references(system, path, rng):
         xb = _base_state(system, ze)
         states = [xb] + [xb + s * rng.normal(size=n) for s in scales for _ in range(per_scale)]
         if not numeric:
             states = states[:2]
         for x in states:
-            where = f"at x = {_fmt(x)}, ze = {_fmt(ze)}"
+            where = _At(x, ze)
             out = _evaluate(certificate, x, ze, n, m, where, report)
             if out is None:
                 report.elapsed = time.perf_counter() - t0
@@ -413,8 +433,8 @@ def check_certificate(
             scale = max(float(np.max(np.abs(fd))), float(np.max(np.abs(grad))))
             tol = rtol_gradient * scale + 1e-7 * (1.0 + abs(V))
             rel = float(np.max(err)) / max(scale, 1e-300)
-            if rel > worst_grad[0] and scale > 1e-3 * (1.0 + abs(V)):  # not at a minimum of V, where grad ~ 0
-                worst_grad = (rel, where)
+            if scale > 1e-3 * (1.0 + abs(V)):  # not at a minimum of V, where grad ~ 0
+                worst_grad = max(worst_grad, rel)
             if np.any(err > tol) and not any("gradient" in s for s in report.numeric):
                 j = int(np.argmax(err - tol))
                 report.numeric.append(
@@ -439,7 +459,7 @@ def check_certificate(
                     f"eq. (8) fails: V does not decrease along the explicit law, "
                     f"<grad V, f(x, u_ze(x))> = {vdot:+.6g} (must be {want}) {where} (V = {V:.6g})"
                 )
-    report.worst_gradient_error = worst_grad[0]
+    report.worst_gradient_error = worst_grad
     if levels and needs != "none":
         _check_level(certificate, system, needs, samples, report, numeric)
     report.elapsed = time.perf_counter() - t0

@@ -25,8 +25,9 @@ design users run (``dt=0.05``, ``|u_i| <= 5``) against the raw OSQP call and
 :func:`~mininav.simulate_batch` with it against a bare numpy loop
 (:mod:`mininav.tools.bench.sampled`), a 100 s simulation against the explicit
 law, :func:`~mininav.batch.filter_batch` throughput, and the cost of ``d``
-against the number of circles and of boundary points.  No test asserts these
-times; they live here.
+against the number of circles and of boundary points, and what
+:func:`~mininav.check_certificate` adds to a controller's construction for a
+user's pair.  No test asserts these times; they live here.
 """
 
 from __future__ import annotations
@@ -44,7 +45,16 @@ import numpy as np
 from ..._progress import check_progress, progress_bar
 from ...errors import InvalidArgumentError, MininavError
 from ..sweep import cases, run_cases
-from .measure import batch_rate, bench_case, hot_path_ratios, level_cost, record_stream, sim_ratio, stats
+from .measure import (
+    batch_rate,
+    bench_case,
+    check_cost,
+    hot_path_ratios,
+    level_cost,
+    record_stream,
+    sim_ratio,
+    stats,
+)
 from .report import format_table, plot_latencies, write_json
 from .sampled import BOUND, DT, sampled_batch_ratios, sampled_hot_path_ratios
 
@@ -201,6 +211,8 @@ def _targets(results: list[dict], extra: dict) -> list[dict]:
             f"exact d, {name}: time at {max(by_points)} / {min(by_points)} points per circle ({k} circles)"
         )
         rows.append((label, ratio, 1.5, "<="))
+    for name, cc in extra.get("check_cost", {}).items():  # what a user's pair adds to construction
+        rows.append((f"check_certificate, {name}'s pair [ms]", cc["median_ms"], 20.0, "<="))
     out = []
     for label, value, target, op in rows:
         met = None if value is None else (value <= target if op == "<=" else value >= target)
@@ -314,7 +326,7 @@ def run_bench(
     targets : bool
         Also measure the speed targets (the hot path and the sampled step against raw OSQP,
         ``simulate_batch`` with ``dt=`` against its numpy floor, 100 s simulation,
-        ``filter_batch``, cost of ``d``).
+        ``filter_batch``, cost of ``d``, cost of :func:`mininav.check_certificate`).
     """
     from ...solvers import available_solvers
 
@@ -342,7 +354,7 @@ def run_bench(
     )
     extra: dict = {}
     if targets:
-        with progress_bar(6, "targets", draw, unit="target") as bar:
+        with progress_bar(7, "targets", draw, unit="target") as bar:
             measures = [
                 ("hot_path", "hot path against raw OSQP",
                  lambda: hot_path_ratios(prof["stream_t"]["double_integrator"], prof["qps"])),
@@ -353,6 +365,7 @@ def run_bench(
                 ("sim_100s", "100 s simulations", lambda: sim_ratio(100.0)),
                 ("batch", "filter_batch", lambda: batch_rate(prof["batch_n"], seed)),
                 ("level_cost", "cost of d", lambda: level_cost(seed, prof["circles"], prof["points"])),
+                ("check_cost", "check_certificate", check_cost),
             ]  # fmt: skip
             for key, what, measure in measures:
                 bar.set_postfix_str(what)

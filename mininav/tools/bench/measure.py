@@ -28,6 +28,7 @@ __all__ = [
     "sim_ratio",
     "batch_rate",
     "level_cost",
+    "check_cost",
     "stats",
 ]
 
@@ -332,6 +333,34 @@ def batch_rate(n: int, seed: int) -> dict:
             vectorized=bool(info.vectorized),
             modified=int(np.sum(info.status == "modified")),
         )
+    return out
+
+
+def check_cost(reps: int = 5) -> dict:
+    """Median wall time [ms] of :func:`mininav.check_certificate` on each paper system's default pair.
+
+    ``force=True`` runs the full numeric check a user's own pair gets (shipped pairs normally skip it),
+    on the paper scene's path with the radial level, as a controller's construction runs it.
+    """
+    from ...geometry import Path
+    from ...model.certificates.check import check_certificate
+    from ...model.systems import DoubleIntegrator, ExtendedUnicycle, Unicycle
+
+    path = Path.paper()
+    out = {}
+    for name, system in (
+        ("double_integrator", DoubleIntegrator()),
+        ("unicycle", Unicycle()),
+        ("extended_unicycle", ExtendedUnicycle()),
+    ):
+        cert = system.default_certificate()
+        times, report = [], None
+        for _ in range(reps):
+            report = check_certificate(cert, system, path, level="radial", force=True)
+            times.append(report.elapsed)
+        assert report is not None
+        ms = float(np.median(times) * 1e3)
+        out[name] = dict(median_ms=ms, states=int(report.states), ok=bool(report.ok))
     return out
 
 
