@@ -19,9 +19,9 @@ def test_bench_batch_rows_and_table():
     }
     # Times are measured, not asserted (they belong to `mininav bench --batch`): a timed bound here
     # failed CI on a loaded machine (0.74 against 0.75). What the rows promise is that each is a
-    # measurement: positive rates and a finite ratio, paired as the next test checks on known rates.
+    # measurement: positive rates and a finite positive ratio; the next test checks the pairing on
+    # known rates.
     assert all(r["rate"] > 0 and r["floor"] > 0 and np.isfinite(r["ratio"]) and r["ratio"] > 0 for r in rows)
-    assert all(r["ratio"] == pytest.approx(r["floor"] / r["rate"], rel=1e-12) for r in rows)
     table = format_rows(rows)
     assert "robot-steps/s" in table and "time/floor" in table
 
