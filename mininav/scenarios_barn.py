@@ -27,6 +27,7 @@ import numpy as np
 from ._validation import positive
 from .errors import InfeasibleError, InvalidArgumentError
 from .geometry import Circles, Obstacles, Path, plan_path, read_sdf_world
+from .model.certificates import ExtendedUnicycleCertificate
 from .model.systems import ControlAffineSystem, ExtendedUnicycle, Unicycle
 
 __all__ = [
@@ -62,6 +63,15 @@ _CLEARANCES = (0.25, 0.15, 0.1, 0.05, 0.025)
 #: 4.9 s at 1e4 (the whole sweep: mean metric 0.4893 -> 0.4903, no world 0.3 s slower).  Any c > 0 keeps
 #: the tube, and the sampled design's governor checks each step at the next sample.
 _GAIN, _LOOKAHEAD, _DT = 1e4, 0.6, 0.05
+
+
+def _extended_pair() -> ExtendedUnicycleCertificate:
+    """The extended unicycle's pair: the velocity error weighted by ``mu = 0.1`` in ``W``, so that a
+    thin tube lets the speed stray ``sqrt(10)`` times further from the kinematic law's; gain 10 and
+    ``k = 3`` (the best of 19 pairs tried on worlds 1, 31, ..., 271; see the BARN tutorial)."""
+    return ExtendedUnicycleCertificate(mu=0.1, gain=10.0, k=3.0)
+
+
 #: The input bounds of each system: the unicycle (v [m/s], w [rad/s]), the extended one (a, q).
 _BOUNDS = {"unicycle": ([-2.0, -4.0], [2.0, 4.0]), "extended_unicycle": ([-4.0, -8.0], [4.0, 8.0])}
 
@@ -162,7 +172,8 @@ def barn_task(world, system: str = "unicycle", *, robot_radius: float = 0.27, op
         A BARN world (any Gazebo world of static cylinders, read by :func:`mininav.read_sdf_world`).
     system : {"unicycle", "extended_unicycle"}
         The kinematic unicycle (``x0 = [-2.25, 3, pi/2]``, ``|v| <= 2 m/s``, ``|w| <= 4 rad/s``) or
-        the extended one (``x0 = [-2.25, 3, pi/2, 0, 0]``, ``|a| <= 4 m/s^2``, ``|q| <= 8 rad/s^2``).
+        the extended one (``x0 = [-2.25, 3, pi/2, 0, 0]``, ``|a| <= 4 m/s^2``, ``|q| <= 8 rad/s^2``,
+        the certificate ``ExtendedUnicycleCertificate(mu=0.1, gain=10, k=3)``).
     robot_radius : float
         The robot's disc [m], at least 0.2671 (it must cover the 0.42 m x 0.33 m footprint).
     optimal_time : float, optional
@@ -200,6 +211,7 @@ def barn_task(world, system: str = "unicycle", *, robot_radius: float = 0.27, op
         sys_, x0 = Unicycle(), np.array(BARN_START)
     else:
         sys_, x0 = ExtendedUnicycle(), np.array([*BARN_START, 0.0, 0.0])
+    pair = None if system == "unicycle" else _extended_pair()
     return dict(
         name=f"barn-{file.stem}-{system}",
         system=sys_,
@@ -213,6 +225,7 @@ def barn_task(world, system: str = "unicycle", *, robot_radius: float = 0.27, op
         world=os.fspath(file),
         bounds=_BOUNDS[system],
         planning_time=planning,
+        certificate=pair,
     )
 
 
@@ -222,8 +235,9 @@ def barn_controller(scene, **kwargs):
     A :class:`~mininav.PathFollowingController` on ``scene.path`` with the cylinders inflated by
     ``scene.robot_radius``, governor gain ``c = 1e4``, the nominal :class:`~mininav.PathNominal`
     (lookahead 0.6 m, saturated to the bounds) filtered by ``solver="closed-form"``, the bounds
-    (unicycle: ``|v| <= 2 m/s``, ``|w| <= 4 rad/s``) and a 20 Hz hold, ``dt = 0.05`` s.  Keyword
-    arguments override (``nominal=`` too).
+    (unicycle: ``|v| <= 2 m/s``, ``|w| <= 4 rad/s``) and a 20 Hz hold, ``dt = 0.05`` s, on the
+    scene's certificate (the extended unicycle's weighs its velocity error by ``mu = 0.1``).  Keyword
+    arguments override (``nominal=`` and ``certificate=`` too).
     """
     defaults = dict(c=_GAIN, solver="closed-form", bounds=scene.bounds, dt=_DT)
     obstacles = scene.obstacles.inflate(scene.robot_radius)

@@ -294,15 +294,24 @@ def test_the_unicycle_hold_is_its_exact_arc():
 
 
 def test_the_extended_unicycle_controller_keeps_its_limits_and_the_cylinders():
+    """World 8 in 20 s: the recommended pair (mu = 0.1) arrives (measured: 18.1 s, metric 0.31);
+    the system's default pair (the paper's: mu = 1, gain 20, k = 1) with the same loop has not
+    covered half the way by then (it arrives at 48.6 s, BARN's floor 0.125)."""
     scene = mn.scenarios.barn(BARN / "world_8.world", system="extended_unicycle")
+    assert (scene.certificate.mu, scene.certificate.gain, scene.certificate.k) == (0.1, 10.0, 3.0)
     ctrl = scene.controller()
     assert ctrl.dt >= 0.05
     np.testing.assert_allclose(ctrl.filter.ub, [4.0, 8.0])
     np.testing.assert_allclose(ctrl.filter.lb, [-4.0, -8.0])
-    traj = mn.simulate(ctrl, scene.x0, 4.0, sample_dt=0.01)
+    traj = mn.simulate(ctrl, scene.x0, 20.0, sample_dt=0.01)
     assert traj.success, traj.message
     assert np.max(np.abs(traj.u[:, 0])) <= 4.0 + 1e-9 and np.max(np.abs(traj.u[:, 1])) <= 8.0 + 1e-9
     assert np.max(np.abs(traj.x[:, 3])) <= 2.0  # its speed, a state
     s = scene.score(traj)
-    assert not s.collided and s.clearance > 0
-    assert traj.z[-1, 1] > scene.x0[1]  # it moves toward the goal
+    assert s.success and not s.collided and s.clearance > 0
+    assert s.time <= 20.0 and s.metric > 0.25
+    paper_weight = scene.controller(certificate=mn.ExtendedUnicycleCertificate())
+    slow = mn.simulate(paper_weight, scene.x0, 20.0, sample_dt=0.05)
+    assert slow.success and not scene.score(slow).success
+    covered = (slow.z[-1, 1] - scene.x0[1]) / (scene.goal[1] - scene.x0[1])
+    assert 0.0 < covered < 0.5

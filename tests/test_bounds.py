@@ -89,7 +89,9 @@ def test_the_cap_moves_with_an_equilibrium_input():
     assert 0.0 < near < far
 
 
-@pytest.mark.parametrize("kind", ["double_integrator", "unicycle", "extended_unicycle"])
+@pytest.mark.parametrize(
+    "kind", ["double_integrator", "unicycle", "extended_unicycle", "extended_unicycle_mu"]
+)
 def test_the_explicit_law_never_leaves_the_box_inside_the_capped_tube(kind):
     rng = np.random.default_rng(1)
     if kind == "double_integrator":
@@ -97,7 +99,16 @@ def test_the_explicit_law_never_leaves_the_box_inside_the_capped_tube(kind):
     else:
         sc = mn.scenarios.paper("extended_unicycle")
         system = mn.Unicycle() if kind == "unicycle" else sc.system
-        ctrl = mn.PathFollowingController(system, sc.path, sc.obstacles, solver="osqp", bounds=BOX)
+        cert = None
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            if kind.endswith("_mu"):  # mu = 0.05 makes the law stiffer (g / mu): its box level is its own
+                cert = mn.ExtendedUnicycleCertificate(mu=0.05, gain=5.0)
+            ctrl = mn.PathFollowingController(
+                system, sc.path, sc.obstacles, certificate=cert, solver="osqp", bounds=BOX
+            )
+        capped = [w for w in caught if "cap the safe level at d = 0.00116" in str(w.message)]
+        assert len(capped) == kind.endswith("_mu")  # measured: d_box = 0.00116 for the weighted pair'
     assert isinstance(ctrl.level, BoxCappedLevel)
     worst = 0.0
     for x, ze in _in_tube_states(ctrl, rng):

@@ -137,6 +137,19 @@ def test_a_gradient_of_the_wrong_shape_is_a_clear_error():
         mn.MinimallyInvasiveFilter(DI, UserPair(LQR.P, LQR.K, kind="shape"), "osqp")
 
 
+def test_arguments_in_the_wrong_order_are_named():
+    """Before: check_certificate(system, cert) failed inside with "'ExtendedUnicycle' object has no
+    attribute 'n'"-like AttributeErrors."""
+    cert = mn.ExtendedUnicycleCertificate()
+    with pytest.raises(
+        mn.InvalidArgumentError, match=r"certificate must be the pair to check, got a ExtendedUnicycle"
+    ):
+        mn.check_certificate(cert.system, cert)
+    with pytest.raises(mn.InvalidArgumentError, match=r"system must be a control-affine system .* got Path"):
+        mn.check_certificate(cert, mn.Path.paper())
+    assert mn.check_certificate(cert, cert.system, mn.Path.paper(), force=True).ok
+
+
 def test_a_wrong_gradient_names_its_worst_component():
     with pytest.raises(
         mn.InvalidArgumentError,

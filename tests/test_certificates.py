@@ -66,6 +66,7 @@ CERTS = {
     "unicycle": (mn.UnicycleCertificate(), 3),
     "backstepping": (mn.ExtendedUnicycleCertificate("backstepping"), 5),
     "paper": (mn.ExtendedUnicycleCertificate("paper"), 5),
+    "backstepping-mu": (mn.ExtendedUnicycleCertificate(mu=0.03, gain=10.0, k=2.0), 5),
 }
 
 
@@ -148,6 +149,61 @@ def test_backstepping_W_never_increases_but_paper_law_does_E5():
         found += dv > 0
     assert found > 0, "the paper's law should make W increase somewhere near the goal (NOTES E5)"
     assert back.certified and not paper.certified
+
+
+@pytest.mark.parametrize("mu", [1.0, 0.1, 0.01])
+def test_weighted_backstepping_decrease_is_the_kinematic_one_less_mu_k_e_squared(mu):
+    """With ``W = V + mu/2 |e|^2`` the law gives ``dW/dt = Vdot(u1, u2) - mu k |e|^2`` exactly, where
+    ``Vdot(u1, u2)`` is the kinematic pair's decrease along its own law (eq. 13) at the same pose."""
+    cert = mn.ExtendedUnicycleCertificate(mu=mu, gain=10.0, k=3.0)
+    kin = mn.UnicycleCertificate(gain=10.0)
+    rng = np.random.default_rng(6)
+    for _ in range(500):
+        x = np.concatenate([rng.uniform(-1.5, 1.5, 2), rng.uniform(-np.pi, np.pi, 1), rng.uniform(-3, 3, 2)])
+        ze = rng.uniform(-1.0, 1.0, 2)
+        dW, W = vdot(cert, x, ze)
+        V, grad_v, u_kin = kin.evaluate(x[:3], ze)
+        e = x[3:] - u_kin
+        expected = float(grad_v @ kin.system.dynamics(x[:3], u_kin)) - mu * 3.0 * float(e @ e)
+        law, grad = cert.law(x, ze), cert.gradient(x, ze)
+        scale = 1.0 + abs(expected) + float(np.abs(law).max()) * float(np.abs(grad).max())
+        assert dW == pytest.approx(expected, abs=1e-11 * scale)
+        assert W == pytest.approx(V + 0.5 * mu * float(e @ e), rel=1e-13, abs=1e-15)
+
+
+def test_the_velocity_weight_widens_the_speed_a_level_allows():
+    """On ``{W <= g(rho)}`` the speed stays within ``output_speed_bound()(rho)``, and reaches
+    ``sqrt(2 g(rho) / mu)`` near the goal: at ``rho = 0.2`` (a level of 0.008) the paper's pair allows
+    0.13 m/s off the kinematic law, mu = 0.01 ten times that."""
+    rng = np.random.default_rng(7)
+    for mu in (1.0, 0.01):
+        cert = mn.ExtendedUnicycleCertificate(mu=mu)
+        rho = 0.2
+        level = unicycle_radial_level(rho)
+        bound = cert.output_speed_bound()(rho)
+        fastest = 0.0
+        for _ in range(4000):  # poses from the goal out to rho, speeds out to the bound
+            p = rng.uniform(-1.0, 1.0, 2) * rho * np.exp(rng.uniform(np.log(1e-3), 0.0))
+            vw = [rng.uniform(-bound, bound), rng.uniform(-0.1, 0.1)]
+            x = np.concatenate([p, rng.uniform(-np.pi, np.pi, 1), vw])
+            if cert.value(x, np.zeros(2)) <= level:
+                fastest = max(fastest, abs(x[3]))
+        assert 0.95 * math.sqrt(2.0 * level / mu) < fastest <= bound  # near the goal: sqrt(2 W / mu)
+    wide, narrow = mn.ExtendedUnicycleCertificate(mu=0.01), mn.ExtendedUnicycleCertificate()
+    extra = wide.output_speed_bound()(0.2) - narrow.output_speed_bound()(0.2)
+    assert extra == pytest.approx(9.0 * math.sqrt(2.0 * unicycle_radial_level(0.2)), rel=1e-12)
+
+
+@pytest.mark.parametrize("mu", [0.0, -1.0, math.nan, math.inf, True, "0.1"])
+def test_a_bad_velocity_weight_is_refused_by_name(mu):
+    with pytest.raises(mn.InvalidArgumentError, match="mu"):
+        mn.ExtendedUnicycleCertificate(mu=mu)
+
+
+def test_the_printed_law_keeps_the_papers_weight():
+    with pytest.raises(mn.InvalidArgumentError, match=r"mu: the printed law"):
+        mn.ExtendedUnicycleCertificate("paper", mu=0.5)
+    assert mn.ExtendedUnicycleCertificate("paper").mu == 1.0
 
 
 def test_paper_law_is_refused_by_the_filter():

@@ -78,6 +78,23 @@ def test_extended_unicycle_backstepping_with_d_rot(eu_backstepping):
     assert tr.time_to_goal(0.01, stay=False) == pytest.approx(79.0, abs=3.0)
 
 
+def test_extended_unicycle_with_a_light_velocity_weight_reaches_the_goal_in_under_15_s():
+    """Issue 21's goal on the paper's scene: ``mu = 0.01`` (``W = V + mu/2 |e|^2``) and ``c = 1000``
+    reach ``|z - s*| < 0.05`` for good at 10.9 s (measured), in the tube and clear of the circles;
+    the paper's weight with the same ``c`` is still 0.05 m away at 20 s (it crawls at 0.19 m/s)."""
+    sc = mn.scenarios.paper("extended_unicycle")
+    light = sc.controller(certificate=mn.ExtendedUnicycleCertificate(mu=0.01), c=1000.0)
+    tr = mn.simulate(light, sc.x0, 20.0)  # it starts in its tube: the start's speed error weighs less
+    assert tr.success and tr.fallback_count == 0
+    assert tr.min_clearance > 0.15  # measured 0.200
+    assert tr.tube_violation() <= 1e-7
+    assert tr.time_to_goal(0.05) <= 15.0
+    paper = sc.controller(c=1000.0)
+    with pytest.warns(mn.OutsideTubeWarning):
+        slow = mn.simulate(paper, sc.x0, 20.0)
+    assert slow.success and not slow.time_to_goal(0.05) <= 20.0  # NaN: not there
+
+
 def test_extended_unicycle_starts_outside_the_tube_and_tau_waits(eu_backstepping):
     sc, ctrl, tr = eu_backstepping
     assert tr.V[0] == pytest.approx(0.891, abs=1e-3)  # NOTES: W(x0) = 0.891

@@ -94,7 +94,10 @@ def test_tuned_weights_build_the_named_certificate(scene):
     np.testing.assert_allclose(cert.Q, np.diag([1.0, 1.0, 0.01, 0.01]))
     np.testing.assert_allclose(cert.R, 0.01 * np.eye(2))
     uni = certificate_for(mn.ExtendedUnicycle(), {"gain": 5.0, "k": 3.0})
-    assert (uni.gain, uni.k, uni.certified) == (5.0, 3.0, True)
+    assert (uni.gain, uni.k, uni.mu, uni.certified) == (5.0, 3.0, 1.0, True)
+    weighted = certificate_for(mn.ExtendedUnicycle(), {"gain": 5.0, "k": 3.0, "mu": 0.03})
+    assert (weighted.gain, weighted.k, weighted.mu) == (5.0, 3.0, 0.03)
+    assert set(default_grid(mn.ExtendedUnicycle())) == {"gain", "k", "mu", "c", "sigma"}
     assert set(default_grid(scene.system)) == {"r", "q_v", "c", "sigma"}
 
 
@@ -272,7 +275,7 @@ def test_tune_tunes_the_extended_unicycle_gains_into_a_certified_safe_pair():
     system = mn.ExtendedUnicycle()
     path = mn.Path.polyline([[0, 0], [1.0, 0.0], [1.6, 0.6]])
     obstacles = mn.Circles([[0.6, 0.45], [1.5, 0.0]], [0.15, 0.15])
-    grid = {"gain": (20.0,), "k": (30.0,), "c": (1000.0,)}
+    grid = {"gain": (20.0,), "k": (30.0,), "mu": (1.0,), "c": (1000.0,)}
     tn = mn.tune(
         system,
         path,
@@ -287,7 +290,7 @@ def test_tune_tunes_the_extended_unicycle_gains_into_a_certified_safe_pair():
         modes="explicit",
     )
     assert isinstance(tn.certificate, mn.ExtendedUnicycleCertificate)
-    assert (tn.certificate.gain, tn.certificate.k, tn.c) == (20.0, 30.0, 1000.0)
+    assert (tn.certificate.gain, tn.certificate.k, tn.certificate.mu, tn.c) == (20.0, 30.0, 1.0, 1000.0)
     assert mn.check_certificate(tn.certificate, system, path, force=True).ok
     traj = tn.modes["explicit"].trajectory
     assert traj.min_clearance > 0.0 and math.isfinite(traj.time_to_goal(0.05))

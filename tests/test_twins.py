@@ -291,6 +291,7 @@ def _certificates(cls_name: str):
     return [
         ("backstepping", ExtendedUnicycleCertificate(), eu),
         ("the printed law", ExtendedUnicycleCertificate(law="paper", k=2.0), eu),
+        ("backstepping, velocity weight 0.1", ExtendedUnicycleCertificate(mu=0.1, gain=10.0, k=3.0), eu),
     ]
 
 

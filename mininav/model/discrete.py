@@ -182,7 +182,7 @@ def tube_speed_bound(certificate):
 
     The certificate's :meth:`~mininav.Certificate.output_speed_bound` (a capability: None when the
     pair has none, or is not a :class:`~mininav.Certificate`).  The shipped unicycle pairs give
-    ``1.2501 gain rho^3`` (kinematic) and that plus ``sqrt(2 g(rho))`` (extended, certified law).
+    ``1.2501 gain rho^3`` (kinematic) and that plus ``sqrt(2 g(rho) / mu)`` (extended, certified law).
     """
     probe = getattr(certificate, "output_speed_bound", None)
     return probe() if callable(probe) else None

@@ -74,8 +74,8 @@ def default_grid(system) -> dict:
     * :class:`~mininav.LinearSystem` (the double integrator): ``r`` (``R = r I``) and ``q_v``, the
       weight of the states the output does not see (``Q = C'C + q_v (I - C^+ C)``; for the double
       integrator ``Q = diag(1, 1, q_v, q_v)``);
-    * :class:`~mininav.ExtendedUnicycle`: ``gain`` of the kinematic law (13) and ``k``, the damping of
-      the velocity error (:class:`~mininav.ExtendedUnicycleCertificate`);
+    * :class:`~mininav.ExtendedUnicycle`: ``gain`` of the kinematic law (13), ``k``, the damping of
+      the velocity error, and ``mu``, its weight in ``W`` (:class:`~mininav.ExtendedUnicycleCertificate`);
     * :class:`~mininav.Unicycle`: ``gain``.
 
     and for every system ``c``, the governor gain (eq. 19), and ``sigma``, the filter's decay fraction
@@ -85,7 +85,10 @@ def default_grid(system) -> dict:
     if isinstance(system, LinearSystem):
         return {"r": (3e-3, 1e-2, 3e-2), "q_v": (1e-3,), "c": (300.0, 3000.0), "sigma": (0.9,)}
     if isinstance(system, ExtendedUnicycle):
-        return {"gain": (5.0, 10.0, 20.0), "k": (1.0, 3.0, 10.0), "c": (100.0, 1000.0), "sigma": (0.9,)}
+        return {
+            "gain": (5.0, 10.0, 20.0), "k": (1.0, 3.0, 10.0), "mu": (0.03, 1.0), "c": (100.0, 1000.0),
+            "sigma": (0.9,),
+        }  # fmt: skip
     if isinstance(system, Unicycle):
         return {"gain": (5.0, 10.0, 20.0), "c": (100.0, 1000.0), "sigma": (0.9,)}
     raise InvalidArgumentError(
@@ -102,7 +105,9 @@ def certificate_for(system, weights: dict):
         Q = C.T @ C + float(weights["q_v"]) * null
         return QuadraticCertificate.lqr(system, Q=0.5 * (Q + Q.T), R=float(weights["r"]))
     if isinstance(system, ExtendedUnicycle):
-        return ExtendedUnicycleCertificate(gain=float(weights["gain"]), k=float(weights["k"]))
+        return ExtendedUnicycleCertificate(
+            gain=float(weights["gain"]), k=float(weights["k"]), mu=float(weights.get("mu", 1.0))
+        )
     if isinstance(system, Unicycle):
         return UnicycleCertificate(gain=float(weights["gain"]))
     default_grid(system)  # raises, naming the system

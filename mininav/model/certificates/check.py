@@ -45,6 +45,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ...errors import CertificateWarning, InvalidArgumentError
+from ...geometry.path import Path
+from ..systems import ControlAffineSystem
 from .base import Certificate
 from .quadratic import QuadraticCertificate
 from .unicycle import ExtendedUnicycleCertificate, UnicycleCertificate
@@ -376,7 +378,17 @@ def check_certificate(
         (as the controller does) to raise or warn.
     """
     t0 = time.perf_counter()
-    system = certificate.system if system is None else system
+    if isinstance(certificate, (ControlAffineSystem, Path)):
+        raise InvalidArgumentError(
+            f"certificate must be the pair to check, got a {type(certificate).__name__}: the order is "
+            "check_certificate(certificate, system=None, path=None)"
+        )
+    if system is not None and not all(hasattr(system, a) for a in ("n", "m", "f", "g")):
+        raise InvalidArgumentError(
+            f"system must be a control-affine system (n, m, f, g; None: the certificate's own), got "
+            f"{type(system).__name__}"
+        )
+    system = getattr(certificate, "system", None) if system is None else system
     report = CertificateReport(certificate)
     if system is None:
         report.structural.append(f"{_name(certificate)}.system is None: give the system it certifies")

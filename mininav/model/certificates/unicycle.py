@@ -54,11 +54,14 @@ def _unicycle_pair(e1, e2, c, s, gain):
     return _unicycle_V(b1, b2), grad, u
 
 
-def _extended_pair(e1, e2, c, s, v, w, gain, k, certified):
+def _extended_pair(e1, e2, c, s, v, w, gain, k, certified, mu=1.0):
     """``(W, grad W, u)`` of the extended unicycle (Sec. IV-C; E5), as tuples of floats or of arrays.
 
-    ``W = V + 1/2 |e|^2`` with ``e = (v - u1, w - u2)``; the law is the certified
-    backstepping one, or the printed one when ``certified`` is False.
+    ``W = V + mu/2 |e|^2`` with ``e = (v - u1, w - u2)``; the law is the certified
+    backstepping one, or the printed one when ``certified`` is False (the paper's ``mu = 1``).
+    Along the motion ``dV/dt = Vdot(u1, u2) - g1 e1 + (g1 zb2 - g2 zb1) e2``, so the backstepping law
+    ``a = du1/dt + g1/mu - k e1``, ``q = du2/dt - (g1 zb2 - g2 zb1)/mu - k e2`` gives
+    ``dW/dt = Vdot(u1, u2) - mu k |e|^2``.
     """
     b1, b2 = _zbar(e1, e2, c, s)
     u1 = gain * (b1 * b2 * b2 + 1.25 * _p3(b1) + _p3(b2))
@@ -74,13 +77,13 @@ def _extended_pair(e1, e2, c, s, v, w, gain, k, certified):
     db1, db2 = w * b2 - v, -w * b1
     du1 = j11 * db1 + j12 * db2
     du2 = j21 * db1 + j22 * db2
-    W = _unicycle_V(b1, b2) + 0.5 * (e1 * e1 + e2 * e2)
-    # dW/dzb = g - Ju' e ; dzb/dz = -R', dzb/dtheta = (zb2, -zb1).
-    h1 = g1 - (j11 * e1 + j21 * e2)
-    h2 = g2 - (j12 * e1 + j22 * e2)
-    grad = (-(c * h1 - s * h2), -(s * h1 + c * h2), h1 * b2 - h2 * b1, e1, e2)
+    W = _unicycle_V(b1, b2) + 0.5 * mu * (e1 * e1 + e2 * e2)
+    # dW/dzb = g - mu Ju' e ; dzb/dz = -R', dzb/dtheta = (zb2, -zb1).
+    h1 = g1 - mu * (j11 * e1 + j21 * e2)
+    h2 = g2 - mu * (j12 * e1 + j22 * e2)
+    grad = (-(c * h1 - s * h2), -(s * h1 + c * h2), h1 * b2 - h2 * b1, mu * e1, mu * e2)
     if certified:
-        u = (du1 + g1 - k * e1, du2 - (g1 * b2 - g2 * b1) - k * e2)
+        u = (du1 + g1 / mu - k * e1, du2 - (g1 * b2 - g2 * b1) / mu - k * e2)
     else:
         u = (du1 - e1, du2 - e2)
     return W, grad, u
@@ -178,7 +181,7 @@ def _radial_array(r: np.ndarray) -> np.ndarray:
     return out.reshape(shape)
 
 
-def _law_terms(b1, b2, extended: bool, gain: float, k: float):
+def _law_terms(b1, b2, extended: bool, gain: float, k: float, mu: float = 1.0):
     """The explicit law at ``zb`` as ``c0 + M e`` (affine in the velocity error ``e``), and ``V(zb)``.
 
     Heading-free: the law depends on the position error only through ``zb``
@@ -192,15 +195,15 @@ def _law_terms(b1, b2, extended: bool, gain: float, k: float):
     u2 = gain * b1 * b2
     laws = []
     for e1, e2 in ((0.0, 0.0), (1.0, 0.0), (0.0, 1.0)):
-        _, _, u = _extended_pair(-b1, -b2, one, zero, u1 + e1, u2 + e2, gain, k, True)
+        _, _, u = _extended_pair(-b1, -b2, one, zero, u1 + e1, u2 + e2, gain, k, True, mu)
         laws.append(np.stack(u))
     c0 = laws[0]
     M = np.stack([laws[1] - c0, laws[2] - c0], axis=1)  # M[i, j] = d u_i / d e_j
     return c0, M, _unicycle_V(b1, b2)
 
 
-def _reach_level(c0, M, V, margin):
-    """``V(zb) + 1/2 rho_i(zb)^2``: the smallest level ``W`` at ``zb`` where ``|u_i|`` reaches ``margin_i``.
+def _reach_level(c0, M, V, margin, mu: float = 1.0):
+    """``V(zb) + mu/2 rho_i(zb)^2``: the smallest level ``W`` at ``zb`` where ``|u_i|`` reaches ``margin_i``.
 
     ``rho_i = max(0, margin_i - |c0_i|) / |M_i|`` is the smallest ``|e|`` with
     ``|c0_i + M_i e| >= margin_i`` (an affine function of ``e``).
@@ -211,7 +214,7 @@ def _reach_level(c0, M, V, margin):
         mn = np.hypot(M[i, 0], M[i, 1])
         with np.errstate(divide="ignore", invalid="ignore"):
             rho = np.where(gap <= 0.0, 0.0, np.where(mn > 0.0, gap / np.where(mn > 0.0, mn, 1.0), np.inf))
-        out = np.minimum(out, V + 0.5 * rho * rho)
+        out = np.minimum(out, V + 0.5 * mu * (rho * rho))
     return out
 
 
@@ -219,7 +222,9 @@ def _reach_level(c0, M, V, margin):
 _BOX_SAFETY = 0.98
 
 
-def unicycle_box_level(margin, extended: bool = False, gain: float = 20.0, k: float = 1.0) -> float:
+def unicycle_box_level(
+    margin, extended: bool = False, gain: float = 20.0, k: float = 1.0, mu: float = 1.0
+) -> float:
     """The largest level ``d`` with ``|u_i| <= margin_i`` on all of ``{V <= d}`` (``{W <= d}``), numerically.
 
     ``d_box = min_i inf over zb of [V(zb) + 1/2 rho_i(zb)^2]`` (see :func:`_reach_level`;
@@ -238,7 +243,7 @@ def unicycle_box_level(margin, extended: bool = False, gain: float = 20.0, k: fl
         return 0.0
     if np.all(np.isinf(margin)):
         return math.inf
-    key = (tuple(margin.tolist()), bool(extended), float(gain), float(k))
+    key = (tuple(margin.tolist()), bool(extended), float(gain), float(k), float(mu))
     if key in _BOX_LEVELS:
         return _BOX_LEVELS[key]
     if not extended:
@@ -247,8 +252,8 @@ def unicycle_box_level(margin, extended: bool = False, gain: float = 20.0, k: fl
     phi = np.linspace(0.0, 2.0 * math.pi, 360, endpoint=False)
     r = np.geomspace(1e-4, 100.0, 200)
     P, R = np.meshgrid(phi, r, indexing="ij")
-    c0, M, V = _law_terms(R * np.cos(P), R * np.sin(P), extended, gain, k)
-    F = _reach_level(c0, M, V, margin)
+    c0, M, V = _law_terms(R * np.cos(P), R * np.sin(P), extended, gain, k, mu)
+    F = _reach_level(c0, M, V, margin, mu)
     i, j = np.unravel_index(int(np.argmin(F)), F.shape)
     best = float(F[i, j])
     if not math.isfinite(best):
@@ -257,13 +262,13 @@ def unicycle_box_level(margin, extended: bool = False, gain: float = 20.0, k: fl
     p2, r2 = np.meshgrid(
         phi[i] + np.linspace(-dphi, dphi, 61), r[j] * np.exp(np.linspace(-lr, lr, 61)), indexing="ij"
     )
-    c0, M, V = _law_terms(r2 * np.cos(p2), r2 * np.sin(p2), extended, gain, k)
-    F2 = _reach_level(c0, M, V, margin)
+    c0, M, V = _law_terms(r2 * np.cos(p2), r2 * np.sin(p2), extended, gain, k, mu)
+    F2 = _reach_level(c0, M, V, margin, mu)
     out = _BOX_LEVELS[key] = _BOX_SAFETY * min(best, float(np.min(F2)))
     return out
 
 
-_BOX_LEVELS: dict[tuple, float] = {}  # (margins, extended, gain, k) -> d_box
+_BOX_LEVELS: dict[tuple, float] = {}  # (margins, extended, gain, k, mu) -> d_box
 
 
 def _kinematic_box_level(margin, gain: float) -> float:
@@ -333,7 +338,9 @@ class _UnicycleEta:
             cache[key] = (
                 0.0
                 if extended and not self.certified
-                else unicycle_box_level(margin, extended, self.gain, getattr(self, "k", 1.0))
+                else unicycle_box_level(
+                    margin, extended, self.gain, getattr(self, "k", 1.0), getattr(self, "mu", 1.0)
+                )
             )
         return cache[key]
 
@@ -389,14 +396,14 @@ class UnicycleCertificate(_UnicycleEta, Certificate):
 
 
 class ExtendedUnicycleCertificate(_UnicycleEta, Certificate):
-    """The extended unicycle pair (Sec. IV-C) with ``W = V + 1/2 |e|^2``, ``e = (v - u1, w - u2)``.
+    """The extended unicycle pair (Sec. IV-C) with ``W = V + mu/2 |e|^2``, ``e = (v - u1, w - u2)``.
 
     Parameters
     ----------
     law : {"backstepping", "paper"}
         ``"backstepping"`` (default, certified, NOTES E5):
-        ``a = du1/dt + g1 - k e1``, ``q = du2/dt - (g1 zb2 - g2 zb1) - k e2``
-        with ``g = grad_zb V``, so that ``dW/dt = Vdot(u1, u2) - k |e|^2 <= 0``.
+        ``a = du1/dt + g1/mu - k e1``, ``q = du2/dt - (g1 zb2 - g2 zb1)/mu - k e2``
+        with ``g = grad_zb V``, so that ``dW/dt = Vdot(u1, u2) - mu k |e|^2 <= 0``.
         ``"paper"``: the law printed in Sec. IV-C, ``a = -e1 + du1/dt``,
         ``q = -e2 + du2/dt``.  It reproduces Fig. 3, but W is *not* a
         Lyapunov function for it (NOTES E5), so it may not serve the filter.
@@ -404,21 +411,35 @@ class ExtendedUnicycleCertificate(_UnicycleEta, Certificate):
         Damping of the velocity error (the paper's law uses 1).
     gain : float
         Gain of the kinematic law (13) (20 in the paper).
+    mu : float
+        Weight of the velocity error in ``W`` (the paper's 1; backstepping law only).  The tube
+        ``{W <= d}`` holds the speed within ``sqrt(2 d / mu)`` of the kinematic law's, whose
+        speed is cubic in the position error: in a thin tube a smaller ``mu`` lets the robot
+        move faster, at the price of a stiffer law (``g / mu``) and so, under input bounds, a
+        lower box level.  The position part, and so the safe level, is ``V``'s for every ``mu``
+        (``W >= V``).
     """
 
-    def __init__(self, law: str = "backstepping", k: float = 1.0, gain: float = 20.0) -> None:
+    def __init__(
+        self, law: str = "backstepping", k: float = 1.0, gain: float = 20.0, mu: float = 1.0
+    ) -> None:
         if law not in ("backstepping", "paper"):
             raise InvalidArgumentError(f"law must be 'backstepping' or 'paper', got {law!r}")
         self.system = ExtendedUnicycle()
         self.certified = law == "backstepping"
         self.k = positive("k", k)
         self.gain = positive("gain", gain)
+        self.mu = positive("mu", mu)
+        if not self.certified and self.mu != 1.0:
+            raise InvalidArgumentError(
+                f"mu: the printed law (law='paper') is the paper's pair, with mu = 1; got mu={mu!r}"
+            )
 
     def evaluate(self, x, ze):
         """W, its gradient in ``[p1, p2, theta, v, w]``, and the law (E5)."""
         c, s = math.cos(x[2]), math.sin(x[2])
         W, grad, u = _extended_pair(
-            x[0] - ze[0], x[1] - ze[1], c, s, x[3], x[4], self.gain, self.k, self.certified
+            x[0] - ze[0], x[1] - ze[1], c, s, x[3], x[4], self.gain, self.k, self.certified, self.mu
         )
         return W, np.array(grad), np.array(u)
 
@@ -428,21 +449,22 @@ class ExtendedUnicycleCertificate(_UnicycleEta, Certificate):
             return super().evaluate_batch(X, Ze)
         c, s = np.cos(X[:, 2]), np.sin(X[:, 2])
         W, grad, u = _extended_pair(
-            X[:, 0] - Ze[:, 0], X[:, 1] - Ze[:, 1], c, s, X[:, 3], X[:, 4], self.gain, self.k, self.certified
-        )
+            X[:, 0] - Ze[:, 0], X[:, 1] - Ze[:, 1], c, s, X[:, 3], X[:, 4], self.gain, self.k, self.certified,
+            self.mu,
+        )  # fmt: skip
         return W, np.stack(grad, axis=1), np.stack(u, axis=1)
 
     def output_speed_bound(self):
-        """``vbar(rho) = 1.2501 gain rho^3 + sqrt(2 g(rho))`` (``|z'| = |v|``), for the certified law only.
+        """``vbar(rho) = 1.2501 gain rho^3 + sqrt(2 g(rho) / mu)`` (``|z'| = |v|``), certified law only.
 
         ``|v| <= |u1| + |v - u1|`` with ``|u1|`` bounded as for the kinematic pair and
-        ``|v - u1| <= sqrt(2 W) <= sqrt(2 g(rho))``.  None for the printed law (NOTES E5) or when
+        ``|v - u1| <= sqrt(2 W / mu) <= sqrt(2 g(rho) / mu)``.  None for the printed law (NOTES E5) or when
         :meth:`evaluate` is overridden.
         """
         if not (self.certified and inherits(self, ExtendedUnicycleCertificate, "evaluate", "radial_level")):
             return None
-        gain, coef = self.gain, _CUBIC_MAX
-        return lambda rho: gain * coef * rho**3 + np.sqrt(2.0 * unicycle_radial_level(rho))
+        gain, coef, mu = self.gain, _CUBIC_MAX, self.mu
+        return lambda rho: gain * coef * rho**3 + np.sqrt(2.0 * unicycle_radial_level(rho) / mu)
 
     def alpha3(self, V):
         """No K-infinity decay of W is feasible at ``e = 0`` (NOTES); use ``alpha3="sigma"``."""
