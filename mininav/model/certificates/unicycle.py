@@ -227,7 +227,7 @@ def unicycle_box_level(
 ) -> float:
     """The largest level ``d`` with ``|u_i| <= margin_i`` on all of ``{V <= d}`` (``{W <= d}``), numerically.
 
-    ``d_box = min_i inf over zb of [V(zb) + 1/2 rho_i(zb)^2]`` (see :func:`_reach_level`;
+    ``d_box = min_i inf over zb of [V(zb) + mu/2 rho_i(zb)^2]`` (see :func:`_reach_level`;
     ``rho_i = 0`` for the kinematic law): every state of a smaller level has
     ``|u_i| < margin_i``.  For the kinematic law the infimum is a minimum over
     directions of a closed form (:func:`_kinematic_box_level`); for the
