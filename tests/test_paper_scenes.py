@@ -81,7 +81,7 @@ def test_extended_unicycle_backstepping_with_d_rot(eu_backstepping):
 def test_extended_unicycle_with_a_light_velocity_weight_reaches_the_goal_in_under_15_s():
     """Issue 21's goal on the paper's scene: ``mu = 0.01`` (``W = V + mu/2 |e|^2``) and ``c = 1000``
     reach ``|z - s*| < 0.05`` for good at 10.9 s (measured), in the tube and clear of the circles;
-    the paper's weight with the same ``c`` is still 0.05 m away at 20 s (it crawls at 0.19 m/s)."""
+    the paper's weight with the same ``c`` is not yet within 0.05 m at 20 s (it crawls at 0.19 m/s)."""
     sc = mn.scenarios.paper("extended_unicycle")
     light = sc.controller(certificate=mn.ExtendedUnicycleCertificate(mu=0.01), c=1000.0)
     tr = mn.simulate(light, sc.x0, 20.0)  # it starts in its tube: the start's speed error weighs less
