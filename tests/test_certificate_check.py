@@ -145,7 +145,9 @@ def test_arguments_in_the_wrong_order_are_named():
         mn.InvalidArgumentError, match=r"certificate must be the pair to check, got a ExtendedUnicycle"
     ):
         mn.check_certificate(cert.system, cert)
-    with pytest.raises(mn.InvalidArgumentError, match=r"system must be a control-affine system .* got Path"):
+    with pytest.raises(
+        mn.InvalidArgumentError, match=r"system must be a mininav.ControlAffineSystem .* got Path"
+    ):
         mn.check_certificate(cert, mn.Path.paper())
     assert mn.check_certificate(cert, cert.system, mn.Path.paper(), force=True).ok
 

@@ -383,9 +383,9 @@ def check_certificate(
             f"certificate must be the pair to check, got a {type(certificate).__name__}: the order is "
             "check_certificate(certificate, system=None, path=None)"
         )
-    if system is not None and not all(hasattr(system, a) for a in ("n", "m", "f", "g")):
+    if system is not None and not hasattr(system, "lie_derivatives"):  # the controller's test
         raise InvalidArgumentError(
-            f"system must be a control-affine system (n, m, f, g; None: the certificate's own), got "
+            f"system must be a mininav.ControlAffineSystem (None: the certificate's own), got "
             f"{type(system).__name__}"
         )
     system = getattr(certificate, "system", None) if system is None else system
