@@ -65,7 +65,7 @@ _CLEARANCES = (0.25, 0.15, 0.1, 0.05, 0.025)
 _GAIN, _LOOKAHEAD, _DT = 1e4, 0.6, 0.05
 
 
-def _extended_pair() -> ExtendedUnicycleCertificate:
+def _barn_extended_pair() -> ExtendedUnicycleCertificate:
     """The extended unicycle's pair: the velocity error weighted by ``mu = 0.1`` in ``W``, so that a
     thin tube lets the speed stray ``sqrt(10)`` times further from the kinematic law's; gain 10 and
     ``k = 3`` (the best of 19 pairs tried on worlds 1, 31, ..., 271; see the BARN tutorial)."""
@@ -211,7 +211,7 @@ def barn_task(world, system: str = "unicycle", *, robot_radius: float = 0.27, op
         sys_, x0 = Unicycle(), np.array(BARN_START)
     else:
         sys_, x0 = ExtendedUnicycle(), np.array([*BARN_START, 0.0, 0.0])
-    pair = None if system == "unicycle" else _extended_pair()
+    pair = None if system == "unicycle" else _barn_extended_pair()
     return dict(
         name=f"barn-{file.stem}-{system}",
         system=sys_,
