@@ -36,7 +36,7 @@ from ..info import FilterOutcome, QuadraticProgram, StepInfo
 from ..model.certificates.check import CertificateReport, enforce, is_shipped_certificate
 from ..model.certificates.check import check_certificate as _check_certificate
 from ..solvers import BackendResult, make_backend
-from ..solvers.closed_form import ClosedFormBackend
+from ..solvers.closed_form import ClosedFormBackend, project_row_box_one
 from .batch import filter_batch
 from .rows import (
     DEGENERATE_RTOL,
@@ -266,9 +266,12 @@ class MinimallyInvasiveFilter:
         self._evaluate = certificate.evaluate
         self._n, self._p = system.n, system.p
         # The exact projection runs inline when the backend is the plain closed form without a box
-        # (a subclass that overrides solve(), e.g. to inject faults, is called as any backend; with
-        # bounds the closed form's active-set enumeration is called as a backend, checks included).
-        self._closed = type(self.backend).solve is ClosedFormBackend.solve and self._k == m and lb is None
+        # (a subclass that overrides solve(), e.g. to inject faults, is called as any backend).
+        plain = type(self.backend).solve is ClosedFormBackend.solve and self._k == m
+        self._closed = plain and lb is None
+        # ... and with a box (unit weights, no slack): its active-set enumeration inline, on the unscaled
+        # row (the numerical backends' scaling is for their tolerances), the same checks after it.
+        self._closed_box = plain and lb is not None and bool(getattr(self.backend, "_unit", False))
         self._two = m == 2
 
     # ------------------------------------------------------------------ rows
@@ -468,48 +471,65 @@ class MinimallyInvasiveFilter:
             # box is violated, the box caps it (scaling by a far-away |bh| cost Clarabel accuracy).
             s = max(abs(bh) if viol > 0.0 else min(abs(bh), self.box_scale), nnorm) or 1.0
             inv = 1.0 / s
-            q, g0, h = self._q, self._g0, self._h
-            for i, v in enumerate(nl):
-                q[i] = -v * inv
-                g0[i] = lg[i] * inv_na
-            h[0] = bh * inv
-            lb = ub = None
-            blb, bub = self._blb, self._bub
-            if blb is not None and bub is not None and lbl is not None:
-                lb = np.multiply(blb, inv, out=self._lbs)
-                ub = np.multiply(bub, inv, out=self._ubs)
-            try:
-                res = self._solve(q, self._G, h, lb, ub)
-            except Exception as exc:  # any backend fault falls back (or raises in strict mode)
-                return self._fallback("solver_raised", u_ze, _perf() - t0, exc=f"{type(exc).__name__}: {exc}")
-            dt = _perf() - t0
-            if self.time_limit is not None and dt > self.time_limit:
-                return self._fallback("time_limit", u_ze, dt, dt=dt, limit=self.time_limit)
-            if type(res) is not BackendResult:
-                return self._fallback("bad_result", u_ze, dt, kind=type(res).__name__)
-            y, status, ok, it = res
-            if y is None:
-                return self._fallback("no_solution", u_ze, dt, _NAN, it, status=status)
-            try:
-                yl = (
-                    y
-                    if type(y) is list
-                    else (
-                        y.tolist()
-                        if type(y) is np.ndarray
-                        else np.asarray(y, dtype=float).reshape(-1).tolist()
-                    )
+            if self._closed_box:  # the backend's own arithmetic on the scaled QP, without its array calls
+                assert lbl is not None and ubl is not None
+                yl = project_row_box_one(
+                    [v * inv for v in nl],
+                    [w * inv_na for w in lg],
+                    bh * inv,
+                    [v * inv for v in lbl],
+                    [v * inv for v in ubl],
                 )
-                if len(yl) != self._k:
-                    raise ValueError
-                if self.rho is None:
-                    ul = [v * s for v in yl]
-                    slack = 0.0
-                else:
-                    ul = [v * s for v in yl[:-1]]
-                    slack = float(yl[-1]) * (s * self._slack_unit)
-            except (TypeError, ValueError):
-                return self._fallback("misshapen", u_ze, dt, _NAN, it, y=y, k=self._k)
+                dt = _perf() - t0
+                if yl is None:  # the box misses the half-space
+                    return self._fallback("no_solution", u_ze, dt, _NAN, 0, status="infeasible")
+                ul = [v * s for v in yl]
+                slack, it, ok, status = 0.0, 0, True, "solved"
+            else:
+                q, g0, h = self._q, self._g0, self._h
+                for i, v in enumerate(nl):
+                    q[i] = -v * inv
+                    g0[i] = lg[i] * inv_na
+                h[0] = bh * inv
+                lb = ub = None
+                blb, bub = self._blb, self._bub
+                if blb is not None and bub is not None and lbl is not None:
+                    lb = np.multiply(blb, inv, out=self._lbs)
+                    ub = np.multiply(bub, inv, out=self._ubs)
+                try:
+                    res = self._solve(q, self._G, h, lb, ub)
+                except Exception as exc:  # any backend fault falls back (or raises in strict mode)
+                    return self._fallback(
+                        "solver_raised", u_ze, _perf() - t0, exc=f"{type(exc).__name__}: {exc}"
+                    )
+                dt = _perf() - t0
+                if self.time_limit is not None and dt > self.time_limit:
+                    return self._fallback("time_limit", u_ze, dt, dt=dt, limit=self.time_limit)
+                if type(res) is not BackendResult:
+                    return self._fallback("bad_result", u_ze, dt, kind=type(res).__name__)
+                y, status, ok, it = res
+                if y is None:
+                    return self._fallback("no_solution", u_ze, dt, _NAN, it, status=status)
+                try:
+                    yl = (
+                        y
+                        if type(y) is list
+                        else (
+                            y.tolist()
+                            if type(y) is np.ndarray
+                            else np.asarray(y, dtype=float).reshape(-1).tolist()
+                        )
+                    )
+                    if len(yl) != self._k:
+                        raise ValueError
+                    if self.rho is None:
+                        ul = [v * s for v in yl]
+                        slack = 0.0
+                    else:
+                        ul = [v * s for v in yl[:-1]]
+                        slack = float(yl[-1]) * (s * self._slack_unit)
+                except (TypeError, ValueError):
+                    return self._fallback("misshapen", u_ze, dt, _NAN, it, y=y, k=self._k)
         # A NaN anywhere in u or the slack makes the residual NaN; an infinity makes |u| infinite.
         residual = ((0.0 + lg0 * ul[0] + lg1 * ul[1] if two else sum(map(_mul, lg, ul))) - b) * inv_na - slack
         unorm = _hypot(*ul)

@@ -106,43 +106,63 @@ def project_row_box(Unom, A, b, lb, ub):
 def project_row_box_one(nu: list, a: list, b: float, lb: list, ub: list) -> list | None:
     """:func:`project_row_box` for one row on Python floats (the per-state filter: m is small, and
     numpy calls on 2-vectors cost more than the arithmetic).  None when the box misses the half-space.
+
+    ``phi(lam) = a' clip(nu - lam a)`` is evaluated at ``0`` and at the breaks in increasing order
+    until it meets ``b``; the sums run in the order of ``sum()`` over the coordinates.
     """
-    enter, leave, corner = [], [], []
     inf = math.inf
-    for v, w, lo, hi in zip(nu, a, lb, ub, strict=True):
+    coords = list(zip(nu, a, lb, ub, strict=True))
+    breaks = [0.0]
+    enter, leave = [], []
+    for v, w, lo, hi in coords:
         if w > 0.0:
-            e, x, c = (v - hi) / w, (v - lo) / w, lo
+            e, x = (v - hi) / w, (v - lo) / w
         elif w < 0.0:
-            e, x, c = (v - lo) / w, (v - hi) / w, hi
+            e, x = (v - lo) / w, (v - hi) / w
         else:
             e = x = inf
-            c = min(max(v, lo), hi)
-        enter.append(e if e > 0.0 else 0.0)
-        leave.append(x if x > 0.0 else 0.0)
-        corner.append(c)
-
-    def phi(lam: float) -> float:
-        if lam == inf:
-            return sum(w * c for w, c in zip(a, corner, strict=True))
-        return sum(w * min(max(v - lam * w, lo), hi) for v, w, lo, hi in zip(nu, a, lb, ub, strict=True))
-
-    lams = sorted([0.0, *enter, *leave])
-    p0 = phi(0.0)
+        e = e if e > 0.0 else 0.0
+        x = x if x > 0.0 else 0.0
+        enter.append(e)
+        leave.append(x)
+        breaks.append(e)
+        breaks.append(x)
+    breaks.sort()
+    p0 = 0.0
+    for v, w, lo, hi in coords:
+        c = v if v > lo else lo  # min(max(v, lo), hi), as max and min pick it
+        p0 += w * (c if c < hi else hi)
     if p0 <= b:
         lam = 0.0
     else:
         l0 = 0.0
-        for l1 in lams[1:]:
-            p1 = phi(l1)
+        for l1 in breaks[1:]:
+            p1 = 0.0
+            if l1 == inf:  # every coordinate at its corner
+                for v, w, lo, hi in coords:
+                    p1 += w * (lo if w > 0.0 else (hi if w < 0.0 else min(max(v, lo), hi)))
+            else:
+                for v, w, lo, hi in coords:
+                    c = v - l1 * w
+                    c = c if c > lo else lo
+                    p1 += w * (c if c < hi else hi)
             if p1 <= b:
                 break
             l0, p0 = l1, p1
         else:
             return None  # min over the box of a'u > b
-        S = sum(w * w for w, e, x in zip(a, enter, leave, strict=True) if e <= l0 and x >= l1)
+        S = 0.0
+        for (_, w, _, _), e, x in zip(coords, enter, leave, strict=True):
+            if e <= l0 and x >= l1:
+                S += w * w
         step = (p0 - b) / S if S > 0.0 else 0.0
         lam = l0 + min(max(step, 0.0), l1 - l0)
-    return [min(max(v - lam * w, lo), hi) for v, w, lo, hi in zip(nu, a, lb, ub, strict=True)]
+    out = []
+    for v, w, lo, hi in coords:
+        c = v - lam * w
+        c = c if c > lo else lo
+        out.append(c if c < hi else hi)
+    return out
 
 
 class ClosedFormBackend(Backend):
