@@ -26,7 +26,8 @@ def test_gain_must_be_positive():
 
 
 def test_the_level_bound_skips_only_rungs_that_fail_and_changes_no_answer():
-    """Governor.step with bound= (the safe level's upper_along) returns what it returns without it, on
+    """Governor.step with bound= (the safe level's upper_along, or its constant box cap as a float)
+    returns what it returns without it, on
     the paper DI scene designed for dt = 0.05 inside |u_i| <= 5 and at random states, while calling
     margin fewer times; and the bound is an upper bound of the level within delta of the reference."""
     import warnings
@@ -37,7 +38,9 @@ def test_the_level_bound_skips_only_rungs_that_fail_and_changes_no_answer():
         ctrl = sc.controller(solver=None, bounds=([-5, -5], [5, 5]), dt=0.05)
     level, cert, path, gov = ctrl.level, ctrl.certificate, ctrl.path, ctrl.governor
     rng = np.random.default_rng(5)
-    calls = {"with": 0, "without": 0}
+    calls = {"with": 0, "without": 0, "cap": 0}
+    cap = level.constant_cap
+    assert cap is not None and cap == level(np.zeros(4), path(0.0)) < level.level(np.zeros(4), path(0.0))
     for _ in range(300):
         tau = float(rng.uniform(0.0, path.length))
         ze = path(tau)
@@ -57,5 +60,7 @@ def test_the_level_bound_skips_only_rungs_that_fail_and_changes_no_answer():
 
         a = gov.step(tau, V, d, 0.05, margin=lambda tc: margin(tc, "with"), bound=bound)
         b = gov.step(tau, V, d, 0.05, margin=lambda tc: margin(tc, "without"))
-        assert a == b
+        c = gov.step(tau, V, d, 0.05, margin=lambda tc: margin(tc, "cap"), bound=cap)  # a float bound
+        assert a == b == c
     assert calls["with"] < 0.7 * calls["without"]
+    assert calls["cap"] < 0.7 * calls["without"]

@@ -201,7 +201,9 @@ class Governor:
         ``V <= d_h`` at the next sample; ``tau_k`` when ``tau_k`` itself fails it.
 
         ``bound(deltas)`` (optional) gives upper bounds on ``margin(tau_k + delta)`` for an array of
-        offsets (the level's :meth:`~mininav.core.safety.SafeLevel.upper_along`, as ``V >= 0``): a
+        offsets (the level's :meth:`~mininav.core.safety.SafeLevel.upper_along`, as ``V >= 0``), or
+        ``bound`` is a float that bounds every margin (a level's constant box cap,
+        :attr:`~mininav.core.safety.BoxCappedLevel.constant_cap`): a
         rung whose bound is below its linear term fails for sure and is skipped without an
         evaluation (with a relative slack of 1e-9 against rounding), the same rungs fail, and the
         answer is the same; its value is computed only when it brackets the root.
@@ -239,11 +241,17 @@ class Governor:
             if not cand > tau:
                 break
             ladder.append(cand)
-        ub = None if bound is None else np.asarray(bound(np.array(ladder) - tau), dtype=float).tolist()
+        ub = None
+        if type(bound) is float:  # one bound for every rung: those above its reach fail for sure
+            reach = bound * (1.0 + 1e-9) + 1e-12  # _fails_surely(bound, need) is reach < need
+        else:
+            reach = math.inf
+            if bound is not None:
+                ub = np.asarray(bound(np.array(ladder) - tau), dtype=float).tolist()
         hi, g_hi = math.nan, math.nan
         g_hi_known = True  # False: hi failed for sure, without an evaluation
         for i, cand in enumerate(ladder):  # from the top until a rung passes
-            if ub is not None and _fails_surely(ub[i], (cand - tau) * lead):
+            if reach < (cand - tau) * lead or (ub is not None and _fails_surely(ub[i], (cand - tau) * lead)):
                 hi, g_hi_known = cand, False  # its value only if it brackets the root
                 continue
             g = test(cand)

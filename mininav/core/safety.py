@@ -50,8 +50,18 @@ __all__ = [
 class SafeLevel:
     """``d(x, z_e)``, a positive level (Def. 2).  Call it as ``level(x, ze)``."""
 
+    #: True when the level does not depend on the state, ``d(x, z_e) = d(z_e)``: then
+    #: :meth:`at_reference` gives it from the reference alone.
+    reference_only = False
+
     def __call__(self, x: np.ndarray, ze: np.ndarray) -> float:
         raise NotImplementedError
+
+    def at_reference(self, z: tuple) -> float:
+        """``d(z_e)`` at the reference ``z`` (a tuple of Python floats) for a level with
+        :attr:`reference_only`: the same value as ``self(x, np.array(z))``, without numpy (the discrete
+        governor's test along the path calls it many times a step)."""
+        raise NotImplementedError(f"{type(self).__name__} depends on the state: call it as level(x, ze)")
 
     def batch(self, X: np.ndarray, Ze: np.ndarray) -> np.ndarray:
         """The level at the rows of ``X`` (N, n) and ``Ze`` (N, p): shape ``(N,)``.
@@ -87,11 +97,19 @@ class RadialLevel(SafeLevel):
         self.radial = radial
         self.obstacles = obstacles
 
+    reference_only = True
+
     def __call__(self, x, ze):
         dist = self.obstacles.distance(ze)
         if dist == _INF:
             return _INF
         return float(self.radial(0.0 if dist < 0.0 else dist))  # max(dist, 0.0), without the call
+
+    def at_reference(self, z: tuple) -> float:
+        dist = self.obstacles.distance_at(z)
+        if dist == _INF:
+            return _INF
+        return float(self.radial(0.0 if dist < 0.0 else dist))
 
     def batch(self, X: np.ndarray, Ze: np.ndarray) -> np.ndarray:
         """The level at the rows of ``X`` and ``Ze``, in one vectorized distance query."""
@@ -282,6 +300,20 @@ class BoxCappedLevel(SafeLevel):
     def __call__(self, x, ze):
         d = self.level(x, ze)
         c = self.cap(ze)
+        return c if c < d else d
+
+    @property
+    def constant_cap(self) -> float | None:
+        """``d_box`` when it is the same for every ``z_e`` (then an upper bound on the level), else None."""
+        return self._constant
+
+    @property
+    def reference_only(self) -> bool:  # type: ignore[override]
+        return bool(getattr(self.level, "reference_only", False))
+
+    def at_reference(self, z: tuple) -> float:
+        d = self.level.at_reference(z)
+        c = self._constant if self._constant is not None else self.cap(np.array(z, dtype=float))
         return c if c < d else d
 
     def upper_along(self, Ze):

@@ -173,9 +173,12 @@ class SampledDesign:
         meets the decrease is its root; then ``lam`` is halved until the
         clearance holds.  ``lam = 0`` (the explicit law) is the fallback.
         """
-        evaluate, hold = self.certificate.evaluate, self.hold
+        cert, hold = self.certificate, self.hold
+        evaluate = cert.evaluate
+        discrete = isinstance(cert, DiscreteQuadraticCertificate)
+        value = cert.value_unchecked if discrete else (lambda xs, zs: evaluate(xs, zs)[0])
         x_ex = hold.next_state(x, u_ze)
-        V_ex = evaluate(x_ex, ze)[0] if x_ex is not None else V
+        V_ex = value(x_ex, ze) if x_ex is not None else V
         cap = V - sigma * (V - V_ex)
         if V <= d:
             cap = min(cap, d)
@@ -183,11 +186,12 @@ class SampledDesign:
         du = u - u_ze
         lam = 1.0
         quad = None  # V_ze(x_{k+1}) = c0 + c1 lam + c2 lam^2 along u_ze + lam du
-        if isinstance(self.certificate, DiscreteQuadraticCertificate) and x_ex is not None:
-            P = self.certificate.P
-            a = x_ex - self.certificate.Ex @ ze
-            b = self.certificate.Bd @ du
-            quad = float(a @ P @ a), 2.0 * float(a @ P @ b), float(b @ P @ b)  # exact
+        if discrete and x_ex is not None:
+            P = cert.P
+            a = x_ex - cert.Ex.dot(ze)
+            b = cert.Bd.dot(du)
+            aP, bP = a.dot(P), b.dot(P)  # (a @ P) @ a and the rest: the same products as @, bit for bit
+            quad = float(aP.dot(a)), 2.0 * float(aP.dot(b)), float(bP.dot(b))  # exact
         elif x_ex is not None:
             X1 = self.hold.states(x, u)
             if X1 is not None:
@@ -203,35 +207,40 @@ class SampledDesign:
             if c0 + c1 + c2 > cap and c2 > 0.0:  # the largest lam in [0, 1] with V(lam) <= cap
                 disc = c1 * c1 - 4.0 * c2 * (c0 - cap)
                 lam = max(0.0, min(1.0, (-c1 + math.sqrt(max(disc, 0.0))) / (2.0 * c2)))
-                lam *= 1.0 - 1e-9 if isinstance(self.certificate, DiscreteQuadraticCertificate) else 0.9
+                lam *= 1.0 - 1e-9 if discrete else 0.9
+        # The reason of the last failure, as (text function, its numbers): written out only on failure.
         detail = None
         if quad is not None and lam < 1.0:
-            detail = _decrease_detail(sum(quad), cap, lam)
+            detail = (_decrease_detail, (sum(quad), cap, lam))
+        obstacles = self.obstacles
+        d0 = None  # dist(h(x)), shared by the candidates' end bounds
         for _ in range(4):
             if lam <= 1e-3:
                 break
             uc = u if lam == 1.0 else u_ze + lam * du  # the filter's own input, when it passes
             if hold.linear:  # the two ends first: a positive end bound passes what the grid would
                 x1 = hold.next_state(x, uc)
-                Vn = evaluate(x1, ze)[0]
+                Vn = value(x1, ze)
                 if math.isfinite(Vn) and Vn <= cap + 1e-12 * max(1.0, V):
-                    ends = None if x1 is None else hold.end_clearance(self.obstacles, x, x1, uc)
+                    if d0 is None and len(obstacles):
+                        d0 = float(obstacles.distance(self.system.h(x)))
+                    ends = hold.end_clearance(obstacles, x, x1, uc, d0)
                     if ends is not None and ends > 0.0:
                         return uc, x1, None
             X = hold.states(x, uc)
             if X is None:
-                detail = "the held interval could not be integrated"
+                detail = (_text, ("the held interval could not be integrated",))
             else:
-                Vn = evaluate(X[-1], ze)[0]
-                clr = hold.clearance(self.obstacles, X, uc)
+                Vn = value(X[-1], ze)
+                clr = hold.clearance(obstacles, X, uc)
                 if not math.isfinite(Vn) or Vn > cap + 1e-12 * max(1.0, V):
-                    detail = _above_detail(Vn, cap)
+                    detail = (_above_detail, (Vn, cap))
                 elif not clr > 0.0:
-                    detail = _clearance_detail(clr)
+                    detail = (_clearance_detail, (clr,))
                 else:
                     return uc, X[-1], None
             lam *= 0.5
-        return None, None, detail or _NO_INPUT
+        return None, None, _NO_INPUT if detail is None else detail[0](*detail[1])
 
     def finish(
         self, governor, level, x, tau: float, out: ControlOutcome, fallback_input=None, law=None
@@ -254,8 +263,8 @@ class SampledDesign:
             assert u_ze is not None
             held, x_next, detail = self.hold_check(x, u, ze, V, d, u_ze, self.sigma, self.floor)
             if held is not None:
-                if held is not u:  # moved toward the explicit law over the hold
-                    filt = filt._replace(u=held, status="modified", active=True)
+                if held is not u:  # moved toward the explicit law over the hold (filt._replace, cheaper)
+                    filt = tuple.__new__(FilterOutcome, (held, "modified", True, *filt[3:]))
                 u = held
             else:
                 u, x_next = u_ze, None
@@ -279,19 +288,43 @@ class SampledDesign:
         h = self.h
         if self.sensor is not None:
             self.sensor.widen()  # the next sample's obstacles lie inside swept(t_k, 2h)
-        if x_next is None or not np.all(np.isfinite(x_next)):
+        if x_next is None or not np.isfinite(x_next).all():
             tau_next = tau
         else:
-            path, evaluate = self.path, self.certificate.evaluate
+            margin = self._margin(level, x_next, ze)
 
-            def margin(tc: float) -> float:
-                zc = path(tc)
-                return float(level(x_next, zc)) - float(evaluate(x_next, zc)[0])
-
-            probe = getattr(level, "upper_along", None)
-            bound = probe(ze) if callable(probe) else None  # skips the rungs that must fail
+            bound = getattr(level, "constant_cap", None)  # skips the rungs that must fail, at no cost
+            if bound is None:
+                probe = getattr(level, "upper_along", None)
+                bound = probe(ze) if callable(probe) else None
             tau_next = governor.step(tau, V, d, h, margin=margin, bound=bound)
         return ControlOutcome(u, (tau_next - tau) / h, V, d, ze, out.nominal, filt)
+
+    def _margin(self, level, x_next: np.ndarray, ze: np.ndarray):
+        """The governor's test at the predicted state: ``margin(tau) = d_h(s(tau)) - V_{s(tau)}(x_{k+1})``.
+
+        Where the level depends on the reference alone
+        (:attr:`~mininav.core.safety.SafeLevel.reference_only`), in plain floats: the path's point
+        (:meth:`~mininav.Path.point`), the level there (:meth:`~mininav.core.safety.SafeLevel.at_reference`)
+        and ``V`` expanded about ``z_e`` (:meth:`~mininav.Certificate.values_near`), about 2 us a call on
+        the paper's double integrator
+        against 7 us through the array calls; otherwise through ``level(x, z)`` and ``evaluate``.
+        """
+        if getattr(level, "reference_only", False):
+            point, at, value = self.path.point, level.at_reference, self.certificate.values_near(x_next, ze)
+
+            def margin(tc: float) -> float:
+                z = point(tc)
+                return at(z) - value(z)
+
+            return margin
+        path, evaluate = self.path, self.certificate.evaluate
+
+        def margin_arrays(tc: float) -> float:
+            zc = path(tc)
+            return float(level(x_next, zc)) - float(evaluate(x_next, zc)[0])
+
+        return margin_arrays
 
     def _passive(self, x, u, filt, x_next, u_ex):
         """Among obstacles that move: ``u`` when it is clear of their reach, else the explicit law ``u_ex``
@@ -502,6 +535,10 @@ class FinishBatch:
 
 
 _NO_INPUT = "no input between the explicit law and the filtered one passed"
+
+
+def _text(text: str) -> str:
+    return text
 
 
 def _decrease_detail(value, cap, lam) -> str:

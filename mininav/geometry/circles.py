@@ -88,36 +88,52 @@ class Circles(Obstacles):
     def __len__(self) -> int:
         return len(self.radii)
 
+    def _planar(self, z0: float, z1: float) -> float:
+        """The distance at the planar point ``(z0, z1)`` by the Python loops (bucket, else all circles);
+        ``inf`` when neither answers (z not finite, or many circles and z outside the bucket grid)."""
+        if self._buckets is not None and math.isfinite(z0 + z1):
+            x0, y0, size, nx, ny = self._grid
+            ix, iy = int((z0 - x0) // size), int((z1 - y0) // size)
+            if 0 <= ix < nx and 0 <= iy < ny:
+                bucket = self._buckets[ix * ny + iy]
+                if bucket is not None:
+                    best = math.inf
+                    hypot = math.hypot
+                    for cx, cy, r in bucket:
+                        v = hypot(cx - z0, cy - z1) - r
+                        if v < best:
+                            best = v
+                    return best
+        best = math.inf
+        if self._small is not None:
+            hypot = math.hypot
+            for cx, cy, r in self._small:
+                v = hypot(cx - z0, cy - z1) - r
+                if v < best:
+                    best = v
+        return best
+
+    def distance_at(self, z: tuple) -> float:
+        """:meth:`distance` at one point given as a tuple of floats (the same value, without numpy)."""
+        if self.dim == 2 and len(z) == 2 and (self._small is not None or self._buckets is not None):
+            best = self._planar(z[0], z[1])
+            if best < math.inf:
+                return best
+        return super().distance_at(z)
+
     def distance(self, z) -> np.ndarray | float:
         """Signed distance from the point(s) ``z`` to the union (negative inside).
 
         ``z`` of shape ``(p,)`` gives a float; shape ``(N, p)`` gives ``(N,)``.
         With no circles the distance is ``inf``.
         """
-        if self._buckets is not None and type(z) is np.ndarray and z.shape == (2,):
-            z0, z1 = z.tolist()
-            x0, y0, size, nx, ny = self._grid
-            if math.isfinite(z0 + z1):
-                ix, iy = int((z0 - x0) // size), int((z1 - y0) // size)
-                if 0 <= ix < nx and 0 <= iy < ny:
-                    bucket = self._buckets[ix * ny + iy]
-                    if bucket is not None:
-                        best = math.inf
-                        hypot = math.hypot
-                        for cx, cy, r in bucket:
-                            v = hypot(cx - z0, cy - z1) - r
-                            if v < best:
-                                best = v
-                        return best
-        if self._small is not None and type(z) is np.ndarray and z.shape == (2,):
-            z0, z1 = z.tolist()
-            best = math.inf
-            hypot = math.hypot
-            for cx, cy, r in self._small:
-                v = hypot(cx - z0, cy - z1) - r
-                if v < best:
-                    best = v
-            if best < math.inf:  # else z is not finite: the checks below say so
+        if (
+            type(z) is np.ndarray
+            and z.shape == (2,)
+            and (self._small is not None or self._buckets is not None)
+        ):
+            best = self._planar(*z.tolist())
+            if best < math.inf:  # else z is not finite (or outside the loops' reach): the checks below
                 return best
         z = np.asarray(z, dtype=float)
         if z.shape[-1] != self.dim:

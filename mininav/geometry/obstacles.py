@@ -89,6 +89,14 @@ class Obstacles:
         """The number of primitive obstacles (0: nothing to avoid)."""
         raise NotImplementedError(f"{type(self).__name__} must implement __len__")
 
+    def distance_at(self, z: tuple) -> float:
+        """:meth:`distance` at one point given as a tuple of Python floats, as a float.
+
+        The scalar loops (the discrete governor's tests along a path, :meth:`~mininav.Path.point`) call
+        it; sets with a plain-Python distance override it with the same arithmetic.
+        """
+        return float(self.distance(np.array(z, dtype=float)))
+
     # ------------------------------------------------------------ defaults
     def path_clearance(self, path: Path, spacing: float | None = None) -> PathClearance:
         """A lower bound of the smallest signed distance from ``path`` to the set.
@@ -241,6 +249,14 @@ class Union(Obstacles):
             out = d if out is None else np.minimum(out, d)
         return float(out) if np.ndim(out) == 0 else out
 
+    def distance_at(self, z: tuple) -> float:
+        best = math.inf
+        for p in self.parts:
+            d = p.distance_at(z)
+            if d < best or d != d:  # NaN propagates, as np.minimum does
+                best = d
+        return best
+
     def path_clearance(self, path: Path, spacing: float | None = None) -> PathClearance:
         best, offset = PathClearance(math.inf, 0.0, -1), 0
         for p in self.parts:
@@ -328,6 +344,9 @@ class Inflated(Obstacles):
 
     def distance(self, z):
         return self.base.distance(z) - self.radius
+
+    def distance_at(self, z: tuple) -> float:
+        return self.base.distance_at(z) - self.radius
 
     def path_clearance(self, path: Path, spacing: float | None = None) -> PathClearance:
         c = self.base.path_clearance(path, spacing)

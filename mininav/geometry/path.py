@@ -86,18 +86,7 @@ class Path:
         element the array call equals the scalar one.
         """
         if type(t) is float or (isinstance(t, (float, int)) and not isinstance(t, bool)):
-            if t >= self.length:
-                return self.endpoint.copy()
-            if t <= 0.0:
-                return self.start.copy()
-            if t != t:
-                raise InvalidArgumentError("t must be a finite arc length, got nan")
-            i = bisect.bisect_right(self._b, t) - 1
-            ds = t - self._b[i]
-            p, d = self._p[i], self._d[i]
-            if self.dim == 2:
-                return np.array((p[0] + ds * d[0], p[1] + ds * d[1]))
-            return np.array([pk + ds * dk for pk, dk in zip(p, d, strict=True)])
+            return np.array(self.point(t))
         tt = np.asarray(t, dtype=float)
         if not np.all(np.isfinite(tt)):
             raise InvalidArgumentError("t must be finite")
@@ -108,6 +97,24 @@ class Path:
         out[tt >= self.length] = self.endpoint
         out[tt <= 0.0] = self.start
         return out
+
+    def point(self, t: float) -> tuple[float, ...]:
+        """``s(t)`` for one arc length ``t``, as a tuple of Python floats (the scalar call without numpy).
+
+        The same floats as ``self(t)``: the scalar loops (the discrete governor's tests) use it.
+        """
+        if t >= self.length:
+            return self._p[-1]
+        if t <= 0.0:
+            return self._p[0]
+        if t != t:
+            raise InvalidArgumentError("t must be a finite arc length, got nan")
+        i = bisect.bisect_right(self._b, t) - 1
+        ds = t - self._b[i]
+        p, d = self._p[i], self._d[i]
+        if self.dim == 2:
+            return (p[0] + ds * d[0], p[1] + ds * d[1])
+        return tuple([pk + ds * dk for pk, dk in zip(p, d, strict=True)])
 
     def tangent(self, t):
         """``s'(t)``: the unit tangent on ``[0, T)``, zero for ``t >= T``."""

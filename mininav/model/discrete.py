@@ -239,8 +239,10 @@ class HoldModel:
                 Phi[j + 1] = step_phi @ Phi[j]
                 Gam[j + 1] = step_phi @ Gam[j] + step_gam
             self._Phi, self._Gam = Phi, Gam  # (J+1, n, n), (J+1, n, m)
+            self._Phi1, self._Gam1 = Phi[-1].copy(), Gam[-1].copy()  # the whole hold (contiguous)
             self._C = system.C
             self._CA, self._CB = system.C @ system.A, system.C @ system.B
+            self._CB_zero = not np.any(self._CB)  # z' = C A x alone (the double integrator)
             # z' = C A x + C B u is affine in t when C A^2 = 0 and C A B = 0 (the double integrator).
             self._affine_speed = bool(
                 np.allclose(self._CA @ system.A, 0.0) and np.allclose(self._CA @ system.B, 0.0)
@@ -275,8 +277,8 @@ class HoldModel:
 
     def next_state(self, x: np.ndarray, u: np.ndarray) -> np.ndarray | None:
         """``x_{k+1}``: the state one period later under the held ``u``."""
-        if self.linear:
-            return self._Phi[-1] @ x + self._Gam[-1] @ u
+        if self.linear:  # ndarray.dot: the BLAS product of @, bit for bit, at less cost a call
+            return self._Phi1.dot(x) + self._Gam1.dot(u)
         X = self.states(x, u)
         return None if X is None else X[-1]
 
@@ -344,21 +346,29 @@ class HoldModel:
         delta = self.h / self.points
         return np.min(0.5 * (dist[:, :-1] + dist[:, 1:] - L * delta), axis=1)
 
-    def end_clearance(self, obstacles, x0: np.ndarray, x1: np.ndarray, u: np.ndarray) -> float | None:
+    def end_clearance(
+        self, obstacles, x0: np.ndarray, x1: np.ndarray, u: np.ndarray, d0: float | None = None
+    ) -> float | None:
         """A lower bound on the clearance over the whole hold from its two ends: the grid of one step.
 
         ``(dist(z_0) + dist(z_1) - L h) / 2`` with ``L`` the larger end speed (:meth:`clearance` with
         ``points = 1``).  Where ``|z'|`` is convex in ``t`` (the double integrator, the unicycles) it
         never exceeds the bound of the finer grid, so a positive value passes the check that
         :meth:`clearance` would pass, at the cost of two distance queries.  None when the speed over
-        the hold has no bound (:attr:`speed_bounded` False).
+        the hold has no bound (:attr:`speed_bounded` False).  ``d0``: ``dist(z_0)`` when the caller
+        has it (the hold check tries several inputs from one ``x0``).
         """
         if len(obstacles) == 0:
             return math.inf
         if self.linear:
-            CA, CB = self._CA, self._CB
-            s0 = math.hypot(*(CA @ x0 + CB @ u).tolist())
-            s1 = math.hypot(*(CA @ x1 + CB @ u).tolist())
+            CA = self._CA
+            if self._CB_zero:
+                s0 = math.hypot(*CA.dot(x0).tolist())
+                s1 = math.hypot(*CA.dot(x1).tolist())
+            else:
+                CBu = self._CB.dot(u)
+                s0 = math.hypot(*(CA.dot(x0) + CBu).tolist())
+                s1 = math.hypot(*(CA.dot(x1) + CBu).tolist())
             L = max(s0, s1) if self._affine_speed else max(s0, s1) * self._hold_growth
         elif self.speed_bounded:
             sp = self.system.hold_speeds(np.stack((x0, x1)), u, self.h)
@@ -368,7 +378,8 @@ class HoldModel:
         else:
             return None
         h_of = self.system.h
-        d0 = float(obstacles.distance(h_of(x0)))
+        if d0 is None:
+            d0 = float(obstacles.distance(h_of(x0)))
         d1 = float(obstacles.distance(h_of(x1)))
         return 0.5 * (d0 + d1 - L * self.h)
 

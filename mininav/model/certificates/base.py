@@ -111,6 +111,17 @@ class Certificate:
         """``V_ze(x)`` (Assumption 2)."""
         return self.evaluate(*self._checked(x, ze))[0]
 
+    def values_near(self, x: np.ndarray, ze: np.ndarray):
+        """``V_z(x)`` at the fixed state ``x`` as a function of references ``z`` near ``ze``.
+
+        Returns ``f(z) -> float`` for ``z`` a tuple of Python floats (:meth:`~mininav.Path.point`):
+        the discrete governor's test along the path evaluates it many times at one predicted state
+        (:meth:`~mininav.core.sampled.SampledDesign.finish`).  No argument checks.  The default calls
+        :meth:`evaluate`; the quadratic pair expands ``V`` about ``ze`` in plain floats.
+        """
+        evaluate = self.evaluate
+        return lambda z: float(evaluate(x, np.array(z, dtype=float))[0])
+
     def gradient(self, x, ze) -> np.ndarray:
         """``grad_x V_ze(x)``, shape ``(n,)``."""
         return self.evaluate(*self._checked(x, ze))[1]

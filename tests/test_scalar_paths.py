@@ -1,0 +1,180 @@
+"""The plain-float paths of the sampled step give their array originals' answers (issue 20).
+
+The discrete governor evaluates its test many times a step at one predicted state; these paths
+(:meth:`Path.point`, :meth:`Obstacles.distance_at`, :meth:`SafeLevel.at_reference`,
+:meth:`Certificate.values_near`, :meth:`QuadraticCertificate.value_unchecked`) and the inline
+closed-form box projection of the filter must agree with the array calls they replace: the same
+floats where the arithmetic is the same, rounding (relative 1e-13) where it is an expansion.
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import mininav as mn
+from mininav.core.safety import BoxCappedLevel, RadialLevel, SafeLevel
+from mininav.solvers.closed_form import ClosedFormBackend, project_row_box, project_row_box_one
+
+WORLD = pathlib.Path(__file__).parent / "data" / "barn" / "BARN" / "world_1.world"
+
+
+def _paper_sampled(solver=None, nominal=False):
+    sc = mn.scenarios.paper("double_integrator")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ctrl = sc.controller(
+            solver=solver, nominal=sc.nominal() if nominal else None, bounds=([-5, -5], [5, 5]), dt=0.05
+        )
+    return sc, ctrl
+
+
+@given(st.floats(-1.0, 12.0, allow_nan=False))
+def test_path_point_is_the_scalar_call(t):
+    path = mn.Path.paper()
+    assert np.array_equal(np.array(path.point(t)), path(t))
+    assert all(type(v) is float for v in path.point(t))
+
+
+def test_path_point_refuses_nan_as_the_call_does():
+    with pytest.raises(mn.InvalidArgumentError, match="finite"):
+        mn.Path.paper().point(math.nan)
+
+
+def _obstacle_sets():
+    rng = np.random.default_rng(3)
+    few = mn.Circles([[1.0, 0.5], [3.0, 0.2]], [0.3, 0.4])
+    many = mn.Circles(rng.uniform(-5, 5, (40, 2)), rng.uniform(0.1, 0.5, 40))  # buckets, then the loop
+    boxes = mn.Polygons([[[0.0, 2.0], [1.0, 2.0], [1.0, 3.0], [0.0, 3.0]]])  # the default: distance()
+    return {
+        "few": few,
+        "many": many,
+        "inflated": few.inflate(0.2),
+        "union": few | many.inflate(0.1),
+        "mixed": few | boxes,
+    }
+
+
+@pytest.mark.parametrize("name", sorted(_obstacle_sets()))
+def test_distance_at_is_distance(name):
+    obs = _obstacle_sets()[name]
+    rng = np.random.default_rng(0)
+    for z in rng.uniform(-8, 8, (400, 2)):
+        assert obs.distance_at(tuple(z.tolist())) == obs.distance(z)
+
+
+def test_the_levels_at_a_reference_are_their_calls():
+    """The sampled DI level (box-capped, over the hold's ellipse) and the BARN unicycle's (a tabulated
+    Lipschitz margin) at a reference tuple equal ``level(x, ze)`` exactly."""
+    _, ctrl = _paper_sampled()
+    barn = mn.scenarios.barn(WORLD)
+    levels = [ctrl.level, ctrl.level.level, barn.controller().level]
+    rng = np.random.default_rng(1)
+    for level in levels:
+        assert isinstance(level, (BoxCappedLevel, RadialLevel)) and level.reference_only
+        x = np.zeros(ctrl.system.n)
+        for z in rng.uniform(-1, 6, (200, 2)):
+            assert level.at_reference(tuple(z.tolist())) == level(x, z)
+
+
+def test_a_state_dependent_level_says_so():
+    assert not SafeLevel.reference_only
+    with pytest.raises(NotImplementedError, match="depends on the state"):
+        SafeLevel().at_reference((0.0, 0.0))
+
+
+@settings(max_examples=200)
+@given(
+    st.lists(st.floats(-3, 3), min_size=4, max_size=4),
+    st.lists(st.floats(-3, 3), min_size=2, max_size=2),
+    st.lists(st.floats(-0.5, 0.5), min_size=2, max_size=2),
+)
+def test_values_near_expands_V_about_the_reference(x, ze, delta):
+    """``values_near(x, ze)(z) = V_z(x)`` to rounding (relative 1e-13 of V and of the expansion's terms),
+    for the DARE pair (a selector Ex) and a pair whose Ex is not a selector."""
+    _, ctrl = _paper_sampled()
+    x, ze = np.array(x), np.array(ze)
+    z = ze + np.array(delta)
+    for cert in (ctrl.certificate, mn.QuadraticCertificate.lqr(mn.DoubleIntegrator())):
+        got = cert.values_near(x, ze)(tuple(z.tolist()))
+        want = cert.evaluate(x, z)[0]
+        scale = cert.evaluate(x, ze)[0] + float(np.linalg.norm(cert.P)) * (1 + float(z @ z))
+        assert abs(got - want) <= 1e-13 * scale
+
+
+def test_values_near_of_a_pair_without_the_expansion_calls_evaluate():
+    cert = mn.UnicycleCertificate()
+    x, ze = np.array([0.3, -0.2, 0.5]), np.array([0.1, 0.1])
+    for z in ((0.2, 0.0), (0.1, 0.1), (-0.4, 0.3)):
+        assert cert.values_near(x, ze)(z) == cert.evaluate(x, np.array(z))[0]
+
+
+def test_value_unchecked_is_evaluates_V_bit_for_bit():
+    _, ctrl = _paper_sampled()
+    cert = ctrl.certificate
+    rng = np.random.default_rng(2)
+    for _ in range(2000):
+        x = rng.normal(0, 10.0 ** rng.uniform(-6, 2), 4)
+        ze = rng.normal(0, 3, 2)
+        assert cert.value_unchecked(x, ze) == cert.evaluate(x, ze)[0]
+
+
+@settings(max_examples=300)
+@given(
+    st.lists(st.floats(-10, 10), min_size=1, max_size=3),
+    st.lists(st.one_of(st.just(0.0), st.floats(1e-6, 2), st.floats(-2, -1e-6)), min_size=3, max_size=3),
+    st.floats(-5, 5),
+    st.floats(0.1, 4),
+)
+def test_project_row_box_one_is_the_batched_projection(nu, a, b, half):
+    m = len(nu)
+    a = a[:m]
+    lb, ub = [-half] * m, [half] * m
+    one = project_row_box_one(nu, a, b, lb, ub)
+    U, _, feasible = project_row_box(np.array([nu]), np.array([a]), np.array([b]), np.array(lb), np.array(ub))
+    assert (one is not None) == bool(feasible[0])
+    if one is not None:
+        assert np.allclose(one, U[0], rtol=1e-12, atol=1e-12)
+        assert sum(w * u for w, u in zip(a, one, strict=True)) <= b + 1e-9 * (1 + abs(b))
+        assert all(-half <= u <= half for u in one)
+
+
+class _ViaBackend(ClosedFormBackend):
+    """The closed form called as any backend (an override of solve): the filter's generic path."""
+
+    def solve(self, q, G, h, lb=None, ub=None):
+        return super().solve(q, G, h, lb, ub)
+
+
+def test_the_inline_box_projection_is_the_backend_call_bit_for_bit():
+    """The filter's inline closed form with a box gives, at every sampling instant of a run, the floats
+    the closed-form backend gives through the generic path (a subclass overriding solve)."""
+    sc, ctrl = _paper_sampled("closed-form", nominal=True)
+    filt = ctrl.filter
+    assert filt._closed_box
+    via = ctrl.replace(solver="closed-form")
+    via.filter.backend = _ViaBackend(np.eye(2), 1, filt.lb, filt.ub)
+    via.filter._solve = via.filter.backend.solve
+    via.filter._closed_box = False
+    with warnings.catch_warnings():  # x0 outside the tube; the paper pair chatters at this period
+        warnings.simplefilter("ignore")
+        traj = mn.simulate(ctrl, sc.x0, 4.0, dt=0.05)
+    rng = np.random.default_rng(4)
+    seen = set()
+    for i in range(0, len(traj.t), 5):
+        x, tau = traj.x[i], float(traj.tau[i])
+        x = x + rng.normal(0, 0.05, 4)
+        ze = ctrl.path(tau)
+        V, grad, u_ze = ctrl.certificate.evaluate(x, ze)
+        nu = rng.normal(0, 8, 2)
+        a = filt.filter_prepared(x, nu, V, grad, u_ze)
+        b = via.filter.filter_prepared(x, nu, V, grad, u_ze)
+        assert np.array_equal(a.u, b.u) and a.status == b.status and a.residual == b.residual
+        seen.add(a.status)
+    assert "modified" in seen
