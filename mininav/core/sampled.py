@@ -209,7 +209,7 @@ class SampledDesign:
                 lam = max(0.0, min(1.0, (-c1 + math.sqrt(max(disc, 0.0))) / (2.0 * c2)))
                 lam *= 1.0 - 1e-9 if discrete else 0.9
         # The reason of the last failure, as (text function, its numbers): written out only on failure.
-        detail = None
+        detail: tuple | None = None
         if quad is not None and lam < 1.0:
             detail = (_decrease_detail, (sum(quad), cap, lam))
         obstacles = self.obstacles
@@ -224,7 +224,7 @@ class SampledDesign:
                 if math.isfinite(Vn) and Vn <= cap + 1e-12 * max(1.0, V):
                     if d0 is None and len(obstacles):
                         d0 = float(obstacles.distance(self.system.h(x)))
-                    ends = hold.end_clearance(obstacles, x, x1, uc, d0)
+                    ends = None if x1 is None else hold.end_clearance(obstacles, x, x1, uc, d0)
                     if ends is not None and ends > 0.0:
                         return uc, x1, None
             X = hold.states(x, uc)
