@@ -64,3 +64,38 @@ def test_the_level_bound_skips_only_rungs_that_fail_and_changes_no_answer():
         assert a == b == c
     assert calls["with"] < 0.7 * calls["without"]
     assert calls["cap"] < 0.7 * calls["without"]
+
+
+def test_step_batch_with_the_box_cap_as_its_bound_gives_the_unbounded_answers():
+    """step_batch(..., bound=cap) (the float the sampled design passes) returns, row by row, what it
+    returns without a bound and what the scalar step returns, on the paper DI designed for dt = 0.05."""
+    import warnings
+
+    sc = mn.scenarios.paper("double_integrator")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ctrl = sc.controller(solver=None, bounds=([-5, -5], [5, 5]), dt=0.05)
+    level, cert, path, gov = ctrl.level, ctrl.certificate, ctrl.path, ctrl.governor
+    rng = np.random.default_rng(7)
+    N = 200
+    Tau = rng.uniform(0.0, path.length, N)
+    Ze = path(Tau)
+    X1 = np.c_[Ze + rng.normal(0.0, 0.05, (N, 2)), rng.normal(0.0, 0.1, (N, 2))]
+    V = cert.evaluate_batch(X1, Ze)[0]
+    D = level.batch(X1, Ze)
+
+    def margin(rows, tc):
+        Zc = path(tc)
+        return level.batch(X1[rows], Zc) - cert.evaluate_batch(X1[rows], Zc)[0]
+
+    capped = gov.step_batch(Tau, V, D, 0.05, margin, level.constant_cap)
+    plain = gov.step_batch(Tau, V, D, 0.05, margin)
+    assert np.array_equal(capped, plain)
+    moved = capped > Tau
+    assert 0.2 * N < moved.sum() < N  # rows that advance and rows that wait
+    for i in range(0, N, 20):
+        one = gov.step(
+            float(Tau[i]), float(V[i]), float(D[i]), 0.05,
+            margin=lambda tc, i=i: float(margin(np.array([i]), np.array([tc]))[0]),
+        )  # fmt: skip
+        assert abs(one - capped[i]) <= 1e-12 * max(1.0, one)

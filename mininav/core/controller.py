@@ -286,6 +286,7 @@ class PathFollowingController:
         elif self.filter is None and bounds is not None:
             self._box = parse_bounds(bounds, system.m)
             self.level = cap_to_box(self.level, self.certificate, *self._box, path, system)
+        self._box_lists = ([], []) if self._box is None else (self._box[0].tolist(), self._box[1].tolist())
         self._floor = in_range("floor", floor, 0.0, 1.0, low_open=False)
         self._floor_rate = positive("floor_rate", floor_rate)
         if self._floor >= 1.0:
@@ -334,7 +335,7 @@ class PathFollowingController:
         filt = self.filter
         if filt is None:
             if self._box is not None:  # the explicit law in the box (already there inside the capped tube)
-                u_ze = np.clip(u_ze, *self._box)
+                u_ze = self._clipped(u_ze, self._box, self._box_lists)
             out = _new(ControlOutcome, (u_ze, tau_dot, V, d, ze, None, None))
         else:
             code = None
@@ -368,12 +369,16 @@ class PathFollowingController:
         Inside the box this changes nothing (the QP's answer is the clipped nominal whenever the row is
         inactive), and the constraints, hence the guarantee, are the same.
         """
-        lo, hi = self._nu_box_lists
-        for v, a, b in zip(nu.tolist(), lo, hi, strict=False):
+        assert self._nu_box is not None
+        return self._clipped(nu, self._nu_box, self._nu_box_lists)
+
+    @staticmethod
+    def _clipped(u: np.ndarray, box: tuple, lists: tuple[list, list]) -> np.ndarray:
+        """``np.clip(u, *box)``, or ``u`` itself inside the box (``lists``: the box as floats)."""
+        for v, a, b in zip(u.tolist(), lists[0], lists[1], strict=False):
             if not a <= v <= b:
-                assert self._nu_box is not None
-                return np.clip(nu, *self._nu_box)
-        return nu
+                return np.clip(u, *box)
+        return u
 
     def floor_relaxation(self, V: float, d: float) -> float:
         """How much the filter's CLF row is loosened at ``(V, d)``: ``floor_rate (phi d - V)`` inside

@@ -270,9 +270,9 @@ class Governor:
 
         ``margin(rows, Tc)`` gives the margins of the rows ``rows`` (an index array) at the
         candidates ``Tc`` (same length); a row whose state is not finite should give NaN (it then
-        keeps ``tau_k``, as it fails every test).  ``bound(deltas, rows)`` (optional) bounds the
-        margins from above, as :meth:`step`'s ``bound`` does per row.  Row by row the steps are those
-        of :meth:`step`.
+        keeps ``tau_k``, as it fails every test).  ``bound(deltas, rows)`` (optional, or a float for
+        every row) bounds the margins from above, as :meth:`step`'s ``bound`` does per row.  Row by row
+        the steps are those of :meth:`step`.
         """
         Tau = np.asarray(Tau, dtype=float)
         N = Tau.shape[0]
@@ -293,7 +293,7 @@ class Governor:
             if not len(p):
                 break
             if bound is not None:
-                ub = np.asarray(bound(cand[p] - Tau[p], p), dtype=float)
+                ub = bound if type(bound) is float else np.asarray(bound(cand[p] - Tau[p], p), dtype=float)
                 sure = _fails_surely(ub, (cand[p] - Tau[p]) * lead)
                 s_ = p[sure]
                 hi[s_], g_hi[s_], unknown[s_] = cand[s_], np.nan, True

@@ -307,8 +307,8 @@ class SampledDesign:
         (:attr:`~mininav.core.safety.SafeLevel.reference_only`), in plain floats: the path's point
         (:meth:`~mininav.Path.point`), the level there (:meth:`~mininav.core.safety.SafeLevel.at_reference`)
         and ``V`` expanded about ``z_e`` (:meth:`~mininav.Certificate.values_near`), about 2 us a call on
-        the paper's double integrator
-        against 7 us through the array calls; otherwise through ``level(x, z)`` and ``evaluate``.
+        the paper's double integrator against 7 us through the array calls; otherwise through
+        ``level(x, z)`` and ``evaluate``.
         """
         if getattr(level, "reference_only", False):
             point, at, value = self.path.point, level.at_reference, self.certificate.values_near(x_next, ze)
@@ -515,8 +515,10 @@ class SampledDesign:
 
         if self.sensor is not None:
             self.sensor.widen()  # the next sample's obstacles lie inside swept(t_k, 2h)
-        probe = getattr(level, "upper_along", None)
-        bound = probe(Ze) if callable(probe) else None  # skips the rungs that must fail
+        bound = getattr(level, "constant_cap", None)  # skips the rungs that must fail, at no cost
+        if bound is None:
+            probe = getattr(level, "upper_along", None)
+            bound = probe(Ze) if callable(probe) else None
         tau_next = governor.step_batch(Tau, np.where(finite, V, np.nan), D, h, margin, bound)
         reasons = np.full(len(X), None, dtype=object)
         for i in np.flatnonzero(failed):
