@@ -467,69 +467,10 @@ class MinimallyInvasiveFilter:
             dt = _perf() - t0
             slack, it, ok, status = 0.0, 0, True, "solved"
         else:
-            # The solution's size: |u|, delta <= |nu| + |bh| when nu violates the row; when only the
-            # box is violated, the box caps it (scaling by a far-away |bh| cost Clarabel accuracy).
-            s = max(abs(bh) if viol > 0.0 else min(abs(bh), self.box_scale), nnorm) or 1.0
-            inv = 1.0 / s
-            if self._closed_box:  # the backend's own arithmetic on the scaled QP, without its array calls
-                assert lbl is not None and ubl is not None
-                yl = project_row_box_one(
-                    [v * inv for v in nl],
-                    [w * inv_na for w in lg],
-                    bh * inv,
-                    [v * inv for v in lbl],
-                    [v * inv for v in ubl],
-                )
-                dt = _perf() - t0
-                if yl is None:  # the box misses the half-space
-                    return self._fallback("no_solution", u_ze, dt, _NAN, 0, status="infeasible")
-                ul = [v * s for v in yl]
-                slack, it, ok, status = 0.0, 0, True, "solved"
-            else:
-                q, g0, h = self._q, self._g0, self._h
-                for i, v in enumerate(nl):
-                    q[i] = -v * inv
-                    g0[i] = lg[i] * inv_na
-                h[0] = bh * inv
-                lb = ub = None
-                blb, bub = self._blb, self._bub
-                if blb is not None and bub is not None and lbl is not None:
-                    lb = np.multiply(blb, inv, out=self._lbs)
-                    ub = np.multiply(bub, inv, out=self._ubs)
-                try:
-                    res = self._solve(q, self._G, h, lb, ub)
-                except Exception as exc:  # any backend fault falls back (or raises in strict mode)
-                    return self._fallback(
-                        "solver_raised", u_ze, _perf() - t0, exc=f"{type(exc).__name__}: {exc}"
-                    )
-                dt = _perf() - t0
-                if self.time_limit is not None and dt > self.time_limit:
-                    return self._fallback("time_limit", u_ze, dt, dt=dt, limit=self.time_limit)
-                if type(res) is not BackendResult:
-                    return self._fallback("bad_result", u_ze, dt, kind=type(res).__name__)
-                y, status, ok, it = res
-                if y is None:
-                    return self._fallback("no_solution", u_ze, dt, _NAN, it, status=status)
-                try:
-                    yl = (
-                        y
-                        if type(y) is list
-                        else (
-                            y.tolist()
-                            if type(y) is np.ndarray
-                            else np.asarray(y, dtype=float).reshape(-1).tolist()
-                        )
-                    )
-                    if len(yl) != self._k:
-                        raise ValueError
-                    if self.rho is None:
-                        ul = [v * s for v in yl]
-                        slack = 0.0
-                    else:
-                        ul = [v * s for v in yl[:-1]]
-                        slack = float(yl[-1]) * (s * self._slack_unit)
-                except (TypeError, ValueError):
-                    return self._fallback("misshapen", u_ze, dt, _NAN, it, y=y, k=self._k)
+            solved = self._solve_scaled(nl, lg, inv_na, bh, viol, nnorm, u_ze, t0)
+            if isinstance(solved, FilterOutcome):  # a fallback
+                return solved
+            ul, slack, it, ok, status, dt = solved
         # A NaN anywhere in u or the slack makes the residual NaN; an infinity makes |u| infinite.
         residual = ((0.0 + lg0 * ul[0] + lg1 * ul[1] if two else sum(map(_mul, lg, ul))) - b) * inv_na - slack
         unorm = _hypot(*ul)
@@ -556,6 +497,74 @@ class MinimallyInvasiveFilter:
             return self._fallback("negative_slack", u_ze, dt, residual, it, slack=slack)
         fields = (np.array(ul), "modified", residual >= -tol, False, None, None, dt, slack, residual, it)
         return _new(FilterOutcome, fields)
+
+    def _solve_scaled(self, nl, lg, inv_na, bh, viol, nnorm, u_ze, t0):
+        """The QP on the row ``a'u <= bh`` (``a = lg inv_na``) scaled by the solution's size: the closed form
+        with a box inline, else the backend.  ``(u, slack, iterations, ok, status, solve time)`` as Python
+        floats, or the fallback's :class:`FilterOutcome` when the backend fails."""
+        lbl, ubl = self._lbl, self._ubl
+        # The solution's size: |u|, delta <= |nu| + |bh| when nu violates the row; when only the
+        # box is violated, the box caps it (scaling by a far-away |bh| cost Clarabel accuracy).
+        s = max(abs(bh) if viol > 0.0 else min(abs(bh), self.box_scale), nnorm) or 1.0
+        inv = 1.0 / s
+        if self._closed_box:  # the backend's own arithmetic on the scaled QP, without its array calls
+            assert lbl is not None and ubl is not None
+            yl = project_row_box_one(
+                [v * inv for v in nl],
+                [w * inv_na for w in lg],
+                bh * inv,
+                [v * inv for v in lbl],
+                [v * inv for v in ubl],
+            )
+            dt = _perf() - t0
+            if yl is None:  # the box misses the half-space
+                return self._fallback("no_solution", u_ze, dt, _NAN, 0, status="infeasible")
+            ul = [v * s for v in yl]
+            slack, it, ok, status = 0.0, 0, True, "solved"
+        else:
+            q, g0, h = self._q, self._g0, self._h
+            for i, v in enumerate(nl):
+                q[i] = -v * inv
+                g0[i] = lg[i] * inv_na
+            h[0] = bh * inv
+            lb = ub = None
+            blb, bub = self._blb, self._bub
+            if blb is not None and bub is not None and lbl is not None:
+                lb = np.multiply(blb, inv, out=self._lbs)
+                ub = np.multiply(bub, inv, out=self._ubs)
+            try:
+                res = self._solve(q, self._G, h, lb, ub)
+            except Exception as exc:  # any backend fault falls back (or raises in strict mode)
+                return self._fallback("solver_raised", u_ze, _perf() - t0, exc=f"{type(exc).__name__}: {exc}")
+            dt = _perf() - t0
+            if self.time_limit is not None and dt > self.time_limit:
+                return self._fallback("time_limit", u_ze, dt, dt=dt, limit=self.time_limit)
+            if type(res) is not BackendResult:
+                return self._fallback("bad_result", u_ze, dt, kind=type(res).__name__)
+            y, status, ok, it = res
+            if y is None:
+                return self._fallback("no_solution", u_ze, dt, _NAN, it, status=status)
+            try:
+                yl = (
+                    y
+                    if type(y) is list
+                    else (
+                        y.tolist()
+                        if type(y) is np.ndarray
+                        else np.asarray(y, dtype=float).reshape(-1).tolist()
+                    )
+                )
+                if len(yl) != self._k:
+                    raise ValueError
+                if self.rho is None:
+                    ul = [v * s for v in yl]
+                    slack = 0.0
+                else:
+                    ul = [v * s for v in yl[:-1]]
+                    slack = float(yl[-1]) * (s * self._slack_unit)
+            except (TypeError, ValueError):
+                return self._fallback("misshapen", u_ze, dt, _NAN, it, y=y, k=self._k)
+        return ul, slack, it, ok, status, dt
 
     def filter_batch(self, X, Ze, Unom):
         """Filter N states at once (rows of ``X``, ``Ze``, ``Unom``): :func:`mininav.filter.filter_batch`."""
