@@ -64,8 +64,12 @@ def _refine(lo: float, g_lo: float, hi: float, g_hi: float, test) -> float:
     midpoint.  :func:`_refine_batch` runs the same steps over N rows.
     """
     side = 0
+    tol = REFINE_TOL
     for _ in range(REFINE):
-        if _narrow(lo, hi) or g_lo == 0.0:  # lo is on the test's boundary
+        half = 0.5 * (lo + hi)  # _narrow(lo, hi), inline
+        if hi - lo <= tol * (hi if hi > 1.0 else (-hi if hi < -1.0 else 1.0)) or not lo < half < hi:
+            break
+        if g_lo == 0.0:  # lo is on the test's boundary
             break
         mid = lo + g_lo * (hi - lo) / (g_lo - g_hi)
         if not (lo < mid < hi):
@@ -235,26 +239,32 @@ class Governor:
         def test(tc: float) -> float:
             return margin(tc) - (tc - tau) * lead
 
-        ladder = [top]  # the top, then the step halved while it stays above tau_k
-        for _ in range(tries - 1):
-            cand = tau + 0.5 * (ladder[-1] - tau)
-            if not cand > tau:
-                break
-            ladder.append(cand)
         ub = None
         if type(bound) is float:  # one bound for every rung: those above its reach fail for sure
             reach = bound * (1.0 + 1e-9) + 1e-12  # _fails_surely(bound, need) is reach < need
         else:
             reach = math.inf
-            if bound is not None:
+            if bound is not None:  # the bounds of the whole ladder, in one call
+                ladder = [top]
+                for _ in range(tries - 1):
+                    cand = tau + 0.5 * (ladder[-1] - tau)
+                    if not cand > tau:
+                        break
+                    ladder.append(cand)
                 ub = np.asarray(bound(np.array(ladder) - tau), dtype=float).tolist()
         hi, g_hi = math.nan, math.nan
         g_hi_known = True  # False: hi failed for sure, without an evaluation
-        for i, cand in enumerate(ladder):  # from the top until a rung passes
-            if reach < (cand - tau) * lead or (ub is not None and _fails_surely(ub[i], (cand - tau) * lead)):
+        cand = top  # the top, then the step halved while it stays above tau_k
+        for i in range(tries):  # from the top until a rung passes
+            if i:
+                cand = tau + 0.5 * (cand - tau)
+                if not cand > tau:
+                    break
+            need = (cand - tau) * lead
+            if reach < need or (ub is not None and _fails_surely(ub[i], need)):
                 hi, g_hi_known = cand, False  # its value only if it brackets the root
                 continue
-            g = test(cand)
+            g = margin(cand) - need  # test(cand)
             if g >= 0.0:
                 if cand == top:
                     return cand
