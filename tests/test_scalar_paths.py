@@ -178,3 +178,22 @@ def test_the_inline_box_projection_is_the_backend_call_bit_for_bit():
         assert np.array_equal(a.u, b.u) and a.status == b.status and a.residual == b.residual
         seen.add(a.status)
     assert "modified" in seen
+
+
+def test_the_path_array_call_is_the_scalar_call_at_the_ends_and_the_breaks():
+    """The array call (one gather from the pieces' table) gives the scalar call's floats everywhere: inside
+    the pieces, on the breaks, before the start and past the end (the path's own points), in 2-D and 3-D,
+    and keeps the input's shape."""
+    rng = np.random.default_rng(6)
+    paths = [mn.Path.paper(), mn.Path.polyline(rng.normal(size=(30, 2)).cumsum(0))]
+    paths.append(mn.Path.polyline(rng.normal(size=(6, 3)).cumsum(0)))
+    for path in paths:
+        T = path.length
+        t = np.r_[rng.uniform(-1.0, T + 1.0, 2000), 0.0, -0.0, T, np.nextafter(T, 0.0), path.breaks]
+        got = path(t)
+        assert np.array_equal(got, np.array([path(float(v)) for v in t]))
+        assert np.array_equal(got[t >= T], np.broadcast_to(path.endpoint, got[t >= T].shape))
+        assert np.array_equal(got[t <= 0.0], np.broadcast_to(path.start, got[t <= 0.0].shape))
+        assert path(t.reshape(-1, 2)).shape == (len(t) // 2, 2, path.dim)
+    with pytest.raises(mn.InvalidArgumentError, match="finite"):
+        mn.Path.paper()(np.array([0.0, np.inf]))

@@ -298,8 +298,20 @@ class Governor:
         cand = top.copy()
         pending = live.copy()
         unknown = np.zeros(N, dtype=bool)  # hi failed for sure, without an evaluation
+        left = np.full(N, TRIES)  # the rungs each row may still try
+        if type(bound) is float:  # skip the rungs above the bound's reach, every row at once, unevaluated
+            reach = bound * (1.0 + 1e-9) + 1e-12  # _fails_surely(bound, need) is reach < need
+            for _ in range(TRIES):
+                sure = pending & (reach < (cand - Tau) * lead)
+                if not sure.any():
+                    break
+                hi[sure], g_hi[sure], unknown[sure] = cand[sure], np.nan, True
+                left -= sure
+                cand = np.where(sure, Tau + 0.5 * (cand - Tau), cand)
+                pending &= (cand > Tau) & (left > 0)
+            bound = None  # the rungs below the reach are below it all the way down
         for _ in range(TRIES):  # halve the step until a candidate passes
-            p = np.flatnonzero(pending)
+            p = p_all = np.flatnonzero(pending)
             if not len(p):
                 break
             if bound is not None:
@@ -318,6 +330,8 @@ class Governor:
             live[won[cand[won] == top[won]]] = False  # the top passed: no bracket to narrow
             cand = np.where(pending, Tau + 0.5 * (cand - Tau), cand)
             pending &= cand > Tau
+            left[p_all] -= 1  # the rows tried this round used a rung of their budget
+            pending &= left > 0
         q = np.flatnonzero(live & unknown & ~np.isnan(hi))  # the skipped rungs that bracket a root
         if len(q):
             g_hi[q] = test(q, hi[q])

@@ -138,7 +138,7 @@ class Circles(Obstacles):
         z = np.asarray(z, dtype=float)
         if z.shape[-1] != self.dim:
             raise InvalidArgumentError(f"z must have {self.dim} coordinates per point, got shape {z.shape}")
-        if not np.all(np.isfinite(z)):
+        if not np.isfinite(z).all():
             raise InvalidArgumentError("z must be finite (points in the output space)")
         if len(self.radii) == 0:
             return math.inf if z.ndim == 1 else np.full(z.shape[0], np.inf)
@@ -149,8 +149,9 @@ class Circles(Obstacles):
         if len(self.radii) > 16 and len(z) * len(self.radii) > 20_000:
             return self._batch_by_tree(z)
         if self.dim == 2:  # the planar case by hypot, without the (N, k, 2) difference array
-            D = np.hypot(z[:, :1] - self._cx[None], z[:, 1:] - self._cy[None])
-            return np.min(D - self.radii[None, :], axis=1)
+            D = np.hypot(z[:, :1] - self._cx, z[:, 1:] - self._cy)
+            D -= self.radii
+            return D.min(axis=1)
         diff = z[:, None, :] - self.centers[None, :, :]
         return np.min(np.linalg.norm(diff, axis=2) - self.radii[None, :], axis=1)
 

@@ -62,6 +62,15 @@ class Path:
         self._p = [tuple(p) for p in pts.tolist()]
         self._d = [tuple(d) for d in self.directions.tolist()]
         self._nseg = len(lengths)
+        # The array call's table: per piece [start point, start arc length, direction], then s* with
+        # direction 0; _ends are the pieces' end arc lengths (searchsorted finds a piece in one call).
+        self._pieces = np.vstack(
+            [
+                np.hstack([pts[:-1], self.breaks[:-1, None], self.directions]),
+                np.hstack([pts[-1:], self.breaks[-1:, None], np.zeros((1, self.dim))]),
+            ]
+        )
+        self._ends = self.breaks[1:].copy()
         for arr in (self.points, self.breaks, self.endpoint, self.start, self.directions):
             arr.setflags(write=False)
 
@@ -88,15 +97,15 @@ class Path:
         if type(t) is float or (isinstance(t, (float, int)) and not isinstance(t, bool)):
             return np.array(self.point(t))
         tt = np.asarray(t, dtype=float)
-        if not np.all(np.isfinite(tt)):
+        if not np.isfinite(tt).all():
             raise InvalidArgumentError("t must be finite")
-        tc = np.clip(tt, 0.0, self.length)
-        i = np.clip(np.searchsorted(self.breaks, tc, side="right") - 1, 0, self._nseg - 1)
-        out = self.points[i] + (tc - self.breaks[i])[..., None] * self.directions[i]
-        # The clamped ends are the path's own points, as in the scalar call (not a rounding away).
-        out[tt >= self.length] = self.endpoint
-        out[tt <= 0.0] = self.start
-        return out
+        # One gather from the pieces' table (start point, start arc length, direction), with a last
+        # piece at s* of direction 0 for t >= T: the clamped ends are the path's own points, as in the
+        # scalar call (s* + 0 and s(0) + 0 d, not a rounding away).
+        tc = np.maximum(tt, 0.0)
+        piece = self._pieces[np.searchsorted(self._ends, tc, side="right")]
+        dim = self.dim
+        return piece[..., :dim] + (tc - piece[..., dim])[..., None] * piece[..., dim + 1 :]
 
     def point(self, t: float) -> tuple[float, ...]:
         """``s(t)`` for one arc length ``t``, as a tuple of Python floats (the scalar call without numpy).
