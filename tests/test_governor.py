@@ -25,18 +25,23 @@ def test_gain_must_be_positive():
         mn.Governor(c=0.0, length=1.0)
 
 
-def test_the_level_bound_skips_only_rungs_that_fail_and_changes_no_answer():
-    """Governor.step with bound= (the safe level's upper_along, or its constant box cap as a float)
-    returns what it returns without it, on
-    the paper DI scene designed for dt = 0.05 inside |u_i| <= 5 and at random states, while calling
-    margin fewer times; and the bound is an upper bound of the level within delta of the reference."""
+def _paper_di_sampled():
+    """The level, certificate, path and governor of the paper DI designed for dt = 0.05 in |u_i| <= 5."""
     import warnings
 
     sc = mn.scenarios.paper("double_integrator")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         ctrl = sc.controller(solver=None, bounds=([-5, -5], [5, 5]), dt=0.05)
-    level, cert, path, gov = ctrl.level, ctrl.certificate, ctrl.path, ctrl.governor
+    return ctrl.level, ctrl.certificate, ctrl.path, ctrl.governor
+
+
+def test_the_level_bound_skips_only_rungs_that_fail_and_changes_no_answer():
+    """Governor.step with bound= (the safe level's upper_along, or its constant box cap as a float)
+    returns what it returns without it, on the paper DI scene designed for dt = 0.05 inside
+    |u_i| <= 5 and at random states, while calling margin fewer times; and the bound is an upper bound
+    of the level within delta of the reference."""
+    level, cert, path, gov = _paper_di_sampled()
     rng = np.random.default_rng(5)
     calls = {"with": 0, "without": 0, "cap": 0}
     cap = level.constant_cap
@@ -69,13 +74,7 @@ def test_the_level_bound_skips_only_rungs_that_fail_and_changes_no_answer():
 def test_step_batch_with_the_box_cap_as_its_bound_gives_the_unbounded_answers():
     """step_batch(..., bound=cap) (the float the sampled design passes) returns, row by row, what it
     returns without a bound and what the scalar step returns, on the paper DI designed for dt = 0.05."""
-    import warnings
-
-    sc = mn.scenarios.paper("double_integrator")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        ctrl = sc.controller(solver=None, bounds=([-5, -5], [5, 5]), dt=0.05)
-    level, cert, path, gov = ctrl.level, ctrl.certificate, ctrl.path, ctrl.governor
+    level, cert, path, gov = _paper_di_sampled()
     rng = np.random.default_rng(7)
     N = 200
     Tau = rng.uniform(0.0, path.length, N)
