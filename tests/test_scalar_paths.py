@@ -197,3 +197,13 @@ def test_the_path_array_call_is_the_scalar_call_at_the_ends_and_the_breaks():
         assert path(t.reshape(-1, 2)).shape == (len(t) // 2, 2, path.dim)
     with pytest.raises(mn.InvalidArgumentError, match="finite"):
         mn.Path.paper()(np.array([0.0, np.inf]))
+
+
+def test_value_batch_is_evaluate_batchs_V_bit_for_bit():
+    """The batched governor's test reads V alone: the same floats as evaluate_batch's, for the DARE pair
+    and the LQR pair."""
+    _, ctrl = _paper_sampled()
+    rng = np.random.default_rng(8)
+    X, Ze = rng.normal(0, 3, (500, 4)), rng.normal(0, 3, (500, 2))
+    for cert in (ctrl.certificate, mn.QuadraticCertificate.lqr(mn.DoubleIntegrator())):
+        assert np.array_equal(cert.value_batch(X, Ze), cert.evaluate_batch(X, Ze)[0])

@@ -324,6 +324,23 @@ def _evaluate_cases(cls_name: str) -> list[Case]:
     return cases
 
 
+def _value_cases(cls_name: str) -> list[Case]:
+    """``value_batch`` (V alone) against ``evaluate``'s V, on the states of :func:`_evaluate_cases`."""
+    cases = []
+    for k, (label, cert, sc) in enumerate(_certificates(cls_name)):
+        rng = np.random.default_rng(200 + k)
+        X, Ze = _certificate_states(cert, sc, rng)
+
+        def batch(cert=cert, X=X, Ze=Ze):
+            return [(v,) for v in cert.value_batch(X, Ze)]
+
+        def scalar(i, cert=cert, X=X, Ze=Ze):
+            return (cert.evaluate(X[i], Ze[i])[0],)
+
+        cases.append(Case(label, len(X), batch, scalar, owner=cert, scale=1e3))
+    return cases
+
+
 def _alpha3_cases(cls_name: str) -> list[Case]:
     cases = []
     for label, cert, _ in _certificates(cls_name):
@@ -1073,6 +1090,10 @@ TWINS: dict[str, tuple[str, Callable[[], list[Case]]]] = {
     "QuadraticCertificate.evaluate_batch": (
         "QuadraticCertificate.evaluate",
         functools.partial(_evaluate_cases, "QuadraticCertificate"),
+    ),
+    "QuadraticCertificate.value_batch": (
+        "QuadraticCertificate.evaluate",
+        functools.partial(_value_cases, "QuadraticCertificate"),
     ),
     "QuadraticCertificate.alpha3_batch": (
         "QuadraticCertificate.alpha3",

@@ -114,8 +114,10 @@ class RadialLevel(SafeLevel):
     def batch(self, X: np.ndarray, Ze: np.ndarray) -> np.ndarray:
         """The level at the rows of ``X`` and ``Ze``, in one vectorized distance query."""
         dist = np.asarray(self.obstacles.distance(np.asarray(Ze, float)), dtype=float)
-        out = np.full(dist.shape, np.inf)
         finite = dist < np.inf
+        if finite.all():  # the common case, without the masks
+            return np.asarray(self.radial(np.maximum(dist, 0.0)), dtype=float)
+        out = np.full(dist.shape, np.inf)
         out[finite] = np.asarray(self.radial(np.maximum(dist[finite], 0.0)), dtype=float)
         return out
 
@@ -334,9 +336,8 @@ class BoxCappedLevel(SafeLevel):
         else:
             inner = [self.level(x, ze) for x, ze in zip(X, Ze, strict=True)]
         if self._constant is not None:
-            caps = np.full(len(X), self._constant)
-        else:
-            caps = np.array([self.cap(ze) for ze in np.asarray(Ze, dtype=float)], dtype=float).reshape(len(X))
+            return np.minimum(np.asarray(inner, dtype=float), self._constant)
+        caps = np.array([self.cap(ze) for ze in np.asarray(Ze, dtype=float)], dtype=float).reshape(len(X))
         return np.minimum(np.asarray(inner, dtype=float), caps)
 
 

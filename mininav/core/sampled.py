@@ -509,9 +509,12 @@ class SampledDesign:
             Xn[todo] = hold.next_state_batch(X[todo], U_out[todo])
         finite = np.all(np.isfinite(Xn), axis=1)
 
+        value = getattr(self.certificate, "value_batch", None) or (lambda X_, Z_: evaluate(X_, Z_)[0])
+
         def margin(rows, tc):
             Zc = path(tc)
-            return np.asarray(level.batch(Xn[rows], Zc), dtype=float) - evaluate(Xn[rows], Zc)[0]
+            Xr = Xn[rows]
+            return np.asarray(level.batch(Xr, Zc), dtype=float) - value(Xr, Zc)
 
         if self.sensor is not None:
             self.sensor.widen()  # the next sample's obstacles lie inside swept(t_k, 2h)

@@ -216,6 +216,14 @@ class QuadraticCertificate(Certificate):
             U = U + Ze @ self.Eu.T
         return 0.5 * np.einsum("ij,ij->i", E, G), G, U
 
+    def value_batch(self, X, Ze):
+        """``V`` alone over the rows (:meth:`evaluate_batch`'s first answer, the same floats, without the
+        gradient's and the law's products): the batched governor's test evaluates only ``V``."""
+        if not inherits(self, QuadraticCertificate, "evaluate_batch"):
+            return self.evaluate_batch(X, Ze)[0]
+        E = X - Ze @ self.Ex.T
+        return 0.5 * np.einsum("ij,ij->i", E, E @ self._2P.T)
+
     def alpha3_batch(self, V):
         """:meth:`alpha3` over an array of values."""
         return (
