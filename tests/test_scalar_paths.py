@@ -207,3 +207,44 @@ def test_value_batch_is_evaluate_batchs_V_bit_for_bit():
     X, Ze = rng.normal(0, 3, (500, 4)), rng.normal(0, 3, (500, 2))
     for cert in (ctrl.certificate, mn.QuadraticCertificate.lqr(mn.DoubleIntegrator())):
         assert np.array_equal(cert.value_batch(X, Ze), cert.evaluate_batch(X, Ze)[0])
+
+
+class _Halved(RadialLevel):
+    """A user's level that computes d its own way: half the radial level."""
+
+    def __call__(self, x, ze):
+        return 0.5 * super().__call__(x, ze)
+
+
+class _Scaled(mn.QuadraticCertificate):
+    """A user's pair whose V is its own: twice the quadratic's (its gradient too)."""
+
+    def evaluate(self, x, ze):
+        V, g, u = super().evaluate(x, ze)
+        return 2.0 * V, 2.0 * g, u
+
+
+def test_a_subclass_that_computes_its_own_numbers_is_never_bypassed_by_the_float_paths():
+    """A RadialLevel or BoxCappedLevel subclass that overrides __call__ is not reference_only (the governor
+    then calls it), and a QuadraticCertificate subclass that overrides evaluate gets its own V from
+    values_near, value_unchecked and value_batch."""
+    obs = mn.Circles([[1.0, 1.0]], [0.3])
+    level = _Halved(lambda r: r * r, obs)
+    assert not level.reference_only
+    assert RadialLevel(lambda r: r * r, obs).reference_only
+
+    class _Capped(BoxCappedLevel):
+        def __call__(self, x, ze):
+            return 0.0
+
+    base = mn.QuadraticCertificate.lqr(mn.DoubleIntegrator())
+    capped = _Capped(RadialLevel(lambda r: r * r, obs), base, [-5, -5], [5, 5])
+    assert not capped.reference_only
+    assert BoxCappedLevel(RadialLevel(lambda r: r * r, obs), base, [-5, -5], [5, 5]).reference_only
+    cert = _Scaled(mn.DoubleIntegrator(), base.P, base.K)
+    x, ze = np.array([0.3, -0.2, 0.5, 0.1]), np.array([0.1, 0.4])
+    want = cert.evaluate(x, ze)[0]
+    assert want == 2.0 * base.evaluate(x, ze)[0]
+    assert cert.values_near(x, ze)((0.1, 0.4)) == want
+    assert cert.value_unchecked(x, ze) == want
+    assert cert.value_batch(x[None], ze[None])[0] == want

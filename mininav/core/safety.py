@@ -27,6 +27,7 @@ import warnings
 
 import numpy as np
 
+from .._validation import inherits
 from ..errors import CertificateWarning, InvalidArgumentError
 from ..geometry import Obstacles
 from ..model.certificates.base import Certificate
@@ -97,7 +98,10 @@ class RadialLevel(SafeLevel):
         self.radial = radial
         self.obstacles = obstacles
 
-    reference_only = True
+    @property
+    def reference_only(self) -> bool:  # type: ignore[override]
+        """True unless a subclass computes ``d`` its own way (overrides ``__call__``)."""
+        return inherits(self, RadialLevel, "__call__")
 
     def __call__(self, x, ze):
         dist = self.obstacles.distance(ze)
@@ -311,7 +315,10 @@ class BoxCappedLevel(SafeLevel):
 
     @property
     def reference_only(self) -> bool:  # type: ignore[override]
-        return bool(getattr(self.level, "reference_only", False))
+        """The inner level's, unless a subclass computes the capped level its own way."""
+        return inherits(self, BoxCappedLevel, "__call__") and bool(
+            getattr(self.level, "reference_only", False)
+        )
 
     def at_reference(self, z: tuple) -> float:
         d = self.level.at_reference(z)

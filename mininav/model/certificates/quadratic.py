@@ -219,7 +219,7 @@ class QuadraticCertificate(Certificate):
     def value_batch(self, X, Ze):
         """``V`` alone over the rows (:meth:`evaluate_batch`'s first answer, the same floats, without the
         gradient's and the law's products): the batched governor's test evaluates only ``V``."""
-        if not inherits(self, QuadraticCertificate, "evaluate_batch"):
+        if not inherits(self, QuadraticCertificate, "evaluate", "evaluate_batch"):
             return self.evaluate_batch(X, Ze)[0]
         E = X - Ze @ self.Ex.T
         return 0.5 * np.einsum("ij,ij->i", E, E @ self._2P.T)
