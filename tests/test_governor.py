@@ -43,7 +43,7 @@ def test_the_level_bound_skips_only_rungs_that_fail_and_changes_no_answer():
     of the level within delta of the reference."""
     level, cert, path, gov = _paper_di_sampled()
     rng = np.random.default_rng(5)
-    calls = {"with": 0, "without": 0, "cap": 0}
+    calls = {"with": 0, "without": 0, "cap": 0, "cap64": 0}
     cap = level.constant_cap
     assert cap is not None and cap == level(np.zeros(4), path(0.0)) < level.level(np.zeros(4), path(0.0))
     for _ in range(300):
@@ -66,7 +66,8 @@ def test_the_level_bound_skips_only_rungs_that_fail_and_changes_no_answer():
         a = gov.step(tau, V, d, 0.05, margin=lambda tc: margin(tc, "with"), bound=bound)
         b = gov.step(tau, V, d, 0.05, margin=lambda tc: margin(tc, "without"))
         c = gov.step(tau, V, d, 0.05, margin=lambda tc: margin(tc, "cap"), bound=cap)  # a float bound
-        assert a == b == c
+        c64 = gov.step(tau, V, d, 0.05, margin=lambda tc: margin(tc, "cap64"), bound=np.float64(cap))
+        assert a == b == c == c64
     assert calls["with"] < 0.7 * calls["without"]
     assert calls["cap"] < 0.7 * calls["without"]
 

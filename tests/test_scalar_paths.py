@@ -239,8 +239,9 @@ def test_a_subclass_that_computes_its_own_numbers_is_never_bypassed_by_the_float
 
     base = mn.QuadraticCertificate.lqr(mn.DoubleIntegrator())
     capped = _Capped(RadialLevel(lambda r: r * r, obs), base, [-5, -5], [5, 5])
-    assert not capped.reference_only
-    assert BoxCappedLevel(RadialLevel(lambda r: r * r, obs), base, [-5, -5], [5, 5]).reference_only
+    assert not capped.reference_only and capped.constant_cap is None  # no bound from a level it overrides
+    plain = BoxCappedLevel(RadialLevel(lambda r: r * r, obs), base, [-5, -5], [5, 5])
+    assert plain.reference_only and plain.constant_cap is not None
     cert = _Scaled(mn.DoubleIntegrator(), base.P, base.K)
     x, ze = np.array([0.3, -0.2, 0.5, 0.1]), np.array([0.1, 0.4])
     want = cert.evaluate(x, ze)[0]

@@ -240,7 +240,7 @@ class Governor:
             return margin(tc) - (tc - tau) * lead
 
         ub = None
-        if type(bound) is float:  # one bound for every rung: those above its reach fail for sure
+        if isinstance(bound, (float, int)):  # one bound for every rung: those above its reach fail for sure
             reach = bound * (1.0 + 1e-9) + 1e-12  # _fails_surely(bound, need) is reach < need
         else:
             reach = math.inf
@@ -299,7 +299,7 @@ class Governor:
         pending = live.copy()
         unknown = np.zeros(N, dtype=bool)  # hi failed for sure, without an evaluation
         left = np.full(N, TRIES)  # the rungs each row may still try
-        if type(bound) is float:  # skip the rungs above the bound's reach, every row at once, unevaluated
+        if isinstance(bound, (float, int)):  # skip the rungs above the bound's reach, for every row at once
             reach = bound * (1.0 + 1e-9) + 1e-12  # _fails_surely(bound, need) is reach < need
             for _ in range(TRIES):
                 sure = pending & (reach < (cand - Tau) * lead)
@@ -315,7 +315,7 @@ class Governor:
             if not len(p):
                 break
             if bound is not None:
-                ub = bound if type(bound) is float else np.asarray(bound(cand[p] - Tau[p], p), dtype=float)
+                ub = np.asarray(bound(cand[p] - Tau[p], p), dtype=float)
                 sure = _fails_surely(ub, (cand[p] - Tau[p]) * lead)
                 s_ = p[sure]
                 hi[s_], g_hi[s_], unknown[s_] = cand[s_], np.nan, True

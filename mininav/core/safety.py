@@ -310,8 +310,9 @@ class BoxCappedLevel(SafeLevel):
 
     @property
     def constant_cap(self) -> float | None:
-        """``d_box`` when it is the same for every ``z_e`` (then an upper bound on the level), else None."""
-        return self._constant
+        """``d_box`` when it is the same for every ``z_e`` (then an upper bound on the level), else None
+        (also for a subclass that computes the capped level its own way)."""
+        return self._constant if inherits(self, BoxCappedLevel, "__call__") else None
 
     @property
     def reference_only(self) -> bool:  # type: ignore[override]

@@ -306,9 +306,8 @@ class SampledDesign:
         Where the level depends on the reference alone
         (:attr:`~mininav.core.safety.SafeLevel.reference_only`), in plain floats: the path's point
         (:meth:`~mininav.Path.point`), the level there (:meth:`~mininav.core.safety.SafeLevel.at_reference`)
-        and ``V`` expanded about ``z_e`` (:meth:`~mininav.Certificate.values_near`), about 2 us a call on
-        the paper's double integrator against 7 us through the array calls; otherwise through
-        ``level(x, z)`` and ``evaluate``.
+        and ``V`` expanded about ``z_e`` (:meth:`~mininav.Certificate.values_near`), without the array
+        calls' overhead; otherwise through ``level(x, z)`` and ``evaluate``.
         """
         if getattr(level, "reference_only", False):
             point, at, value = self.path.point, level.at_reference, self.certificate.values_near(x_next, ze)

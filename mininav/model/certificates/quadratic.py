@@ -150,8 +150,9 @@ class QuadraticCertificate(Certificate):
         return 0.5 * float(e.dot(Pe)), Pe, u
 
     def value_unchecked(self, x, ze) -> float:
-        """``V = e'Pe`` alone, without argument checks: the float :meth:`evaluate` gives, at a third of its
-        cost (the sampled design's hold check evaluates ``V`` at candidate next states)."""
+        """``V = e'Pe`` alone, without argument checks: the float :meth:`evaluate` gives, without the
+        gradient's and the law's products (the sampled design's hold check evaluates ``V`` at candidate
+        next states)."""
         if not inherits(self, QuadraticCertificate, "evaluate"):
             return float(self.evaluate(x, ze)[0])
         if self._selector:
@@ -166,7 +167,7 @@ class QuadraticCertificate(Certificate):
 
         ``V_z(x) = V_ze(x) - 2 delta' Ex' P e + delta' Ex' P Ex delta``, ``delta = z - ze``,
         ``e = x - Ex ze``: a quadratic in ``delta`` whose coefficients are computed once, so that each
-        call is a few float operations (about 0.3 us against 3 us for :meth:`evaluate`).  It agrees
+        call is a few float operations instead of :meth:`evaluate`'s array products.  It agrees
         with :meth:`evaluate` to rounding (relative 1e-15 of ``V`` and of its terms).
         """
         if not inherits(self, QuadraticCertificate, "evaluate"):
