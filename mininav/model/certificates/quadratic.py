@@ -168,7 +168,7 @@ class QuadraticCertificate(Certificate):
         ``V_z(x) = V_ze(x) - 2 delta' Ex' P e + delta' Ex' P Ex delta``, ``delta = z - ze``,
         ``e = x - Ex ze``: a quadratic in ``delta`` whose coefficients are computed once, so that each
         call is a few float operations instead of :meth:`evaluate`'s array products.  It agrees
-        with :meth:`evaluate` to rounding (relative 1e-15 of ``V`` and of its terms).
+        with :meth:`evaluate` to rounding (within 1e-13 of the size of ``V`` and of its terms).
         """
         if not inherits(self, QuadraticCertificate, "evaluate"):
             return super().values_near(x, ze)
