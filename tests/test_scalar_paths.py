@@ -15,7 +15,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import mininav as mn
@@ -128,11 +128,14 @@ def test_value_unchecked_is_evaluates_V_bit_for_bit():
 @settings(max_examples=300)
 @given(
     st.lists(st.floats(-10, 10), min_size=1, max_size=3),
-    st.lists(st.one_of(st.just(0.0), st.floats(1e-6, 2), st.floats(-2, -1e-6)), min_size=3, max_size=3),
+    st.lists(st.floats(-2, 2), min_size=3, max_size=3),  # zeros and subnormal entries included
     st.floats(-5, 5),
     st.floats(0.1, 4),
 )
+@example([0.0, 0.0, 0.0], [0.0, 2.0, 1.1125369292536007e-308], 0.0, 1.0)  # found by hypothesis: it warned
 def test_project_row_box_one_is_the_batched_projection(nu, a, b, half):
+    """The per-state and the batched projection agree, on rows with zero and subnormal entries too
+    (a break far out times a large entry overflows past the box: no warning, the clipped answer)."""
     m = len(nu)
     a = a[:m]
     lb, ub = [-half] * m, [half] * m

@@ -82,7 +82,8 @@ def project_row_box(Unom, A, b, lb, ub):
     corner = np.where(pos, lb, np.where(neg, ub, np.clip(Unom, lb, ub)))
     fin = np.isfinite(lams)
     lf = np.where(fin, lams, 0.0)
-    Uc = np.clip(Unom[:, None, :] - lf[:, :, None] * A[:, None, :], lb[..., None, :], ub[..., None, :])
+    with np.errstate(over="ignore"):  # a break far out (a tiny a_j) times a large a_k: past the box, clipped
+        Uc = np.clip(Unom[:, None, :] - lf[:, :, None] * A[:, None, :], lb[..., None, :], ub[..., None, :])
     Uc = np.where(fin[:, :, None], Uc, np.broadcast_to(corner, (N, m))[:, None, :])
     phi = (Uc * A[:, None, :]).sum(axis=2)
     ok = phi <= b[:, None]
@@ -97,7 +98,8 @@ def project_row_box(Unom, A, b, lb, ub):
         step = np.where(S > 0.0, (p0 - b) / np.where(S > 0.0, S, 1.0), 0.0)
         lam = np.where(first == 0, 0.0, l0 + np.clip(step, 0.0, l1 - l0))
     lam = np.where(feasible, lam, 0.0)
-    U = np.clip(Unom - lam[:, None] * A, lb, ub)
+    with np.errstate(over="ignore"):
+        U = np.clip(Unom - lam[:, None] * A, lb, ub)
     U[~feasible] = np.nan
     lam[~feasible] = np.nan
     return U, lam, feasible
