@@ -307,35 +307,23 @@ def _certificate_states(cert, sc, rng, N=10):
     return X[:, :n], sc.path(Tau)
 
 
-def _evaluate_cases(cls_name: str) -> list[Case]:
+def _evaluate_cases(cls_name: str, value_only: bool = False) -> list[Case]:
+    """``evaluate_batch`` against ``evaluate``; with ``value_only``, ``value_batch`` (V alone) against
+    ``evaluate``'s V."""
     cases = []
     for k, (label, cert, sc) in enumerate(_certificates(cls_name)):
         rng = np.random.default_rng(200 + k)
         X, Ze = _certificate_states(cert, sc, rng)
 
         def batch(cert=cert, X=X, Ze=Ze):
+            if value_only:
+                return [(v,) for v in cert.value_batch(X, Ze)]
             V, G, U = cert.evaluate_batch(X, Ze)
             return list(zip(V, G, U, strict=True))
 
         def scalar(i, cert=cert, X=X, Ze=Ze):
-            return tuple(cert.evaluate(X[i], Ze[i]))
-
-        cases.append(Case(label, len(X), batch, scalar, owner=cert, scale=1e3))
-    return cases
-
-
-def _value_cases(cls_name: str) -> list[Case]:
-    """``value_batch`` (V alone) against ``evaluate``'s V, on the states of :func:`_evaluate_cases`."""
-    cases = []
-    for k, (label, cert, sc) in enumerate(_certificates(cls_name)):
-        rng = np.random.default_rng(200 + k)
-        X, Ze = _certificate_states(cert, sc, rng)
-
-        def batch(cert=cert, X=X, Ze=Ze):
-            return [(v,) for v in cert.value_batch(X, Ze)]
-
-        def scalar(i, cert=cert, X=X, Ze=Ze):
-            return (cert.evaluate(X[i], Ze[i])[0],)
+            out = tuple(cert.evaluate(X[i], Ze[i]))
+            return out[:1] if value_only else out
 
         cases.append(Case(label, len(X), batch, scalar, owner=cert, scale=1e3))
     return cases
@@ -1093,7 +1081,7 @@ TWINS: dict[str, tuple[str, Callable[[], list[Case]]]] = {
     ),
     "QuadraticCertificate.value_batch": (
         "QuadraticCertificate.evaluate",
-        functools.partial(_value_cases, "QuadraticCertificate"),
+        functools.partial(_evaluate_cases, "QuadraticCertificate", value_only=True),
     ),
     "QuadraticCertificate.alpha3_batch": (
         "QuadraticCertificate.alpha3",
