@@ -269,8 +269,8 @@ class MinimallyInvasiveFilter:
         # (a subclass that overrides solve(), e.g. to inject faults, is called as any backend).
         plain = type(self.backend).solve is ClosedFormBackend.solve and self._k == m
         self._closed = plain and lb is None
-        # ... and with a box (unit weights, no slack): its active-set enumeration inline, on the unscaled
-        # row (the numerical backends' scaling is for their tolerances), the same checks after it.
+        # ... and with a box (unit weights, no slack): its active-set enumeration inline, on the scaled QP
+        # the backend would get (its floats, bit for bit), with the same checks after it.
         self._closed_box = plain and lb is not None and bool(getattr(self.backend, "_unit", False))
         self._two = m == 2
 
