@@ -133,6 +133,7 @@ def test_value_unchecked_is_evaluates_V_bit_for_bit():
     st.floats(0.1, 4),
 )
 @example([0.0, 0.0, 0.0], [0.0, 2.0, 1.1125369292536007e-308], 0.0, 1.0)  # found by hypothesis: it warned
+@example([0.0], [1.3859012311961853e-159, 0.0, 0.0], 1.0, 1.0)  # a_j^2 subnormal: the step overflowed
 def test_project_row_box_one_is_the_batched_projection(nu, a, b, half):
     """The per-state and the batched projection agree, on rows with zero and subnormal entries too
     (a break far out times a large entry overflows past the box: no warning, the clipped answer)."""

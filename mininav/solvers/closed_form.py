@@ -94,7 +94,7 @@ def project_row_box(Unom, A, b, lb, ub):
     l0, l1, p0 = lams[rows, k0], lams[rows, first], phi[rows, k0]
     free = (enter <= l0[:, None]) & (leave >= l1[:, None])
     S = (np.where(free, A * A, 0.0)).sum(axis=1)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # S subnormal: a step past l1
         step = np.where(S > 0.0, (p0 - b) / np.where(S > 0.0, S, 1.0), 0.0)
         lam = np.where(first == 0, 0.0, l0 + np.clip(step, 0.0, l1 - l0))
     lam = np.where(feasible, lam, 0.0)
