@@ -98,10 +98,13 @@ class RadialLevel(SafeLevel):
         self.radial = radial
         self.obstacles = obstacles
 
-    @property
-    def reference_only(self) -> bool:  # type: ignore[override]
-        """True unless a subclass computes ``d`` its own way (overrides ``__call__``)."""
-        return inherits(self, RadialLevel, "__call__")
+    #: True, unless a subclass computes ``d`` its own way (overrides ``__call__``: set per class, once).
+    reference_only = True
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        if "reference_only" not in cls.__dict__:
+            cls.reference_only = cls.__call__ is RadialLevel.__call__
 
     def __call__(self, x, ze):
         dist = self.obstacles.distance(ze)
@@ -296,6 +299,14 @@ class BoxCappedLevel(SafeLevel):
         # once: box_level(None, lb, ub) gives it, or None when the cap depends on z_e.
         const = self._box(None, self.lb, self.ub)
         self._constant: float | None = None if const is None else float(const)
+        own = inherits(
+            self, BoxCappedLevel, "__call__"
+        )  # a subclass may compute the capped level its own way
+        #: ``d_box`` when it is the same for every ``z_e`` (then an upper bound on the level), else None
+        #: (also for a subclass that computes the capped level its own way).
+        self.constant_cap: float | None = self._constant if own else None
+        #: The inner level's, unless a subclass computes the capped level its own way.
+        self.reference_only = own and bool(getattr(level, "reference_only", False))
 
     def cap(self, ze) -> float:
         """``d_box(z_e)``."""
@@ -307,19 +318,6 @@ class BoxCappedLevel(SafeLevel):
         d = self.level(x, ze)
         c = self.cap(ze)
         return c if c < d else d
-
-    @property
-    def constant_cap(self) -> float | None:
-        """``d_box`` when it is the same for every ``z_e`` (then an upper bound on the level), else None
-        (also for a subclass that computes the capped level its own way)."""
-        return self._constant if inherits(self, BoxCappedLevel, "__call__") else None
-
-    @property
-    def reference_only(self) -> bool:  # type: ignore[override]
-        """The inner level's, unless a subclass computes the capped level its own way."""
-        return inherits(self, BoxCappedLevel, "__call__") and bool(
-            getattr(self.level, "reference_only", False)
-        )
 
     def at_reference(self, z: tuple) -> float:
         d = self.level.at_reference(z)
