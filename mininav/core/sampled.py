@@ -293,11 +293,7 @@ class SampledDesign:
         else:
             margin = self._margin(level, x_next, ze)
 
-            bound = getattr(level, "constant_cap", None)  # skips the rungs that must fail, at no cost
-            if bound is None:
-                probe = getattr(level, "upper_along", None)
-                bound = probe(ze) if callable(probe) else None
-            tau_next = governor.step(tau, V, d, h, margin=margin, bound=bound)
+            tau_next = governor.step(tau, V, d, h, margin=margin, bound=_rung_bound(level, ze))
         return ControlOutcome(u, (tau_next - tau) / h, V, d, ze, out.nominal, filt)
 
     def _margin(self, level, x_next: np.ndarray, ze: np.ndarray):
@@ -517,11 +513,7 @@ class SampledDesign:
 
         if self.sensor is not None:
             self.sensor.widen()  # the next sample's obstacles lie inside swept(t_k, 2h)
-        bound = getattr(level, "constant_cap", None)  # skips the rungs that must fail, at no cost
-        if bound is None:
-            probe = getattr(level, "upper_along", None)
-            bound = probe(Ze) if callable(probe) else None
-        tau_next = governor.step_batch(Tau, np.where(finite, V, np.nan), D, h, margin, bound)
+        tau_next = governor.step_batch(Tau, np.where(finite, V, np.nan), D, h, margin, _rung_bound(level, Ze))
         reasons = np.full(len(X), None, dtype=object)
         for i in np.flatnonzero(failed):
             reasons[i] = reason_text("hold_check_failed", detail=detail[i])
@@ -539,6 +531,16 @@ class FinishBatch:
 
 
 _NO_INPUT = "no input between the explicit law and the filtered one passed"
+
+
+def _rung_bound(level, Ze):
+    """The discrete governor's ``bound`` (:meth:`~mininav.Governor.step`), which skips the rungs that must
+    fail: the level's constant box cap (a float, at no cost), else its ``upper_along(Ze)``, else None."""
+    cap = getattr(level, "constant_cap", None)
+    if cap is not None:
+        return cap
+    probe = getattr(level, "upper_along", None)
+    return probe(Ze) if callable(probe) else None
 
 
 def _text(text: str) -> str:
