@@ -59,9 +59,9 @@ class SafeLevel:
         raise NotImplementedError
 
     def at_reference(self, z: tuple) -> float:
-        """``d(z_e)`` at the reference ``z`` (a tuple of Python floats) for a level with
-        :attr:`reference_only`: the same value as ``self(x, np.array(z))``, without numpy (the discrete
-        governor's test along the path calls it many times a step)."""
+        """``d(z_e)`` (Def. 2; eq. 26 for a radial level) at the reference ``z``, a tuple of Python floats,
+        for a level with :attr:`reference_only`: the same value as ``self(x, np.array(z))``, without
+        numpy (the discrete governor's test along the path calls it many times a step)."""
         raise NotImplementedError(f"{type(self).__name__} depends on the state: call it as level(x, ze)")
 
     def batch(self, X: np.ndarray, Ze: np.ndarray) -> np.ndarray:
@@ -302,7 +302,8 @@ class BoxCappedLevel(SafeLevel):
         own = inherits(
             self, BoxCappedLevel, "__call__"
         )  # a subclass may compute the capped level its own way
-        #: ``d_box`` when it is the same for every ``z_e`` (then an upper bound on the level), else None
+        #: ``d_box`` when it is the same for every ``z_e`` (then an upper bound on the level, and so on the
+        #: margin of eq. 19's discrete test, :meth:`~mininav.Governor.step`'s ``bound``), else None
         #: (also for a subclass that computes the capped level its own way).
         self.constant_cap: float | None = self._constant if own else None
         #: The inner level's, unless a subclass computes the capped level its own way.

@@ -90,7 +90,8 @@ class Obstacles:
         raise NotImplementedError(f"{type(self).__name__} must implement __len__")
 
     def distance_at(self, z: tuple) -> float:
-        """:meth:`distance` at one point given as a tuple of Python floats, as a float.
+        """:meth:`distance` at one point given as a tuple of Python floats, as a float: the distance the safe
+        level (eqs. 23-30) reads at a reference.
 
         The scalar loops (the discrete governor's tests along a path, :meth:`~mininav.Path.point`) call
         it; sets with a plain-Python distance override it with the same arithmetic.

@@ -108,7 +108,8 @@ class Path:
         return piece[..., :dim] + (tc - piece[..., dim])[..., None] * piece[..., dim + 1 :]
 
     def point(self, t: float) -> tuple[float, ...]:
-        """``s(t)`` for one arc length ``t``, as a tuple of Python floats (the scalar call without numpy).
+        """``s(t)`` of Def. 1 for one arc length ``t``, as a tuple of Python floats (the scalar call without
+        numpy).
 
         The same floats as ``self(t)``: the scalar loops (the discrete governor's tests) use it.
         """

@@ -112,7 +112,7 @@ class Certificate:
         return self.evaluate(*self._checked(x, ze))[0]
 
     def values_near(self, x: np.ndarray, ze: np.ndarray):
-        """``V_z(x)`` at the fixed state ``x`` as a function of references ``z`` near ``ze``.
+        """``V_z(x)`` (Assumption 2) at the fixed state ``x`` as a function of references ``z`` near ``ze``.
 
         Returns ``f(z) -> float`` for ``z`` a tuple of Python floats (:meth:`~mininav.Path.point`):
         the discrete governor's test along the path evaluates it many times at one predicted state

@@ -150,9 +150,9 @@ class QuadraticCertificate(Certificate):
         return 0.5 * float(e.dot(Pe)), Pe, u
 
     def value_unchecked(self, x, ze) -> float:
-        """``V = e'Pe`` alone, without argument checks: the float :meth:`evaluate` gives, without the
-        gradient's and the law's products (the sampled design's hold check evaluates ``V`` at candidate
-        next states)."""
+        """``V = e'Pe`` (Example 3) alone, without argument checks: the float :meth:`evaluate` gives,
+        without the gradient's and the law's products (the sampled design's hold check evaluates ``V``
+        at candidate next states)."""
         if not inherits(self, QuadraticCertificate, "evaluate"):
             return float(self.evaluate(x, ze)[0])
         if self._selector:
@@ -218,8 +218,9 @@ class QuadraticCertificate(Certificate):
         return 0.5 * np.einsum("ij,ij->i", E, G), G, U
 
     def value_batch(self, X, Ze):
-        """``V`` alone over the rows (:meth:`evaluate_batch`'s first answer, the same floats, without the
-        gradient's and the law's products): the batched governor's test evaluates only ``V``."""
+        """``V = e'Pe`` (Example 3) alone over the rows: :meth:`evaluate_batch`'s first answer, the same
+        floats, without the gradient's and the law's products (the batched governor's test evaluates
+        only ``V``)."""
         if not inherits(self, QuadraticCertificate, "evaluate", "evaluate_batch"):
             return self.evaluate_batch(X, Ze)[0]
         E = X - Ze @ self.Ex.T
