@@ -253,6 +253,32 @@ def _system_cases(cls_name: str, method: str) -> list[Case]:
 
             def scalar(i, X=X, U=U, fn=scalar_fn):
                 return (fn(X[i], U[i]),)
+        elif method == "hold_states":
+            t = np.linspace(0.0, 0.1, 6)
+
+            def batch(X=X, U=U, t=t, fn=batch_fn):
+                S = fn(X, U, t)
+                return [(None,)] * len(X) if S is None else [(r,) for r in S]
+
+            def scalar(i, X=X, U=U, t=t, fn=scalar_fn):
+                return (fn(X[i], U[i], t),)
+        elif method == "hold_speeds":
+            S3 = X[:, None, :] + rng.normal(0.0, 0.1, (N, 4, n))
+
+            def batch(S3=S3, U=U, fn=batch_fn):
+                sp = fn(S3, U, 0.01)
+                return [(None,)] * len(S3) if sp is None else [(r,) for r in sp]
+
+            def scalar(i, S3=S3, U=U, fn=scalar_fn):
+                return (fn(S3[i], U[i], 0.01),)
+        elif method == "rest_input":
+
+            def batch(X=X, fn=batch_fn):
+                R = fn(X)
+                return [(None if np.isnan(r).all() else r,) for r in R]
+
+            def scalar(i, X=X, fn=scalar_fn):
+                return (fn(X[i]),)
         else:
 
             def batch(X=X, G=G, fn=batch_fn):
@@ -1064,10 +1090,13 @@ TWINS: dict[str, tuple[str, Callable[[], list[Case]]]] = {
     **{
         f"{cls}.{method}_batch": _sys(cls, method)
         for cls, methods in (
-            ("ControlAffineSystem", ("h", "f", "g", "dynamics", "lie_derivatives")),
+            (
+                "ControlAffineSystem",
+                ("h", "f", "g", "dynamics", "lie_derivatives", "hold_states", "hold_speeds", "rest_input"),
+            ),
             ("LinearSystem", ("h", "f", "g", "dynamics", "lie_derivatives")),
             ("DoubleIntegrator", ("h", "f", "dynamics", "lie_derivatives")),
-            ("Unicycle", ("h", "f", "g", "lie_derivatives")),
+            ("Unicycle", ("h", "f", "g", "lie_derivatives", "hold_states", "hold_speeds", "rest_input")),
             ("ExtendedUnicycle", ("h", "f", "g", "lie_derivatives")),
         )
         for method in methods

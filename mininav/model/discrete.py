@@ -268,6 +268,11 @@ class HoldModel:
         X, U = np.asarray(X, dtype=float), np.asarray(U, dtype=float)
         if self.linear:
             return np.einsum("jab,nb->nja", self._Phi, X) + np.einsum("jab,nb->nja", self._Gam, U)
+        closed = self.system.hold_states_batch(X, U, self.offsets)
+        if closed is not None:  # the system's closed form over the rows (held_flow's, row by row)
+            bad = ~np.all(np.isfinite(closed), axis=(1, 2))
+            closed[bad] = np.nan
+            return closed
         out = np.full((X.shape[0], self.points + 1, self._n), np.nan)
         for i in range(X.shape[0]):
             S = self.states(X[i], U[i])
@@ -312,6 +317,9 @@ class HoldModel:
         if self.linear:
             sp = np.linalg.norm(S @ self._CA.T + (U @ self._CB.T)[:, None, :], axis=2)
             return sp if self._affine_speed else sp * self._speed_growth
+        sp = self.system.hold_speeds_batch(S, U, self.h / self.points)
+        if sp is not None:
+            return np.asarray(sp, dtype=float)
         return np.array([self.speeds(S[i], U[i]) for i in range(len(S))], dtype=float).reshape(S.shape[:2])
 
     def clearance(self, obstacles, X: np.ndarray, u: np.ndarray) -> float:
@@ -340,7 +348,11 @@ class HoldModel:
         if len(obstacles) == 0:
             return np.full(N, np.inf)
         dist = np.asarray(obstacles.distance(self.system.h_batch(S.reshape(N * J1, n))), dtype=float)
-        dist = dist.reshape(N, J1)
+        return self.clearance_from(dist.reshape(N, J1), S, U)
+
+    def clearance_from(self, dist: np.ndarray, S: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """:meth:`clearance_batch` from the distances ``dist`` (N, J + 1) of the grid's outputs, each row
+        to its own obstacle set (robots that each see their own, :meth:`~mininav.Fleet.cell_distance`)."""
         sp = self.speeds_batch(S, U)
         L = np.maximum(sp[:, :-1], sp[:, 1:])
         delta = self.h / self.points

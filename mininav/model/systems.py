@@ -196,6 +196,44 @@ class ControlAffineSystem:
         """
         return None
 
+    def hold_states_batch(self, X: np.ndarray, U: np.ndarray, t: np.ndarray) -> np.ndarray | None:
+        """:meth:`hold_states` per row: ``(N, len(t), n)`` from the states ``X`` (N, n) under ``U`` (N, m).
+
+        The default calls :meth:`hold_states` row by row; None when it has no closed form.
+        """
+        out = np.empty((len(X), len(t), self.n))
+        for i in range(len(X)):
+            S = self.hold_states(X[i], U[i], t)
+            if S is None:
+                return None
+            out[i] = S
+        return out
+
+    def hold_speeds_batch(self, S: np.ndarray, U: np.ndarray, delta: float) -> np.ndarray | None:
+        """:meth:`hold_speeds` per row of the grid states ``S`` (N, J+1, n): ``(N, J+1)``, or None.
+
+        The default calls :meth:`hold_speeds` row by row; None when it has no bound.
+        """
+        out = np.empty(S.shape[:2])
+        for i in range(len(S)):
+            sp = self.hold_speeds(S[i], U[i], delta)
+            if sp is None:
+                return None
+            out[i] = sp
+        return out
+
+    def rest_input_batch(self, X: np.ndarray) -> np.ndarray:
+        """:meth:`rest_input` per row, ``(N, m)``: NaN rows where no input holds the state still.
+
+        The default calls :meth:`rest_input` row by row.
+        """
+        out = np.full((len(X), self.m), np.nan)
+        for i in range(len(X)):
+            u = self.rest_input(X[i])
+            if u is not None:
+                out[i] = u
+        return out
+
     def default_certificate(self):
         """The system's certified Lyapunov pair (Assumption 2), when one is registered for its class.
 
@@ -497,6 +535,37 @@ class Unicycle(ControlAffineSystem):
         out[:, 1] = x[1] + v * t * (s0 * S + c0 * C)
         out[:, 2] = th
         return out
+
+    def hold_states_batch(self, X, U, t):
+        """:meth:`hold_states` per row, the same arithmetic over ``(N, len(t))`` at once."""
+        if not inherits(self, Unicycle, "f", "g", "hold_states"):
+            return super().hold_states_batch(X, U, t)
+        X, U, t = np.asarray(X, dtype=float), np.asarray(U, dtype=float), np.asarray(t, dtype=float)
+        v, w = U[:, :1], U[:, 1:2]
+        wt = w * t  # (N, len(t))
+        small = np.abs(wt) < 1e-4
+        safe = np.where(small, 1.0, wt)
+        a2 = wt * wt
+        S = np.where(small, 1.0 - a2 / 6.0, np.sin(safe) / safe)
+        C = np.where(small, wt / 2.0 - wt * a2 / 24.0, (1.0 - np.cos(safe)) / safe)
+        c0, s0 = np.cos(X[:, 2:3]), np.sin(X[:, 2:3])
+        out = np.empty((len(X), len(t), 3))
+        out[..., 0] = X[:, :1] + v * t * (c0 * S - s0 * C)
+        out[..., 1] = X[:, 1:2] + v * t * (s0 * S + c0 * C)
+        out[..., 2] = X[:, 2:3] + wt
+        return out
+
+    def hold_speeds_batch(self, S, U, delta):
+        """:meth:`hold_speeds` per row: ``|v|`` at every grid state of the row."""
+        if not inherits(self, Unicycle, "f", "g", "h", "hold_speeds"):
+            return super().hold_speeds_batch(S, U, delta)
+        return np.broadcast_to(np.abs(np.asarray(U, dtype=float)[:, :1]), S.shape[:2]).copy()
+
+    def rest_input_batch(self, X):
+        """``u = 0`` holds the kinematic unicycle still anywhere (``f = 0``); the default when overridden."""
+        if not inherits(self, Unicycle, "f", "g", "rest_input"):
+            return super().rest_input_batch(X)
+        return np.zeros((len(X), 2))
 
     def lie_derivatives_batch(self, X, G):
         if not inherits(self, Unicycle, "lie_derivatives"):
