@@ -69,6 +69,8 @@ class Fleet:
         self.t = 0.0
         self.positions = P
         self._cells: dict[int, HalfPlanes] = {}  # robot -> its cell's outside at self.t
+        self._all: tuple[np.ndarray, np.ndarray] | None = None  # every cell at once, at self.t
+        self._parts: list[np.ndarray] = []  # the cells' normals by component
 
     def __len__(self) -> int:
         return len(self.radii)
@@ -99,6 +101,7 @@ class Fleet:
         self.positions = self._checked("positions", positions, len(self))
         self.t = t
         self._cells.clear()
+        self._all = None
 
     def reset(self, positions) -> None:
         """Start again at ``t = 0`` with the centres ``positions`` ``(N, p)`` (a new run)."""
@@ -106,6 +109,7 @@ class Fleet:
         self.t = 0.0
         self.positions = P
         self._cells.clear()
+        self._all = None
 
     def gaps(self, positions=None) -> np.ndarray:
         """The gaps ``|p_i - p_j| - r_i - r_j`` between the discs, ``(..., N, N)`` (``inf`` on the
@@ -148,6 +152,56 @@ class Fleet:
         cell = _OutsideCell(n, n @ P[i] + 0.5 * g, others)
         self._cells[i] = cell
         return cell
+
+    def cells(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every robot's cell at the held sample: ``(normals (N, N, p), offsets (N, N))``.
+
+        Row ``i`` holds the half-planes ``n_ij . q >= c_ij`` outside robot ``i``'s cell
+        (:meth:`outside_cell`'s, facing robot ``j``); the diagonal is no half-plane (normal 0,
+        offset ``inf``).  Computed once per sample, for all robots at once.
+        """
+        if self._all is None:
+            P, r = self.positions, self.radii
+            N = len(self)
+            W = P[None, :, :] - P[:, None, :]  # W[i, j] = p_j - p_i
+            D = np.linalg.norm(W, axis=2)
+            diag = np.arange(N)
+            D[diag, diag] = np.inf
+            if np.any(D <= 0.0):
+                i, j = np.unravel_index(int(np.argmin(D)), D.shape)
+                raise InvalidArgumentError(
+                    f"robots {i} and {j} share a centre at t = {self.t!r}: no cell separates them"
+                )
+            n = W / D[..., None]  # 0 on the diagonal
+            g = D - r[:, None] - r[None, :]
+            offsets = np.einsum("ijp,ip->ij", n, P) + 0.5 * g  # inf on the diagonal
+            n.setflags(write=False)
+            offsets.setflags(write=False)
+            self._all = (n, offsets)
+            self._parts = [np.ascontiguousarray(n[..., q]) for q in range(n.shape[-1])]
+        return self._all
+
+    def cell_distance(self, Z, rows=None) -> np.ndarray:
+        """Row by row, the distance of robot ``i``'s points ``Z[i]`` to the outside of its own cell.
+
+        ``Z`` is ``(N, p)`` (one point a robot, giving ``(N,)``) or ``(N, K, p)`` (``K`` points a
+        robot, giving ``(N, K)``); :meth:`outside_cell`'s ``distance``, for every robot in one call.
+        ``rows`` (an index array): row ``k`` of ``Z`` is robot ``rows[k]``'s (default: every robot).
+        """
+        _, c = self.cells()
+        parts = self._parts  # the normals' components, (N, N) each, contiguous
+        if rows is not None:
+            c, parts = c[rows], [a[rows] for a in parts]
+        Z = np.asarray(Z, dtype=float)
+        if Z.ndim == 2:
+            dot = parts[0] * Z[:, :1]
+            for q in range(1, len(parts)):
+                dot += parts[q] * Z[:, q : q + 1]
+            return np.min(c - dot, axis=1)
+        dot = parts[0][:, None, :] * Z[:, :, :1]
+        for q in range(1, len(parts)):
+            dot += parts[q][:, None, :] * Z[:, :, q : q + 1]
+        return np.min(c[:, None, :] - dot, axis=2)
 
     def __repr__(self) -> str:
         return f"Fleet(N={len(self)}, t={self.t:g})"

@@ -167,3 +167,72 @@ class Path:
 
     def __repr__(self) -> str:
         return f"Path(points={len(self.points)}, length={self.length:.4g}, endpoint={self.endpoint.tolist()})"
+
+
+class PathStack:
+    """``N`` paths row by row: row ``i`` of every call is ``paths[i]``'s answer (N robots, N paths).
+
+    The paths' tables are padded to the longest (a padded piece is ``s*`` with direction 0, a padded
+    segment repeats the last one), so a call is one gather over the rows; element by element the
+    answers are those of each :class:`Path`.
+
+    Parameters
+    ----------
+    paths : sequence of Path
+        At least one, all in the same dimension.
+    """
+
+    def __init__(self, paths) -> None:
+        paths = list(paths)
+        if not paths or not all(isinstance(p, Path) for p in paths):
+            raise InvalidArgumentError("paths must be a non-empty sequence of mininav.Path")
+        dim = paths[0].dim
+        if any(p.dim != dim for p in paths):
+            raise InvalidArgumentError("paths must all live in the same dimension")
+        self.paths = paths
+        self.dim = dim
+        N, S = len(paths), max(len(p.points) - 1 for p in paths)
+        #: ``T`` per row, (N,).
+        self.lengths = np.array([p.length for p in paths])
+        self._pieces = np.empty((N, S + 1, 2 * dim + 1))
+        self._ends = np.full((N, S), np.inf)
+        self._a = np.empty((N, S, dim))  # segment starts, directions and lengths (for project)
+        self._dir = np.empty((N, S, dim))
+        self._seglen = np.empty((N, S))
+        self._starts = np.empty((N, S))
+        for i, p in enumerate(paths):
+            k = len(p.points) - 1  # Path's own table of pieces, from its public arrays
+            self._pieces[i, :k, :dim] = p.points[:-1]
+            self._pieces[i, :k, dim] = p.breaks[:-1]
+            self._pieces[i, :k, dim + 1 :] = p.directions
+            self._pieces[i, k:, :dim] = p.endpoint
+            self._pieces[i, k:, dim] = p.length
+            self._pieces[i, k:, dim + 1 :] = 0.0
+            self._ends[i, :k] = p.breaks[1:]
+            self._a[i, :k], self._a[i, k:] = p.points[:-1], p.points[-2]
+            self._dir[i, :k], self._dir[i, k:] = p.directions, p.directions[-1]
+            lens = np.diff(p.breaks)
+            self._seglen[i, :k], self._seglen[i, k:] = lens, lens[-1]
+            self._starts[i, :k], self._starts[i, k:] = p.breaks[:-1], p.breaks[-2]
+        self._rows = np.arange(N)
+
+    def __len__(self) -> int:
+        return len(self.paths)
+
+    def __call__(self, Tau, rows=None) -> np.ndarray:
+        """``s_i(tau_i)`` per row, ``(len(rows), p)``: ``Tau`` (k,) for the rows ``rows`` (all by default)."""
+        rows = self._rows if rows is None else rows
+        tc = np.maximum(np.asarray(Tau, dtype=float), 0.0)
+        k = np.count_nonzero(self._ends[rows] <= tc[:, None], axis=1)  # searchsorted(side="right") per row
+        piece = self._pieces[rows, k]
+        dim = self.dim
+        return piece[:, :dim] + (tc - piece[:, dim])[:, None] * piece[:, dim + 1 :]
+
+    def project(self, Z) -> np.ndarray:
+        """:meth:`Path.project` per row: the arc length of ``paths[i]`` nearest to ``Z[i]``, (N,)."""
+        Z = np.asarray(Z, dtype=float)
+        rel = Z[:, None, :] - self._a  # (N, S, p)
+        along = np.clip(np.einsum("nsp,nsp->ns", rel, self._dir), 0.0, self._seglen)
+        off = rel - along[..., None] * self._dir
+        k = np.argmin(np.einsum("nsp,nsp->ns", off, off), axis=1)
+        return self._starts[self._rows, k] + along[self._rows, k]
