@@ -669,6 +669,56 @@ class PathFollowingController:
         )  # fmt: skip
         return U, Td, info, Uze
 
+    @property
+    def arguments(self) -> dict:
+        """The arguments the controller was built with, as given (a copy; :meth:`replace` builds anew
+        from them)."""
+        return dict(self._init_args)
+
+    @property
+    def design(self):
+        """The parts of a controller designed for its period (:class:`~mininav.core.sampled.SampledDesign`:
+        the hold model, the sampled-data level, the hold check), or None in continuous time."""
+        return self._design
+
+    @property
+    def nominal_box(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The box ``(lb, ub)`` the nominal is saturated to before the filter (a controller designed for
+        a period with bounds; :meth:`_saturate`), or None."""
+        return self._nu_box
+
+    @property
+    def explicit_box(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The box the explicit law is clipped to when there is no filter (``solver=None`` with
+        ``bounds``), or None."""
+        return self._box
+
+    def same_design(self, other) -> bool:
+        """True when ``other`` was built with this controller's arguments except ``path``, ``obstacles``
+        and ``nominal``: the same system (the object), an equal certificate (its type and attributes),
+        and equal numbers and options; then the two step by the same maths on their own scenes
+        (a fleet's robots, :class:`~mininav.core.fleet_step.FleetStep`)."""
+        if not isinstance(other, PathFollowingController):
+            return False
+        mine, theirs = self._init_args, other.arguments
+        for key, a in mine.items():
+            if key in ("path", "obstacles", "nominal"):
+                continue
+            b = theirs[key]
+            if a is b:
+                continue
+            if key == "certificate":
+                if type(a) is not type(b) or not _equal_attrs(vars(a), vars(b)):
+                    return False
+            elif not _equal_value(a, b):
+                return False
+        if self.certificate is not other.certificate and (
+            type(self.certificate) is not type(other.certificate)
+            or not _equal_attrs(vars(self.certificate), vars(other.certificate))
+        ):
+            return False
+        return True
+
     def tube(self, x, tau: float) -> tuple[float, float]:
         """``(V, d)`` at the state and path parameter: the state is in the safe tube iff ``V <= d``."""
         x = as_vector("x", x, self._n)
@@ -680,6 +730,29 @@ class PathFollowingController:
             f"PathFollowingController(system={self.system.name}, solver={self.solver!r}, "
             f"c={self.c}, nominal={'explicit law' if self.nominal is None else 'user'})"
         )
+
+
+def _equal_value(a, b) -> bool:
+    """``a == b`` for the constructor's numbers, strings, tuples and arrays (arrays element by element)."""
+    if isinstance(a, (tuple, list)) and isinstance(b, (tuple, list)):
+        return len(a) == len(b) and all(_equal_value(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.shape(a) == np.shape(b) and bool(np.array_equal(a, b))
+    if isinstance(a, (bool, int, float, str, type(None))) and isinstance(
+        b, (bool, int, float, str, type(None))
+    ):
+        return type(a) is type(b) and a == b
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_equal_value(a[k], b[k]) for k in a)
+    return a is b
+
+
+def _equal_attrs(a: dict, b: dict) -> bool:
+    """Two objects' attributes equal (:func:`_equal_value`), ignoring their caches (names with ``_``)."""
+    keys = {k for k in a if not k.startswith("_")}
+    if keys != {k for k in b if not k.startswith("_")}:
+        return False
+    return all((type(a[k]) is type(b[k]) and k == "system") or _equal_value(a[k], b[k]) for k in keys)
 
 
 def _first_bad(A) -> int:

@@ -275,19 +275,21 @@ class Governor:
         g_lo = margin(tau)  # none passed: the bracket [tau_k, the smallest failed candidate]
         return _refine(tau, g_lo, hi, g_hi, test) if g_lo >= 0.0 else tau
 
-    def step_batch(self, Tau, V, D, h: float, margin, bound=None) -> np.ndarray:
+    def step_batch(self, Tau, V, D, h: float, margin, bound=None, lengths=None) -> np.ndarray:
         """:meth:`step` (with ``margin=``) per row: ``tau_{k+1}`` for N robots, one masked loop.
 
         ``margin(rows, Tc)`` gives the margins of the rows ``rows`` (an index array) at the
         candidates ``Tc`` (same length); a row whose state is not finite should give NaN (it then
         keeps ``tau_k``, as it fails every test).  ``bound(deltas, rows)`` (optional, or a float for
         every row) bounds the margins from above, as :meth:`step`'s ``bound`` does per row.  Row by row
-        the steps are those of :meth:`step`.
+        the steps are those of :meth:`step`.  ``lengths`` (N,): each row's own ``T`` (robots on paths
+        of their own, with this governor's gain); default this governor's.
         """
         Tau = np.asarray(Tau, dtype=float)
         N = Tau.shape[0]
         lead = 1.0 / (self.c * h)
-        top = self.advance(Tau, np.maximum(self._2T - Tau, 0.0), h)
+        two_T = self._2T if lengths is None else 2.0 * np.asarray(lengths, dtype=float)
+        top = self.advance(Tau, np.maximum(two_T - Tau, 0.0), h, lengths)
         live = (np.asarray(V) <= D) & (top > Tau)
 
         def test(rows, tc):
@@ -356,16 +358,18 @@ class Governor:
             cand = tau + 0.5 * (cand - tau)
         return tau
 
-    def advance(self, tau, tau_dot: float, h):
+    def advance(self, tau, tau_dot: float, h, lengths=None):
         """``tau`` after holding the rate ``tau_dot`` for ``h`` seconds, clipped to ``[0, 2T]`` (Remark 4).
 
         The one place where ``tau`` is advanced and clipped.  Eq. (19) caps
         the rate at ``2T - tau``, so a held rate overshoots ``2T`` only when
         ``h > 1`` s; the clip keeps Remark 4's ``tau in [0, 2T]``.  Scalars give a float; any of
         ``tau``, ``tau_dot`` and ``h`` may be an array (N robots, or the offsets inside one hold),
-        giving an array, element by element the scalar answer.
+        giving an array, element by element the scalar answer.  ``lengths`` (an array): each row's own
+        ``T``, clipping row ``i`` to ``[0, 2 T_i]`` (robots on paths of their own).
         """
-        if type(h) in _SCALARS and type(tau) in _SCALARS and type(tau_dot) in _SCALARS:
+        if type(h) in _SCALARS and type(tau) in _SCALARS and type(tau_dot) in _SCALARS and lengths is None:
             t = tau + tau_dot * h
             return self._2T if t > self._2T else (t if t > 0.0 else 0.0)
-        return np.clip(np.asarray(tau, dtype=float) + np.asarray(tau_dot, dtype=float) * h, 0.0, self._2T)
+        two_T = self._2T if lengths is None else 2.0 * np.asarray(lengths, dtype=float)
+        return np.clip(np.asarray(tau, dtype=float) + np.asarray(tau_dot, dtype=float) * h, 0.0, two_T)

@@ -212,7 +212,14 @@ class PurePursuit:
             return np.array([v, w])
         if not (X.ndim == 2 and X.shape[1] == 3):
             raise InvalidArgumentError(f"x must have shape (3,) or (N, 3), got shape {X.shape}")
-        e = self.carrot(X[:, :2]).reshape(-1, 2) - X[:, :2]
+        return self.steer(X, self.carrot(X[:, :2]).reshape(-1, 2))
+
+    def steer(self, X: np.ndarray, carrots: np.ndarray) -> np.ndarray:
+        """The law toward given carrots, row by row: ``X`` (N, 3), ``carrots`` (N, 2) -> (N, 2).
+
+        What :meth:`__call__` does after finding the carrots (robots on paths of their own find theirs
+        with :class:`~mininav.geometry.path.PathStack`)."""
+        e = carrots - X[:, :2]
         dist = np.hypot(e[:, 0], e[:, 1])
         phi = np.remainder(np.arctan2(e[:, 1], e[:, 0]) - X[:, 2] + np.pi, 2.0 * np.pi) - np.pi
         v = np.minimum(self.speed, self.speed_gain * dist) * np.maximum(np.cos(phi), 0.0)

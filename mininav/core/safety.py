@@ -184,6 +184,8 @@ class SampledDataLevel(RadialLevel):
     def __init__(self, radial, obstacles: Obstacles, dt: float, table=None) -> None:
         self.dt = float(dt)
         self.table = table
+        #: ``g``, before the margin ``rho`` (the certificate's radial level).
+        self.base_radial = radial
         if table is None:
             super().__init__(radial, obstacles)
             return
@@ -194,6 +196,49 @@ class SampledDataLevel(RadialLevel):
             return radial(float(rho) if np.ndim(rho) == 0 else rho)
 
         super().__init__(shrunk, obstacles)
+
+
+class TableRows:
+    """Row ``i``'s piecewise-linear table ``(r_i, rho_i)`` read at one argument a row: ``np.interp``
+    row by row, bit for bit, in one expression (N robots, each with its own :class:`SampledDataLevel`
+    table).
+
+    Parameters
+    ----------
+    tables : sequence of (r, rho)
+        Each an increasing grid and its values, all of the same length (the grids of
+        :func:`~mininav.model.discrete.hold_margin_table`, evenly spaced from 0).
+    """
+
+    def __init__(self, tables) -> None:
+        XP = np.array([np.asarray(t[0], dtype=float) for t in tables])
+        FP = np.array([np.asarray(t[1], dtype=float) for t in tables])
+        if XP.ndim != 2 or XP.shape != FP.shape or XP.shape[1] < 2:
+            raise InvalidArgumentError("tables must be (r, rho) pairs of one length (>= 2) each")
+        self.XP, self.FP = XP, FP
+        self._step = (XP[:, -1] - XP[:, 0]) / (XP.shape[1] - 1)  # the guess of the cell; checked below
+        with np.errstate(divide="ignore", invalid="ignore"):
+            self._slopes = (FP[:, 1:] - FP[:, :-1]) / (XP[:, 1:] - XP[:, :-1])
+
+    def __call__(self, x: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """``np.interp(x[k], r_i, rho_i)`` with ``i = rows[k]`` (``x`` finite)."""
+        XP, FP = self.XP, self.FP
+        last = XP.shape[1] - 1
+        x0, xl = XP[rows, 0], XP[rows, last]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            guess = np.floor((x - x0) / self._step[rows])
+        j = np.clip(np.nan_to_num(guess, nan=0.0), 0, last - 1).astype(np.intp)
+        for _ in range(XP.shape[1]):  # XP[j] <= x < XP[j + 1]: the guess is off by a cell at most
+            down = XP[rows, j] > x
+            up = XP[rows, j + 1] <= x
+            if not (down & (j > 0)).any() and not (up & (j < last - 1)).any():
+                break
+            j = np.where(down & (j > 0), j - 1, np.where(up & (j < last - 1), j + 1, j))
+        xj = XP[rows, j]
+        out = self._slopes[rows, j] * (x - xj) + FP[rows, j]
+        out = np.where(xj == x, FP[rows, j], out)
+        out = np.where(x >= xl, FP[rows, last], out)
+        return np.where(x < x0, FP[rows, 0], out)
 
 
 class QuadraticLevel(SafeLevel):

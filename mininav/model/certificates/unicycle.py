@@ -134,7 +134,14 @@ def unicycle_radial_level(r):
     """
     if type(r) is float or isinstance(r, (int, np.floating)):
         return _radial_scalar(float(r))
-    return _radial_array(np.asarray(r, dtype=float))
+    r = np.asarray(r, dtype=float)
+    if r.size <= _SMALL:  # a few radii: the scalar iteration each (a masked array loop costs ~0.1 ms a call)
+        return np.array([_radial_scalar(v) for v in r.reshape(-1).tolist()]).reshape(r.shape)
+    return _radial_array(r)
+
+
+#: Arrays of at most this many radii are solved radius by radius (:func:`unicycle_radial_level`).
+_SMALL = 24
 
 
 def _radial_array(r: np.ndarray) -> np.ndarray:
