@@ -109,9 +109,12 @@ def simulate_batch(
         Robots that avoid each other (:mod:`mininav.sim.fleet`): ``controller`` is a sequence of N
         controllers, robot ``i``'s built with ``obstacles = static | fleet.cell(i)`` and ``dt=``;
         the robots sample together, the fleet shares their positions at every sample, and each
-        keeps to its buffered cell (Concepts, "Robots among robots").  The robots step one by one
-        (``vectorized`` is False); a contact with another robot breaks ``"clearance"``.  Needs
-        ``record="all"``, ``every=1`` and no ``nominal``.
+        keeps to its buffered cell (Concepts, "Robots among robots").  Controllers of one design
+        (:meth:`~mininav.PathFollowingController.same_design`: they differ only in their paths,
+        cells and nominals' paths) step as one array step
+        (:class:`~mininav.core.fleet_step.FleetStep`, ``vectorized`` True, the per-robot answers to
+        rounding); others step one by one (``vectorized`` False).  A contact with another robot
+        breaks ``"clearance"``.  Needs ``record="all"``, ``every=1`` and no ``nominal``.
 
     Returns
     -------

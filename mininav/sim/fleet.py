@@ -25,6 +25,7 @@ import numpy as np
 
 from .._progress import progress_bar
 from .._validation import as_float_array
+from ..core.fleet_step import FleetStep
 from ..core.moving import moving_parts, static_part
 from ..errors import InvalidArgumentError
 from ..geometry.fleet import Fleet, RobotCell
@@ -38,7 +39,6 @@ from .batch_results import (
     tau0_array,
 )
 from .checks import BrokenPromise, PromiseRows
-from .loop import ClosedLoop
 
 __all__ = ["simulate_fleet", "check_fleet"]
 
@@ -69,10 +69,14 @@ def check_fleet(controllers, fleet) -> None:
 
 def simulate_fleet(
     controllers, X0, t_final: float, dt: float, fleet: Fleet, *, tau0=0.0, goal_tol: float, sample_dt, rtol,
-    atol, divergence, progress=False,
+    atol, divergence, progress=False, batched: bool = True,
 ) -> BatchTrajectory:  # fmt: skip
     """The loop of :func:`~mininav.simulate_batch` with ``fleet=`` (see the module); the arguments
-    are checked there, except those that only a fleet has."""
+    are checked there, except those that only a fleet has.
+
+    Controllers of one design (:meth:`~mininav.PathFollowingController.same_design`) step as one array
+    step (:class:`~mininav.core.fleet_step.FleetStep`; ``vectorized`` True), others robot by robot;
+    ``batched=False`` steps them robot by robot in any case (the same answers, to rounding)."""
     ctrls = list(controllers)
     check_fleet(ctrls, fleet)
     N = len(ctrls)
@@ -93,11 +97,15 @@ def simulate_fleet(
         a, b = np.unravel_index(int(np.argmin(gap)), gap.shape)
         raise InvalidArgumentError(f"X0: robots {a} and {b} overlap at t = 0 (gap {gap[a, b]:.3g} m)")
     still = [static_part(c.obstacles) for c in ctrls]
-    loops = [ClosedLoop(c) for c in ctrls]
-    for lp, c, t0 in zip(loops, ctrls, tau0_array(tau0, N), strict=True):
-        lp.reset(float(t0))
+    Tau = np.array(
+        [c.governor.check(float(t0), "tau0") for c, t0 in zip(ctrls, tau0_array(tau0, N), strict=True)]
+    )
+    for c in ctrls:
         c.sensor.reset()
     fleet.reset(Z)  # a new run starts at t = 0
+    array_step = FleetStep.of(ctrls, fleet) if batched else None
+    governor, lengths = ctrls[0].governor, np.array([c.path.length for c in ctrls])
+    reasons: Counter = Counter()
     sub = 1 if sample_dt is None else max(1, int(math.ceil(dt / sample_dt - 1e-9)))
     n_holds = max(1, int(math.ceil(t_final / dt - 1e-9)))
     K = n_holds + 1
@@ -119,17 +127,26 @@ def simulate_fleet(
             t_grid[k] = tk
             Z = np.stack([s.h(x) for s, x in zip(systems, X, strict=True)])
             fleet.observe(tk, Z)
-            U = np.empty((N, m))
-            for i, lp in enumerate(loops):
-                out = lp.act(tk, X[i])
-                U[i] = out.u
-                f = out.filter
-                rec["V"][i, k], rec["d"][i, k] = out.V, out.d
-                rec["status"][i, k] = "explicit" if f is None else f.status
-                rec["fallback"][i, k] = f is not None and f.fallback
-                rec["code"][i, k] = f.code if f is not None and f.fallback else None
+            if array_step is not None:
+                step = array_step.control(tk, X, Tau)
+                U, tau_dot = step.U, step.tau_dot
+                rec["V"][:, k], rec["d"][:, k], rec["status"][:, k] = step.V, step.d, step.status
+                rec["fallback"][:, k], rec["code"][:, k] = step.fallback, step.code
+                reasons.update(step.code[step.fallback].tolist())
+            else:
+                U, tau_dot = np.empty((N, m)), np.empty(N)
+                for i, c in enumerate(ctrls):
+                    out = c.control(tk, X[i], float(Tau[i]))
+                    U[i], tau_dot[i] = out.u, out.tau_dot
+                    f = out.filter
+                    rec["V"][i, k], rec["d"][i, k] = out.V, out.d
+                    rec["status"][i, k] = "explicit" if f is None else f.status
+                    rec["fallback"][i, k] = f is not None and f.fallback
+                    rec["code"][i, k] = f.code if f is not None and f.fallback else None
+                    if f is not None and f.fallback:
+                        reasons[f.code] += 1
             rec["x"][:, k], rec["u"][:, k], rec["z"][:, k] = X, U, Z
-            rec["tau"][:, k] = [lp.tau for lp in loops]
+            rec["tau"][:, k] = Tau
             clear, who = _clearance(fleet, still, Z[None])
             rec["clearance"][:, k] = clear[0]
             _fold(promises, culprit, tk, clear[0], who[0])
@@ -139,31 +156,13 @@ def simulate_fleet(
                 break
             h_k = min(dt, t_final - tk)
             offsets = h_k * np.arange(1, sub + 1) / sub
-            Y = np.empty((N, sub, n))
-            for i, s in enumerate(systems):
-                flow = None
-                if alive[i]:
-                    flow, _, _ = held_flow(s, X[i], U[i], np.append(0.0, offsets), rtol, atol)
-                ok = (
-                    flow is not None
-                    and np.all(np.abs(flow) <= divergence)
-                    and np.all(np.abs(U[i]) <= divergence)
-                )
-                if ok and flow is not None:
-                    Y[i] = flow[1:]
-                else:  # robot i diverged (or did before): it fails, and stands where it was last seen
-                    alive[i] = False
-                    Y[i] = X[i]
+            Y = _held(systems, X, U, np.append(0.0, offsets), alive, rtol, atol, divergence, array_step)
             Zs = np.stack([s.h_batch(Y[i]) for i, s in enumerate(systems)], axis=0)  # (N, sub, p)
             clear, who = _clearance(fleet, still, np.swapaxes(Zs, 0, 1))
             for j in range(sub):
                 _fold(promises, culprit, tk + offsets[j], clear[j], who[j])
             X = Y[:, -1].copy()
-            for lp in loops:
-                lp.advance(h_k)
-    reasons: Counter = Counter()
-    for lp in loops:
-        reasons.update(lp.fallbacks)
+            Tau = governor.advance(Tau, tau_dot, h_k, lengths)
     endpoint = np.stack([c.path.endpoint for c in ctrls])
     err = np.linalg.norm(rec["z"] - endpoint[:, None, :], axis=2)
     summary = BatchSummary(
@@ -179,11 +178,37 @@ def simulate_fleet(
     )
     broken = batch_warnings(summary, reasons, N)
     return BatchTrajectory(
-        t=t_grid, **rec, x_final=X, tau_final=np.array([lp.tau for lp in loops]), summary=summary,
-        wall_time=time.perf_counter() - start, steps=K, vectorized=False, fallback_reasons=dict(reasons),
+        t=t_grid, **rec, x_final=X, tau_final=Tau, summary=summary,
+        wall_time=time.perf_counter() - start, steps=K, vectorized=array_step is not None,
+        fallback_reasons=dict(reasons),
         broken=broken, dt=dt, every=1, endpoint=endpoint,
         path_length=np.array([c.path.length for c in ctrls]),
     )  # fmt: skip
+
+
+def _held(systems, X, U, offsets, alive, rtol, atol, divergence, array_step) -> np.ndarray:
+    """Every robot's states at ``offsets[1:]`` into the hold, ``(N, sub, n)``: the system's closed form
+    over the rows (one design), else :func:`~mininav.model.discrete.held_flow` robot by robot.  A robot
+    that diverges (or did before) fails (``alive`` False) and stands where it was last seen."""
+    N = len(X)
+    flows: list = [None] * N
+    closed = None if array_step is None else systems[0].hold_states_batch(X, U, offsets)
+    for i, s in enumerate(systems):
+        if not alive[i]:
+            continue
+        if closed is not None:
+            flows[i] = closed[i] if np.all(np.isfinite(closed[i])) else None
+        else:
+            flows[i] = held_flow(s, X[i], U[i], offsets, rtol, atol)[0]
+    Y = np.empty((N, len(offsets) - 1, X.shape[1]))
+    for i, flow in enumerate(flows):
+        ok = flow is not None and np.all(np.abs(flow) <= divergence) and np.all(np.abs(U[i]) <= divergence)
+        if ok and flow is not None:
+            Y[i] = flow[1:]
+        else:
+            alive[i] = False
+            Y[i] = X[i]
+    return Y
 
 
 def _clearance(fleet: Fleet, still: list, Zs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

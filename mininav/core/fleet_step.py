@@ -1,0 +1,353 @@
+"""A fleet's sample as one array step: N robots of one design, each on its own path and in its own cell.
+
+Robots among robots (:mod:`mininav.sim.fleet`) each step their own
+:class:`~mininav.PathFollowingController`, built with ``obstacles = static | fleet.cell(i)``.
+When the controllers share one design (:meth:`~mininav.PathFollowingController.same_design`: they
+differ only in their paths, their cells and their nominals' paths), :class:`FleetStep` computes
+the sample of every robot at once, with the stages' batched maths:
+
+* the references ``s_i(tau_i)`` (:class:`~mininav.geometry.path.PathStack`), the certificate
+  (``evaluate_batch``), the sampled-data level from each robot's own cell
+  (:meth:`~mininav.Fleet.cell_distance`, the margin table per row, :class:`~mininav.core.safety.TableRows`,
+  and the box cap);
+* the nominal (the pursuit or path nominal toward each robot's own carrot, or the explicit law),
+  saturated to the box, and the closed-form filter (:func:`~mininav.filter.batch.filter_batch_prepared`);
+* the hold check of the held interval (:meth:`~mininav.core.sampled.SampledDesign.hold_check`'s steps,
+  over the rows: the system's closed-form hold, ``hold_states_batch``), the passive check of a
+  system that rests anywhere (``rest_input_batch``) and the discrete governor
+  (:meth:`~mininav.Governor.step_batch`, each row on its own path).
+
+Every row whose step leaves that common road (a nominal that fails its check, a filter that falls
+back, a hold check that finds no input, a state with no rest input) is stepped by its own
+controller, :meth:`~mininav.PathFollowingController.control`, so the answers are those of the
+per-robot loop, row by row, to rounding (``tests/test_fleet_step.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InvalidArgumentError
+from ..filter.batch import filter_batch_prepared, vectorizes
+from ..geometry.path import PathStack
+from .moving import moving_parts, static_part
+from .path_nominal import PathNominal, PurePursuit
+from .safety import BoxCappedLevel, SampledDataLevel, TableRows
+
+__all__ = ["FleetStep", "FleetOutcome"]
+
+_NOMINAL_FIELDS = {
+    PurePursuit: ("lookahead", "speed", "turn_rate", "speed_gain", "turn_gain"),
+    PathNominal: ("lookahead",),
+}
+
+
+class FleetOutcome:
+    """One fleet sample: per robot the input, ``tau_dot``, ``V``, ``d``, the filter's status, whether it
+    fell back and its code (None unless it did), and which rows their own controllers stepped."""
+
+    __slots__ = ("U", "tau_dot", "V", "d", "status", "fallback", "code", "looped")
+
+    def __init__(self, U, tau_dot, V, d, status, fallback, code, looped) -> None:
+        self.U, self.tau_dot, self.V, self.d = U, tau_dot, V, d
+        self.status, self.fallback, self.code, self.looped = status, fallback, code, looped
+
+
+class FleetStep:
+    """The sample of a fleet whose controllers share one design (see the module).
+
+    Build it with :meth:`of`, which returns None when the controllers do not share one design or
+    use a stage without batched maths (then the fleet steps robot by robot).
+    """
+
+    def __init__(self, controllers, fleet, static) -> None:
+        c0 = controllers[0]
+        self.controllers = controllers
+        self.fleet = fleet
+        self.static = static
+        self.system = c0.system
+        self.certificate = c0.certificate
+        self.filter = c0.filter
+        self.design = c0.design
+        self.hold = self.design.hold
+        self.h = float(c0.dt)
+        self.governor = c0.governor
+        self.paths = PathStack([c.path for c in controllers])
+        self.tables = TableRows([c.level.level.table for c in controllers])
+        self.radial = c0.level.level.base_radial
+        self.cap = c0.level.constant_cap
+        self.rho_cap = _cap_radius(self.radial, self.cap)
+        self.nominal_box = c0.nominal_box
+        self.explicit_box = c0.explicit_box
+        self.floor_relaxation = c0.floor_relaxation_batch
+        nom = c0.nominal
+        self.nominal = nom
+        self.lookahead = None if nom is None else float(nom.lookahead)
+        self.nominal_bounds = getattr(nom, "bounds", None) if isinstance(nom, PathNominal) else None
+
+    @classmethod
+    def of(cls, controllers, fleet) -> FleetStep | None:
+        """The array step of ``controllers`` (robot ``i``'s seeing ``fleet.cell(i)``), or None."""
+        ctrls = list(controllers)
+        if not ctrls:
+            return None
+        c0 = ctrls[0]
+        if not all(c is c0 or c0.same_design(c) for c in ctrls):
+            return None
+        design, level = c0.design, c0.level
+        if design is None or design.sensor is None:
+            return None
+        if not (type(level) is BoxCappedLevel and type(level.level) is SampledDataLevel):
+            return None
+        if level.constant_cap is None or level.level.table is None:
+            return None
+        if any(len(c.level.level.table[0]) != len(level.level.table[0]) for c in ctrls):
+            return None
+        if hasattr(design.certificate, "hold_radial_level") or design.hold.linear:
+            return None  # the DARE pair's level and hold are not this road
+        if c0.filter is not None and not vectorizes(c0.filter):
+            return None
+        system = c0.system
+        probe = np.zeros((1, system.n))
+        if system.hold_states_batch(probe, np.zeros((1, system.m)), design.hold.offsets) is None:
+            return None
+        if not np.all(np.isfinite(system.rest_input_batch(probe))):
+            return None
+        nom = c0.nominal
+        if nom is not None:
+            fields = _NOMINAL_FIELDS.get(type(nom))
+            if fields is None:
+                return None
+            for c in ctrls:
+                n = c.nominal
+                if type(n) is not type(nom) or n.path is not c.path or n.system is not c0.system:
+                    return None
+                if any(getattr(n, f) != getattr(nom, f) for f in fields):
+                    return None
+                if isinstance(n, PathNominal) and (
+                    type(n.certificate) is not type(c0.certificate)
+                    or getattr(n.certificate, "gain", None) != getattr(c0.certificate, "gain", None)
+                    or not _same_box(n.bounds, nom.bounds)
+                ):
+                    return None
+            if c0.checked_nominal is None or c0.checked_nominal.strict:
+                return None
+        statics = []
+        for i, c in enumerate(ctrls):
+            moving = moving_parts(c.obstacles)
+            if len(moving) != 1 or getattr(moving[0], "fleet", None) is not fleet or moving[0].index != i:
+                return None
+            statics.append(static_part(c.obstacles))
+        if any(s is not statics[0] for s in statics):
+            return None
+        return cls(ctrls, fleet, statics[0])
+
+    # ------------------------------------------------------------------ geometry
+    def _distance(self, Z: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Each row's distance to its robot's obstacles: the cell's outside and the static set."""
+        dist = self.fleet.cell_distance(Z, rows)
+        if self.static is not None and len(self.static):
+            flat = Z.reshape(-1, Z.shape[-1])
+            dist = np.minimum(dist, np.asarray(self.static.distance(flat), dtype=float).reshape(dist.shape))
+        return dist
+
+    def _level(self, Ze: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """``min(d_box, g(rho_i(max(dist_i(ze), 0))))`` per row (the capped sampled-data level), inf where
+        no obstacle is in sight."""
+        dist = self._distance(Ze, rows)
+        far = dist == np.inf
+        r = np.where(far | (dist < 0.0), 0.0, dist)
+        rho = self.tables(r, rows)
+        d = np.full(len(rho), self.cap)  # g(rho) >= d_box beyond rho_cap: the cap, without g
+        low = np.flatnonzero(rho < self.rho_cap)
+        if len(low):
+            g = np.asarray(self.radial(rho[low]), dtype=float)
+            d[low] = np.where(self.cap < g, self.cap, g)
+        return np.where(far, np.inf, d)
+
+    def _value(self, X: np.ndarray, Ze: np.ndarray) -> np.ndarray:
+        return np.asarray(self.certificate.evaluate_batch(X, Ze)[0], dtype=float)
+
+    # ------------------------------------------------------------------ the sample
+    def control(self, t: float, X: np.ndarray, Tau: np.ndarray) -> FleetOutcome:
+        """Every robot's step at the sample ``t`` (after ``fleet.observe(t, ...)``), states ``X`` (N, n)
+        and path parameters ``Tau`` (N,): :meth:`~mininav.PathFollowingController.control` row by row."""
+        fleet = self.fleet
+        if float(t) != fleet.t:
+            raise InvalidArgumentError(
+                f"the fleet holds the positions of t = {fleet.t!r}, not of t = {t!r}: call "
+                "fleet.observe(t, positions) at every sample, before the robots step"
+            )
+        N = X.shape[0]
+        rows = np.arange(N)
+        Ze = self.paths(Tau)
+        V, G, Uze = self.certificate.evaluate_batch(X, Ze)
+        V = np.asarray(V, dtype=float).reshape(N)
+        D = self._level(Ze, rows)
+        odd = np.zeros(N, dtype=bool)  # the rows their own controllers step
+        filt = self.filter
+        if filt is None:
+            U = Uze if self.explicit_box is None else np.clip(Uze, *self.explicit_box)
+            status = np.full(N, "explicit", dtype=object)
+            Uex = Uze  # what the passive check tries next (the law as it is)
+        else:
+            Nu = self._nominal(X, Uze, odd)
+            box = self.nominal_box
+            Nf = Nu if box is None else np.clip(Nu, *box)
+            U, fi = filter_batch_prepared(filt, X, Nf, V, G, Uze, self.floor_relaxation(V, D))
+            status = fi.status.astype(object)
+            if box is not None:
+                status[np.any(Nf != Nu, axis=1) & (status == "unchanged")] = "modified"
+            odd |= fi.fallback
+            Uex = Uze if filt.lb is None else np.clip(Uze, filt.lb, filt.ub)
+        live = np.flatnonzero(~odd)
+        Xn = np.full(X.shape, np.nan)
+        if filt is None:
+            ok, moved, Uh, Xl = self._clear(X[live], U[live], live)
+        else:
+            ok, moved, Uh, Xl = self._hold_check(
+                X[live], U[live], Ze[live], V[live], D[live], Uex[live], live
+            )
+        rest = self.system.rest_input_batch(np.where(ok[:, None], Xl, 0.0))
+        ok &= np.all(np.isfinite(rest), axis=1)
+        good = live[ok]
+        U = np.array(U, dtype=float)
+        U[good], Xn[good] = Uh[ok], Xl[ok]
+        status[live[ok & moved]] = "modified"
+        odd[live[~ok]] = True
+        Vg = np.where(odd, np.nan, V)  # the rows stepped on their own take no part in the array step
+        Tau_next = self.governor.step_batch(
+            Tau, Vg, D, self.h, self._margin(Xn), self.cap, self.paths.lengths
+        )
+        tau_dot = (Tau_next - Tau) / self.h
+        fallback = np.zeros(N, dtype=bool)
+        code = np.full(N, None, dtype=object)
+        for i in np.flatnonzero(odd).tolist():
+            out = self.controllers[i].control(t, X[i], float(Tau[i]))
+            U[i], tau_dot[i], V[i], D[i] = out.u, out.tau_dot, out.V, out.d
+            f = out.filter
+            status[i] = "explicit" if f is None else f.status
+            fallback[i] = f is not None and f.fallback
+            code[i] = f.code if fallback[i] else None
+        return FleetOutcome(U, tau_dot, V, D, status, fallback, code, odd)
+
+    def _nominal(self, X, Uze, odd):
+        """The nominal per row toward each robot's own carrot (``u_ze`` without one); rows whose nominal
+        fails its check are marked ``odd`` (their controllers record why)."""
+        nom = self.nominal
+        if nom is None:
+            return np.array(Uze, dtype=float)
+        Z = self.system.h_batch(X)
+        carrots = self.paths(self.paths.project(Z) + self.lookahead)
+        if isinstance(nom, PurePursuit):
+            Nu = nom.steer(X, carrots)
+        else:
+            Nu = np.asarray(self.certificate.evaluate_batch(X, carrots)[2], dtype=float)
+            if self.nominal_bounds is not None:
+                Nu = np.clip(Nu, *self.nominal_bounds)
+        odd |= ~np.all(np.isfinite(Nu), axis=1)
+        return Nu
+
+    def _hold_check(self, x, u, ze, V, d, uex, rows):
+        """:meth:`~mininav.core.sampled.SampledDesign.hold_check` (a nonlinear plant's branch) on the rows:
+        ``(ok, moved, U_held, X_next)``; the rows it fails are stepped on their own."""
+        design, hold = self.design, self.hold
+        sigma, floor = design.sigma, design.floor
+        k = len(rows)
+        ok, moved = np.zeros(k, dtype=bool), np.zeros(k, dtype=bool)
+        Uh, Xn = np.array(u, dtype=float), np.full(x.shape, np.nan)
+        if not k:
+            return ok, moved, Uh, Xn
+        S_ex = hold.states_batch(x, uex)
+        V_ex = self._value(S_ex[:, -1], ze)
+        cap = V - sigma * (V - V_ex)
+        cap = np.where(V <= d, np.where(d < cap, d, cap), cap)
+        cap = np.where(floor * d > cap, floor * d, cap)
+        du = u - uex
+        S1 = hold.states_batch(x, u)
+        V1 = self._value(S1[:, -1], ze)
+        clr1 = self._clearance(S1, u, rows)
+        first = (V1 <= cap) & (clr1 > 0.0)
+        ok[first], Xn[first] = True, S1[first, -1]
+        Sh = hold.states_batch(x, uex + 0.5 * du)
+        Vh = self._value(Sh[:, -1], ze)
+        fit = np.isfinite(V1) & np.all(np.isfinite(S_ex[:, -1]), axis=1)
+        c0, c1, c2 = V_ex, 4.0 * Vh - 3.0 * V_ex - V1, 2.0 * (V1 + V_ex - 2.0 * Vh)
+        lam = np.ones(k)
+        cut = fit & (c0 + c1 + c2 > cap) & (c2 > 0.0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            disc = c1 * c1 - 4.0 * c2 * (c0 - cap)
+            root = (-c1 + np.sqrt(np.where(disc > 0.0, disc, 0.0))) / (2.0 * c2)
+        root = np.where(root < 1.0, root, 1.0)
+        root = np.where(root > 0.0, root, 0.0)
+        lam = np.where(cut, root * 0.9, lam)
+        limit = cap + 1e-12 * np.where(V > 1.0, V, 1.0)
+        pending = ~first & np.all(np.isfinite(S_ex[:, -1]), axis=1)
+        for _ in range(4):
+            pending &= ~(lam <= 1e-3)
+            p = np.flatnonzero(pending)
+            if not len(p):
+                break
+            lp = lam[p]
+            uc = np.where((lp == 1.0)[:, None], u[p], uex[p] + lp[:, None] * du[p])
+            S = hold.states_batch(x[p], uc)
+            Vn = self._value(S[:, -1], ze[p])
+            clr = self._clearance(S, uc, rows[p])
+            good = np.isfinite(Vn) & (Vn <= limit[p]) & (clr > 0.0)
+            g = p[good]
+            ok[g], moved[g], Uh[g], Xn[g] = True, lp[good] != 1.0, uc[good], S[good, -1]
+            pending[g] = False
+            lam[p] *= 0.5
+        return ok, moved, Uh, Xn
+
+    def _clear(self, x, u, rows):
+        """The passive check of an input held from ``x``: its interval clear of each robot's obstacles."""
+        S = self.hold.states_batch(x, u)
+        ok = self._clearance(S, u, rows) > 0.0
+        return ok, np.zeros(len(rows), dtype=bool), np.array(u, dtype=float), S[:, -1]
+
+    def _clearance(self, S, U, rows):
+        """:meth:`~mininav.model.discrete.HoldModel.clearance` per row, each against its robot's obstacles
+        (``-inf`` where the hold is not finite)."""
+        finite = np.all(np.isfinite(S), axis=(1, 2))
+        Z = self.system.h_batch(S.reshape(-1, S.shape[-1])).reshape(S.shape[0], S.shape[1], -1)
+        Z = np.where(finite[:, None, None], Z, 0.0)
+        clr = self.hold.clearance_from(self._distance(Z, rows), S, U)
+        return np.where(finite, clr, -np.inf)
+
+    def _margin(self, Xn):
+        """The discrete governor's test per row (:meth:`~mininav.core.sampled.SampledDesign.finish`):
+        ``d_h(s_i(tau)) - V_{s_i(tau)}(x_{k+1})`` at the predicted states ``Xn``."""
+        paths, value, level = self.paths, self._value, self._level
+
+        def margin(rows, tc):
+            Zc = paths(tc, rows)
+            return level(Zc, rows) - value(Xn[rows], Zc)
+
+        return margin
+
+
+def _cap_radius(radial, cap: float) -> float:
+    """A radius beyond which ``radial`` (increasing) exceeds ``cap`` by a relative 1e-9, far above its
+    rounding, so that the capped level there is ``cap`` itself; ``inf`` when none is found."""
+    if not 0.0 < cap < np.inf:
+        return np.inf
+    lo, hi = 0.0, 1.0
+    while float(radial(np.array([hi]))[0]) < cap:
+        hi *= 2.0
+        if hi > 1e6:
+            return np.inf
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if float(radial(np.array([mid]))[0]) < cap:
+            lo = mid
+        else:
+            hi = mid
+    rho = hi * (1.0 + 1e-6) + 1e-12
+    return rho if float(radial(np.array([rho]))[0]) > cap * (1.0 + 1e-9) else np.inf
+
+
+def _same_box(a, b) -> bool:
+    if a is None or b is None:
+        return a is b
+    return all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
