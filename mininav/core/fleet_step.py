@@ -156,14 +156,15 @@ class FleetStep:
         no obstacle is in sight."""
         dist = self._distance(Ze, rows)
         far = dist == np.inf
-        r = np.where(far | (dist < 0.0), 0.0, dist)
+        anyfar = far.any()
+        r = np.where(far | (dist < 0.0), 0.0, dist) if anyfar else np.maximum(dist, 0.0)
         rho = self.tables(r, rows)
         d = np.full(len(rho), self.cap)  # g(rho) >= d_box beyond rho_cap: the cap, without g
         low = np.flatnonzero(rho < self.rho_cap)
         if len(low):
             g = np.asarray(self.radial(rho[low]), dtype=float)
             d[low] = np.where(self.cap < g, self.cap, g)
-        return np.where(far, np.inf, d)
+        return np.where(far, np.inf, d) if anyfar else d
 
     def _value(self, X: np.ndarray, Ze: np.ndarray) -> np.ndarray:
         return np.asarray(self.certificate.evaluate_batch(X, Ze)[0], dtype=float)
@@ -307,12 +308,29 @@ class FleetStep:
         return ok, np.zeros(len(rows), dtype=bool), np.array(u, dtype=float), S[:, -1]
 
     def _clearance(self, S, U, rows):
-        """:meth:`~mininav.model.discrete.HoldModel.clearance` per row, each against its robot's obstacles
-        (``-inf`` where the hold is not finite)."""
+        """Per row, a clearance of the held interval whose sign is that of
+        :meth:`~mininav.model.discrete.HoldModel.clearance` against the robot's obstacles (``-inf``
+        where the hold is not finite): only the sign is used.
+
+        The two ends first: with ``L`` the largest grid speed (a bound on ``|z'|`` over the whole
+        hold) and ``dist`` 1-Lipschitz, ``(dist_0 + dist_J - L h) / 2`` is at most every grid
+        step's ``(dist_j + dist_{j+1} - L_j delta) / 2``, so where it is positive (beyond rounding)
+        the grid's minimum is too; the grid's distances are computed only where it is not.
+        """
         finite = np.all(np.isfinite(S), axis=(1, 2))
-        Z = self.system.h_batch(S.reshape(-1, S.shape[-1])).reshape(S.shape[0], S.shape[1], -1)
+        k, J1, n = S.shape
+        Z = self.system.h_batch(S.reshape(-1, n)).reshape(k, J1, -1)
         Z = np.where(finite[:, None, None], Z, 0.0)
-        clr = self.hold.clearance_from(self._distance(Z, rows), S, U)
+        sp = self.hold.speeds_batch(S, U)
+        ends = self._distance(Z[:, [0, -1]], rows)
+        with np.errstate(invalid="ignore"):
+            end = 0.5 * (ends[:, 0] + ends[:, 1] - np.max(sp, axis=1) * self.h)
+            sure = end > 1e-12 * (1.0 + np.abs(ends[:, 0]) + np.abs(ends[:, 1]))
+        clr = np.where(sure, end, -np.inf)
+        grid = np.flatnonzero(finite & ~sure)
+        if len(grid):
+            dist = self._distance(Z[grid], rows[grid])
+            clr[grid] = self.hold.clearance_from(dist, S[grid], U[grid])
         return np.where(finite, clr, -np.inf)
 
     def _margin(self, Xn):

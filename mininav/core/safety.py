@@ -216,29 +216,43 @@ class TableRows:
         if XP.ndim != 2 or XP.shape != FP.shape or XP.shape[1] < 2:
             raise InvalidArgumentError("tables must be (r, rho) pairs of one length (>= 2) each")
         self.XP, self.FP = XP, FP
-        self._step = (XP[:, -1] - XP[:, 0]) / (XP.shape[1] - 1)  # the guess of the cell; checked below
+        self._width = XP.shape[1]
+        self._x0, self._xl = XP[:, 0].copy(), XP[:, -1].copy()
+        self._f0, self._fl = FP[:, 0].copy(), FP[:, -1].copy()
+        self._step = (self._xl - self._x0) / (self._width - 1)  # the guess of the cell; checked below
         with np.errstate(divide="ignore", invalid="ignore"):
-            self._slopes = (FP[:, 1:] - FP[:, :-1]) / (XP[:, 1:] - XP[:, :-1])
+            slopes = (FP[:, 1:] - FP[:, :-1]) / (XP[:, 1:] - XP[:, :-1])
+        self._finite = bool(np.all(np.isfinite(slopes)))  # then slope * 0 + rho_j is rho_j on the grid
+        self._slopes = np.concatenate([slopes, np.zeros((len(XP), 1))], axis=1).ravel()
+        self._xp, self._fp = XP.ravel(), FP.ravel()
 
     def __call__(self, x: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """``np.interp(x[k], r_i, rho_i)`` with ``i = rows[k]`` (``x`` finite)."""
-        XP, FP = self.XP, self.FP
-        last = XP.shape[1] - 1
-        x0, xl = XP[rows, 0], XP[rows, last]
+        xp, W, last = self._xp, self._width, self._width - 1
+        x0 = self._x0[rows]
         with np.errstate(divide="ignore", invalid="ignore"):
             guess = np.floor((x - x0) / self._step[rows])
         j = np.clip(np.nan_to_num(guess, nan=0.0), 0, last - 1).astype(np.intp)
-        for _ in range(XP.shape[1]):  # XP[j] <= x < XP[j + 1]: the guess is off by a cell at most
-            down = XP[rows, j] > x
-            up = XP[rows, j + 1] <= x
-            if not (down & (j > 0)).any() and not (up & (j < last - 1)).any():
+        base = rows * W
+        for _ in range(W):  # XP[j] <= x < XP[j + 1]: the guess is off by a cell at most
+            at = base + j
+            down = (xp[at] > x) & (j > 0)
+            up = (xp[at + 1] <= x) & (j < last - 1)
+            if not down.any() and not up.any():
                 break
-            j = np.where(down & (j > 0), j - 1, np.where(up & (j < last - 1), j + 1, j))
-        xj = XP[rows, j]
-        out = self._slopes[rows, j] * (x - xj) + FP[rows, j]
-        out = np.where(xj == x, FP[rows, j], out)
-        out = np.where(x >= xl, FP[rows, last], out)
-        return np.where(x < x0, FP[rows, 0], out)
+            j = j - down + up
+        at = base + j
+        xj = xp[at]
+        out = self._slopes[at] * (x - xj) + self._fp[at]
+        if not self._finite:
+            out = np.where(xj == x, self._fp[at], out)
+        high = x >= self._xl[rows]
+        if high.any():
+            out = np.where(high, self._fl[rows], out)
+        low = x < x0
+        if low.any():
+            out = np.where(low, self._f0[rows], out)
+        return out
 
 
 class QuadraticLevel(SafeLevel):

@@ -115,7 +115,11 @@ class Fleet:
         """The gaps ``|p_i - p_j| - r_i - r_j`` between the discs, ``(..., N, N)`` (``inf`` on the
         diagonal) for centres ``(..., N, p)``: the held ones, or ``positions`` (any leading axes)."""
         P = self.positions if positions is None else np.asarray(positions, dtype=float)
-        D = np.linalg.norm(P[..., :, None, :] - P[..., None, :, :], axis=-1)
+        sq = None  # |p_i - p_j|^2 by components: the sum np.linalg.norm forms, without its strided reduce
+        for q in range(P.shape[-1]):
+            w = P[..., :, None, q] - P[..., None, :, q]
+            sq = w * w if sq is None else sq + w * w
+        D = np.sqrt(sq)
         G = D - self.radii[:, None] - self.radii[None, :]
         diag = np.arange(G.shape[-1])
         G[..., diag, diag] = np.inf

@@ -202,6 +202,7 @@ def _simulate(
         summary=summary,
         wall_time=time.perf_counter() - start,
         steps=run.steps,
+        control_time=run.control_time,
         vectorized=run.vectorized,
         fallback_reasons=dict(run.reasons),
         broken=broken,
@@ -293,6 +294,7 @@ class _Run:
         self.alive = np.ones(N, dtype=bool)
         self.vectorized = True
         self.steps = 0
+        self.control_time = 0.0  # seconds in step_batch
         self.props: dict[float, tuple[np.ndarray, np.ndarray]] = {}
 
     def run(self, t_final: float, dt: float, n_holds: int, keep: list[int], rec: dict, bar) -> None:
@@ -326,7 +328,9 @@ class _Run:
         ``(U, Td, info, Z, clearance)`` of ``step_batch`` and the outputs.
         """
         Nu = None if self.nominal is None else np.asarray(self.nominal(tk, Xa), dtype=float)
+        begin = time.perf_counter()
         U, Td, info = self.ctrl.step_batch(tk, Xa, self.Tau[idx], Nu)
+        self.control_time += time.perf_counter() - begin
         self.steps += 1
         self.vectorized = self.vectorized and info.vectorized
         self.n_fb[idx] += info.fallback
@@ -534,6 +538,7 @@ def _scenes(ctrls: list, X0, t_final, dt, nominal, tau0, options, draw: bool = F
         summary=summary,
         wall_time=time.perf_counter() - start,
         steps=max(bt.steps for _, bt in parts),
+        control_time=sum(bt.control_time for _, bt in parts),
         vectorized=all(bt.vectorized for _, bt in parts),
         fallback_reasons=dict(reasons),
         broken=broken,

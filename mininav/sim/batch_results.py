@@ -81,6 +81,10 @@ class BatchTrajectory:
         Seconds for the run.
     steps : int
         Controller steps taken (samples, ``t_final`` included).
+    control_time : float
+        Of ``wall_time``, the seconds spent in the controllers' steps (the rest: the hold's
+        integration and the run's checks); ``control_time / steps`` is the cost of one sample of
+        every robot.
     vectorized : bool
         Every controller step ran as array expressions (see ``step_batch``).
     fallback_reasons : dict
@@ -124,6 +128,7 @@ class BatchTrajectory:
     every: int = 1
     endpoint: np.ndarray | None = None
     path_length: np.ndarray | None = None
+    control_time: float = float("nan")
 
     def __len__(self) -> int:
         return int(self.x_final.shape[0])

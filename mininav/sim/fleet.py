@@ -106,6 +106,7 @@ def simulate_fleet(
     array_step = FleetStep.of(ctrls, fleet) if batched else None
     governor, lengths = ctrls[0].governor, np.array([c.path.length for c in ctrls])
     reasons: Counter = Counter()
+    control_time = 0.0  # seconds in the controllers' steps
     sub = 1 if sample_dt is None else max(1, int(math.ceil(dt / sample_dt - 1e-9)))
     n_holds = max(1, int(math.ceil(t_final / dt - 1e-9)))
     K = n_holds + 1
@@ -127,6 +128,7 @@ def simulate_fleet(
             t_grid[k] = tk
             Z = np.stack([s.h(x) for s, x in zip(systems, X, strict=True)])
             fleet.observe(tk, Z)
+            begin = time.perf_counter()
             if array_step is not None:
                 step = array_step.control(tk, X, Tau)
                 U, tau_dot = step.U, step.tau_dot
@@ -145,6 +147,7 @@ def simulate_fleet(
                     rec["code"][i, k] = f.code if f is not None and f.fallback else None
                     if f is not None and f.fallback:
                         reasons[f.code] += 1
+            control_time += time.perf_counter() - begin
             rec["x"][:, k], rec["u"][:, k], rec["z"][:, k] = X, U, Z
             rec["tau"][:, k] = Tau
             clear, who = _clearance(fleet, still, Z[None])
@@ -179,7 +182,8 @@ def simulate_fleet(
     broken = batch_warnings(summary, reasons, N)
     return BatchTrajectory(
         t=t_grid, **rec, x_final=X, tau_final=Tau, summary=summary,
-        wall_time=time.perf_counter() - start, steps=K, vectorized=array_step is not None,
+        wall_time=time.perf_counter() - start, steps=K, control_time=control_time,
+        vectorized=array_step is not None,
         fallback_reasons=dict(reasons),
         broken=broken, dt=dt, every=1, endpoint=endpoint,
         path_length=np.array([c.path.length for c in ctrls]),
@@ -190,24 +194,21 @@ def _held(systems, X, U, offsets, alive, rtol, atol, divergence, array_step) -> 
     """Every robot's states at ``offsets[1:]`` into the hold, ``(N, sub, n)``: the system's closed form
     over the rows (one design), else :func:`~mininav.model.discrete.held_flow` robot by robot.  A robot
     that diverges (or did before) fails (``alive`` False) and stands where it was last seen."""
-    N = len(X)
-    flows: list = [None] * N
+    Y = np.repeat(X[:, None, :], len(offsets) - 1, axis=1)  # a failed robot stands where it was
     closed = None if array_step is None else systems[0].hold_states_batch(X, U, offsets)
+    if closed is not None:
+        with np.errstate(invalid="ignore"):
+            ok = alive & np.all(np.abs(closed) <= divergence, axis=(1, 2))  # (NaN fails it)
+        ok &= np.all(np.abs(U) <= divergence, axis=1)
+        Y[ok] = closed[ok, 1:]
+        alive &= ok
+        return Y
     for i, s in enumerate(systems):
-        if not alive[i]:
-            continue
-        if closed is not None:
-            flows[i] = closed[i] if np.all(np.isfinite(closed[i])) else None
-        else:
-            flows[i] = held_flow(s, X[i], U[i], offsets, rtol, atol)[0]
-    Y = np.empty((N, len(offsets) - 1, X.shape[1]))
-    for i, flow in enumerate(flows):
-        ok = flow is not None and np.all(np.abs(flow) <= divergence) and np.all(np.abs(U[i]) <= divergence)
-        if ok and flow is not None:
+        flow = held_flow(s, X[i], U[i], offsets, rtol, atol)[0] if alive[i] else None
+        if flow is not None and np.all(np.abs(flow) <= divergence) and np.all(np.abs(U[i]) <= divergence):
             Y[i] = flow[1:]
         else:
             alive[i] = False
-            Y[i] = X[i]
     return Y
 
 
