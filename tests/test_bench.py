@@ -110,6 +110,8 @@ def test_targets_cover_the_issue(monkeypatch):
     sampled_hot = bench.sampled_hot_path_ratios
     monkeypatch.setattr(bench, "sampled_hot_path_ratios", lambda t, n: sampled_hot(t, 20, blocks=3))
     monkeypatch.setitem(bench._QUICK, "sampled_batch", dict(sizes=(8,), t_final=0.5, repeats=1))
+    fleet = bench.fleet_step_ms
+    monkeypatch.setattr(bench, "fleet_step_ms", lambda: fleet(8, warm=0.5, reps=3))
     report = bench.run_bench(
         quick=True, random_scenes=0, backends=["closed-form", "osqp", "clarabel"], progress=False
     )
@@ -136,6 +138,8 @@ def test_targets_cover_the_issue(monkeypatch):
         "check_certificate, double_integrator's pair [ms]",
         "check_certificate, unicycle's pair [ms]",
         "check_certificate, extended_unicycle's pair [ms]",
+        # A fleet's array step (issue 22: 128 robots in under 5 ms; 8 here).
+        "fleet step, 8 swap robots, array step [ms]",
     ):
         assert key in labels
     # The check measured is the full one a user's pair gets, and the shipped pairs pass it.

@@ -18,6 +18,8 @@ def test_the_swap_bench_counts_what_the_runs_did():
     row = next(r for r in report["rows"] if r["method"] == "mininav")
     assert row["min_gap"] > 0.0
     assert row["arrived"] + row["deadlocked"] <= 4
+    assert row["vectorized"]  # the recommended controllers share one design: one array step
+    assert 0.0 < row["control_ms"] <= row["step_ms"]  # the controllers' share of the fleet step
     if ours["complete"]:  # every robot arrived: the makespan is at least the straight line at 2 m/s
         assert ours["makespan"] >= 2 * 5.0 / 2.0
     else:
@@ -71,3 +73,9 @@ def test_the_ring_option_bends_our_arcs_and_is_checked(capsys):
     args = argparse.Namespace(swap="4", seeds=1, ring=1.5, json=None, plot=None)
     assert swap.main(args) == 2
     assert "--ring must be a fraction of the radius in (0, 1)" in capsys.readouterr().err
+
+
+def test_the_fleet_step_target_times_the_array_step_of_a_moving_swap():
+    out = swap.fleet_step_ms(6, warm=0.5, reps=4)
+    assert out["n"] == 6 and out["reps"] == 4 and out["warm"] == 0.5
+    assert 0.0 < out["min_ms"] <= out["median_ms"]

@@ -92,13 +92,13 @@ def test_every_cell_at_once_is_each_robots_own_cell():
     assert np.allclose(fleet.cell_distance(Z[rows], rows), one[rows], rtol=0.0, atol=1e-12)
 
 
-def _packed_samples(n=12, trials=20, seed=5, pillar=False):
+def _packed_samples(n=12, trials=20, seed=5, pillar=False, bounds=True):
     """Samples of ``n`` swap robots scattered near their paths (cells that bind, holds that move)."""
     sc = scenarios.swap(n, seed=3)
     fleet = sc.fleet()
     static = mn.Circles([[0.0, 0.0]], [0.6]) if pillar else None
     ctrls = (
-        sc.controllers(fleet)
+        sc.controllers(fleet, **({} if bounds else {"bounds": None}))
         if static is None
         else [
             mn.PathFollowingController(
@@ -122,11 +122,14 @@ def _packed_samples(n=12, trials=20, seed=5, pillar=False):
     return ctrls, fleet, out
 
 
-@pytest.mark.parametrize("pillar", [False, True], ids=["cells", "cells and a pillar"])
-def test_the_array_step_gives_each_robots_own_step(pillar):
+@pytest.mark.parametrize(
+    "pillar, bounds", [(False, True), (True, True), (False, False)],
+    ids=["cells", "cells and a pillar", "cells without bounds"],
+)  # fmt: skip
+def test_the_array_step_gives_each_robots_own_step(pillar, bounds):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", mn.MininavWarning)
-        ctrls, fleet, samples = _packed_samples(pillar=pillar)
+        ctrls, fleet, samples = _packed_samples(pillar=pillar, bounds=bounds)
         assert len(samples) >= 10
         looped, moved = 0, 0
         for t, X, tau in samples:
@@ -172,6 +175,20 @@ def test_a_swap_run_as_one_array_step_is_the_run_robot_by_robot():
     assert np.allclose(a.summary.min_clearance, b.summary.min_clearance, rtol=0.0, atol=1e-9)
     assert a.fallback_reasons == b.fallback_reasons
     assert np.min(a.summary.min_clearance) > 0.0  # and the promise held: no contact
+    for bt in (a, b):  # the controllers' share of the wall time
+        assert 0.0 < bt.control_time <= bt.wall_time
+
+
+def test_a_batch_run_tells_the_controllers_share_of_its_time():
+    sc = mn.scenarios.paper("double_integrator")
+    ctrl = sc.controller(dt=0.05)
+    X0 = np.array(sc.x0) + 0.01 * np.random.default_rng(0).standard_normal((4, 4))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mn.MininavWarning)
+        bt = mn.simulate_batch(ctrl, X0, 0.5, dt=0.05, progress=False)
+        two = mn.simulate_batch([ctrl, ctrl, ctrl.replace(), ctrl], X0, 0.5, dt=0.05, progress=False)
+    assert 0.0 < bt.control_time <= bt.wall_time
+    assert 0.0 < two.control_time <= two.wall_time  # two groups: their shares summed
 
 
 def test_controllers_of_other_designs_step_robot_by_robot():

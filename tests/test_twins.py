@@ -370,6 +370,29 @@ def _alpha3_cases(cls_name: str) -> list[Case]:
     return cases
 
 
+def _radial_cases(cls_name: str) -> list[Case]:
+    cert = UnicycleCertificate() if cls_name == "UnicycleCertificate" else ExtendedUnicycleCertificate()
+    rng = np.random.default_rng(7)
+    r = np.concatenate([[0.0, 1e-300, 1e-6, 1e4, 3e4], rng.uniform(0.0, 0.5, 40), rng.uniform(0.5, 50.0, 10)])
+
+    def batch(cert=cert, r=r):
+        return [(g,) for g in cert.radial_level_batch(r)]
+
+    def scalar(i, cert=cert, r=r):
+        return (cert.radial_level(float(r[i])),)
+
+    return [
+        Case(
+            f"{cls_name}: {len(r)} radii, 0 to 3e4",
+            len(r),
+            batch,
+            scalar,
+            owner=cert,
+            scale=np.maximum(1.0, r**4),
+        )
+    ]
+
+
 # ---------------------------------------------------------------------------
 # Safe levels
 # ---------------------------------------------------------------------------
@@ -1119,6 +1142,18 @@ TWINS: dict[str, tuple[str, Callable[[], list[Case]]]] = {
     "UnicycleCertificate.evaluate_batch": (
         "UnicycleCertificate.evaluate",
         functools.partial(_evaluate_cases, "UnicycleCertificate"),
+    ),
+    "UnicycleCertificate.value_batch": (
+        "UnicycleCertificate.evaluate",
+        functools.partial(_evaluate_cases, "UnicycleCertificate", value_only=True),
+    ),
+    "UnicycleCertificate.radial_level_batch": (
+        "UnicycleCertificate.radial_level",
+        functools.partial(_radial_cases, "UnicycleCertificate"),
+    ),
+    "ExtendedUnicycleCertificate.radial_level_batch": (
+        "ExtendedUnicycleCertificate.radial_level",
+        functools.partial(_radial_cases, "ExtendedUnicycleCertificate"),
     ),
     "ExtendedUnicycleCertificate.evaluate_batch": (
         "ExtendedUnicycleCertificate.evaluate",

@@ -25,6 +25,8 @@ per-robot loop, row by row, to rounding (``tests/test_fleet_step.py``).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..errors import InvalidArgumentError
@@ -73,9 +75,13 @@ class FleetStep:
         self.h = float(c0.dt)
         self.governor = c0.governor
         self.paths = PathStack([c.path for c in controllers])
-        self.tables = TableRows([c.level.level.table for c in controllers])
-        self.radial = c0.level.level.base_radial
-        self.cap = c0.level.constant_cap
+        inner = [_sampled_level(c.level) for c in controllers]
+        self.tables = TableRows([lv.table for lv in inner])
+        base = inner[0].base_radial
+        faster = getattr(self.certificate, "radial_level_batch", None)  # the certificate's own, if it is g
+        self.radial = faster if faster is not None and base == self.certificate.radial_level else base
+        cap = c0.level.constant_cap if type(c0.level) is BoxCappedLevel else None
+        self.cap = math.inf if cap is None else float(cap)  # no bounds: no cap
         self.rho_cap = _cap_radius(self.radial, self.cap)
         self.nominal_box = c0.nominal_box
         self.explicit_box = c0.explicit_box
@@ -94,14 +100,15 @@ class FleetStep:
         c0 = ctrls[0]
         if not all(c is c0 or c0.same_design(c) for c in ctrls):
             return None
-        design, level = c0.design, c0.level
+        design = c0.design
         if design is None or design.sensor is None:
             return None
-        if not (type(level) is BoxCappedLevel and type(level.level) is SampledDataLevel):
+        inner = [_sampled_level(c.level) for c in ctrls]
+        if any(lv is None or lv.table is None for lv in inner):
             return None
-        if level.constant_cap is None or level.level.table is None:
+        if type(c0.level) is BoxCappedLevel and c0.level.constant_cap is None:
             return None
-        if any(len(c.level.level.table[0]) != len(level.level.table[0]) for c in ctrls):
+        if any(len(lv.table[0]) != len(inner[0].table[0]) for lv in inner):
             return None
         if hasattr(design.certificate, "hold_radial_level") or design.hold.linear:
             return None  # the DARE pair's level and hold are not this road
@@ -167,6 +174,9 @@ class FleetStep:
         return np.where(far, np.inf, d) if anyfar else d
 
     def _value(self, X: np.ndarray, Ze: np.ndarray) -> np.ndarray:
+        value = getattr(self.certificate, "value_batch", None)
+        if value is not None:
+            return np.asarray(value(X, Ze), dtype=float)
         return np.asarray(self.certificate.evaluate_batch(X, Ze)[0], dtype=float)
 
     # ------------------------------------------------------------------ the sample
@@ -218,7 +228,13 @@ class FleetStep:
         odd[live[~ok]] = True
         Vg = np.where(odd, np.nan, V)  # the rows stepped on their own take no part in the array step
         Tau_next = self.governor.step_batch(
-            Tau, Vg, D, self.h, self._margin(Xn), self.cap, self.paths.lengths
+            Tau,
+            Vg,
+            D,
+            self.h,
+            self._margin(Xn),
+            None if math.isinf(self.cap) else self.cap,
+            self.paths.lengths,
         )
         tau_dot = (Tau_next - Tau) / self.h
         fallback = np.zeros(N, dtype=bool)
@@ -343,6 +359,14 @@ class FleetStep:
             return level(Zc, rows) - value(Xn[rows], Zc)
 
         return margin
+
+
+def _sampled_level(level):
+    """The :class:`SampledDataLevel` of a controller's level (bare, or inside a :class:`BoxCappedLevel`),
+    or None for any other kind (a subclass computes its own way)."""
+    if type(level) is BoxCappedLevel:
+        level = level.level
+    return level if type(level) is SampledDataLevel else None
 
 
 def _cap_radius(radial, cap: float) -> float:

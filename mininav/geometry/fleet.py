@@ -34,6 +34,10 @@ from .path import Path
 
 __all__ = ["Fleet", "RobotCell"]
 
+#: :meth:`Fleet.cell_distance` first tries each robot's this many nearest half-planes (exact where
+#: no farther one can hold the minimum).
+NEAR = 12
+
 
 class Fleet:
     """The discs of ``N`` robots and the positions they share at their common samples.
@@ -71,6 +75,7 @@ class Fleet:
         self._cells: dict[int, HalfPlanes] = {}  # robot -> its cell's outside at self.t
         self._all: tuple[np.ndarray, np.ndarray] | None = None  # every cell at once, at self.t
         self._parts: list[np.ndarray] = []  # the cells' normals by component
+        self._near: tuple | None = None  # the nearest half-planes per robot (cells())
 
     def __len__(self) -> int:
         return len(self.radii)
@@ -183,6 +188,19 @@ class Fleet:
             offsets.setflags(write=False)
             self._all = (n, offsets)
             self._parts = [np.ascontiguousarray(n[..., q]) for q in range(n.shape[-1])]
+            # Each robot's NEAR nearest half-gaps, and the next one: the pruned queries' test.
+            K = min(N - 1, NEAR)
+            half = 0.5 * g  # inf on the diagonal
+            if K < N - 1:
+                order = np.argpartition(half, K, axis=1)
+                near = np.ascontiguousarray(order[:, :K])
+                rows = np.arange(N)[:, None]
+                self._near = (
+                    offsets[rows, near], [a[rows, near] for a in self._parts],
+                    np.min(half[rows, near], axis=1), half[rows[:, 0], order[:, K]],
+                )  # fmt: skip
+            else:
+                self._near = None
         return self._all
 
     def cell_distance(self, Z, rows=None) -> np.ndarray:
@@ -193,10 +211,44 @@ class Fleet:
         ``rows`` (an index array): row ``k`` of ``Z`` is robot ``rows[k]``'s (default: every robot).
         """
         _, c = self.cells()
-        parts = self._parts  # the normals' components, (N, N) each, contiguous
+        Z = np.asarray(Z, dtype=float)
+        if self._near is not None:
+            return self._pruned(Z, rows)
+        return self._full(Z, c, self._parts, rows)
+
+    def _pruned(self, Z: np.ndarray, rows) -> np.ndarray:
+        """:meth:`cell_distance` over each robot's ``NEAR`` nearest half-planes, where that is exact.
+
+        With ``rho`` the farthest query point from the robot's centre ``p_i``, the half-plane facing
+        ``j`` gives ``c_ij - n_ij . z = g_ij / 2 - n_ij . (z - p_i)`` within ``rho`` of ``g_ij / 2``,
+        so where the next half-gap beyond the nearest ones exceeds the least of them by more than
+        ``2 rho`` (and rounding), no other half-plane holds the minimum: the same terms, the same
+        floats.  The other rows take every half-plane.
+        """
+        c_near, parts_near, least, beyond = self._near
+        P = self.positions
+        idx = np.arange(len(self)) if rows is None else np.asarray(rows)
+        off = Z - (P[idx] if Z.ndim == 2 else P[idx][:, None, :])
+        rho = np.sqrt(np.sum(off * off, axis=-1))
+        if Z.ndim == 3:
+            rho = np.max(rho, axis=1)
+        lo, hi = least[idx] + rho, beyond[idx] - rho
+        exact = hi > lo + 1e-9 * (1.0 + np.abs(lo) + np.abs(hi))  # (NaN fails it: every half-plane)
+        if rows is None:
+            out = self._full(Z, c_near, parts_near, None)
+        else:
+            out = self._full(Z, c_near[idx], [a[idx] for a in parts_near], None)
+        rest = np.flatnonzero(~exact)
+        if len(rest):
+            _, c = self.cells()
+            out[rest] = self._full(Z[rest], c, self._parts, idx[rest])
+        return out
+
+    @staticmethod
+    def _full(Z: np.ndarray, c: np.ndarray, parts: list, rows) -> np.ndarray:
+        """``min_j (c_ij - n_ij . z)`` per row over the half-planes given (``rows``: gather them first)."""
         if rows is not None:
             c, parts = c[rows], [a[rows] for a in parts]
-        Z = np.asarray(Z, dtype=float)
         if Z.ndim == 2:
             dot = parts[0] * Z[:, :1]
             for q in range(1, len(parts)):

@@ -144,21 +144,54 @@ def unicycle_radial_level(r):
 _SMALL = 24
 
 
-def _radial_array(r: np.ndarray) -> np.ndarray:
+def _radial_level_batch(r) -> np.ndarray:
+    """:func:`unicycle_radial_level` over an array of radii, each Newton iteration started at the
+    minimizer interpolated from a table (two or three iterations instead of four to six).
+
+    ``h(psi)`` is strictly convex on the bracket for every ``r`` (``h'' >= 0.15 (r^2 + r^4)``,
+    checked on 2000 radii from 1e-4 to 1e4 and 20001 angles), so its minimizer is unique and any
+    start in the bracket reaches it: the same ``g``, to rounding.
+    """
+    r = np.asarray(r, dtype=float)
+    if r.size <= _SMALL:
+        return unicycle_radial_level(r)
+    return _radial_array(r, start=_psi_guess(r))
+
+
+def _psi_guess(r: np.ndarray) -> np.ndarray:
+    """The minimizer ``psi(r)`` interpolated in ``log r`` from a table of 961 radii (built once): within
+    6e-6 of it on 0.01 to 0.5 m, so that two Newton steps meet the stopping rule."""
+    global _GUESS
+    if _GUESS is None:
+        radii = np.geomspace(1e-4, 1e4, 961)
+        _GUESS = (np.log(radii), _radial_array(radii, psi=True)[1])
+    with np.errstate(divide="ignore"):
+        return np.interp(np.log(np.where(r > 0.0, r, 1e-4)), *_GUESS)
+
+
+_GUESS: tuple[np.ndarray, np.ndarray] | None = None
+
+
+def _radial_array(r: np.ndarray, start=None, psi: bool = False):
     """:func:`_radial_scalar` over an array: the same safeguarded Newton, every radius at once
-    (the rows still iterating are masked; each stops where the scalar one stops)."""
+    (the rows still iterating are masked; each stops where the scalar one stops).  ``start``
+    (r's shape): where each iteration starts (clipped to the bracket; default its midpoint, as the
+    scalar one).  ``psi``: also return the minimizers, ``(g, psi)``."""
     shape = r.shape
     r = r.reshape(-1)
     out = np.zeros(r.shape)
     live = np.flatnonzero(r > 0.0)
     if not len(live):
-        return out.reshape(shape)
+        return (out.reshape(shape), np.full(r.shape, np.nan)) if psi else out.reshape(shape)
     rr = r[live]
     r2 = rr * rr
     r4 = r2 * r2
     lo = np.full(len(live), _PSI_LO)
     hi = np.full(len(live), _PSI_HI)
-    ps = 0.5 * (lo + hi)
+    if start is None:
+        ps = 0.5 * (lo + hi)
+    else:
+        ps = np.clip(np.asarray(start, dtype=float).reshape(-1)[live], _PSI_LO, _PSI_HI)
     todo = np.arange(len(live))
     for _ in range(60):
         p, a2, a4 = ps[todo], r2[todo], r4[todo]
@@ -185,6 +218,10 @@ def _radial_array(r: np.ndarray) -> np.ndarray:
     out[live] = 0.5 * r2 * (1.5 - 0.5 * np.cos(ps) + np.sin(ps)) + 0.25 * r4 * (
         0.75 + 0.25 * np.cos(2.0 * ps)
     )
+    if psi:
+        angles = np.full(r.shape, np.nan)
+        angles[live] = ps
+        return out.reshape(shape), angles.reshape(shape)
     return out.reshape(shape)
 
 
@@ -332,6 +369,13 @@ class _UnicycleEta:
         """The heading-free level of NOTES E6 (``d_rot``)."""
         return unicycle_radial_level(r)
 
+    def _radial_batch(self, r):
+        """:meth:`radial_level` over an array of radii, started near each minimizer
+        (:func:`_radial_level_batch`): the same level to rounding, in fewer iterations."""
+        if not inherits(self, _UnicycleEta, "radial_level"):
+            return np.asarray(self.radial_level(np.asarray(r, dtype=float)), dtype=float)
+        return _radial_level_batch(r)
+
     def box_level(self, ze, lb, ub):
         """The level below which the law stays in ``[lb, ub]`` (:func:`unicycle_box_level`; ``u_e = 0``).
 
@@ -366,6 +410,9 @@ class UnicycleCertificate(_UnicycleEta, Certificate):
 
     certified = True  # by its maths: eq. (8) with alpha3 of Example 4 (NOTES E4)
 
+    #: :meth:`radial_level` over an array of radii, in fewer iterations (the same level to rounding).
+    radial_level_batch = _UnicycleEta._radial_batch
+
     def __init__(self, gain: float = 20.0) -> None:
         self.system = Unicycle()
         self.gain = positive("gain", gain)
@@ -383,6 +430,14 @@ class UnicycleCertificate(_UnicycleEta, Certificate):
         c, s = np.cos(X[:, 2]), np.sin(X[:, 2])
         V, grad, u = _unicycle_pair(X[:, 0] - Ze[:, 0], X[:, 1] - Ze[:, 1], c, s, self.gain)
         return V, np.stack(grad, axis=1), np.stack(u, axis=1)
+
+    def value_batch(self, X, Ze):
+        """``V`` (eq. 12, E4) alone over the rows: :meth:`evaluate_batch`'s first answer, the same floats,
+        without the gradient and the law (the batched governor's test evaluates only ``V``)."""
+        if not inherits(self, UnicycleCertificate, "evaluate", "evaluate_batch"):
+            return self.evaluate_batch(X, Ze)[0]
+        b1, b2 = _zbar(X[:, 0] - Ze[:, 0], X[:, 1] - Ze[:, 1], np.cos(X[:, 2]), np.sin(X[:, 2]))
+        return _unicycle_V(b1, b2)
 
     def output_speed_bound(self):
         """``vbar(rho) = 1.2501 gain rho^3`` (``|z'| = |u1|``), or None when :meth:`evaluate` is overridden.
@@ -426,6 +481,9 @@ class ExtendedUnicycleCertificate(_UnicycleEta, Certificate):
         lower box level.  The position part, and so the safe level, is ``V``'s for every ``mu``
         (``W >= V``).
     """
+
+    #: :meth:`radial_level` over an array of radii, in fewer iterations (the same level to rounding).
+    radial_level_batch = _UnicycleEta._radial_batch
 
     def __init__(
         self, law: str = "backstepping", k: float = 1.0, gain: float = 20.0, mu: float = 1.0

@@ -57,6 +57,7 @@ from .measure import (
 )
 from .report import format_table, plot_latencies, write_json
 from .sampled import BOUND, DT, sampled_batch_ratios, sampled_hot_path_ratios
+from .swap import fleet_step_ms
 
 __all__ = [
     "add_arguments",
@@ -211,6 +212,9 @@ def _targets(results: list[dict], extra: dict) -> list[dict]:
             f"exact d, {name}: time at {max(by_points)} / {min(by_points)} points per circle ({k} circles)"
         )
         rows.append((label, ratio, 1.5, "<="))
+    fs = extra.get("fleet_step")
+    if fs:
+        rows.append((f"fleet step, {fs['n']} swap robots, array step [ms]", fs["median_ms"], 5.0, "<="))
     for name, cc in extra.get("check_cost", {}).items():  # what a user's pair adds to construction
         rows.append((f"check_certificate, {name}'s pair [ms]", cc["median_ms"], 20.0, "<="))
     out = []
@@ -354,7 +358,7 @@ def run_bench(
     )
     extra: dict = {}
     if targets:
-        with progress_bar(7, "targets", draw, unit="target") as bar:
+        with progress_bar(8, "targets", draw, unit="target") as bar:
             measures = [
                 ("hot_path", "hot path against raw OSQP",
                  lambda: hot_path_ratios(prof["stream_t"]["double_integrator"], prof["qps"])),
@@ -366,6 +370,7 @@ def run_bench(
                 ("batch", "filter_batch", lambda: batch_rate(prof["batch_n"], seed)),
                 ("level_cost", "cost of d", lambda: level_cost(seed, prof["circles"], prof["points"])),
                 ("check_cost", "check_certificate", check_cost),
+                ("fleet_step", "a fleet of 128 robots", fleet_step_ms),
             ]  # fmt: skip
             for key, what, measure in measures:
                 bar.set_postfix_str(what)

@@ -14,7 +14,9 @@ alike:
   :data:`ORCA_ROUNDING`);
 * *deadlocked*: not arrived, and moved less than 0.01 m over the last 5 s;
 * *makespan*: the last arrival, over the runs where every robot arrived (the median of those);
-* *step*: wall time per time step of the whole fleet [ms].
+* *step*: wall time per time step of the whole fleet [ms] (the run's integration and checks
+  included); *control*: of it, the controllers' (our fleet's array step,
+  :class:`~mininav.core.fleet_step.FleetStep`; ``BatchTrajectory.control_time``).
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ __all__ = [
     "run_swap",
     "run_ours",
     "run_orca",
+    "fleet_step_ms",
     "deadlocked",
     "format_swap",
     "plot_swap",
@@ -82,8 +85,35 @@ def run_ours(n: int, seed: int, ring: float | None = None) -> dict:
         deadlocked=int(deadlocked(bt.t, bt.z, arrived).sum()),
         makespan=float(np.max(s.time_to_goal)) if arrived.all() else math.nan,
         min_gap=float(np.min(s.min_clearance)), step_ms=1e3 * bt.wall_time / bt.steps,
+        control_ms=1e3 * bt.control_time / bt.steps, vectorized=bool(bt.vectorized),
         broken=sorted(bt.broken), error=None,
     )  # fmt: skip
+
+
+def fleet_step_ms(n: int = 128, warm: float = 10.0, reps: int = 30, seed: int = 0) -> dict:
+    """The median cost [ms] of one sample of ``n`` swap robots' controllers (the fleet's array step,
+    :class:`~mininav.core.fleet_step.FleetStep`), at the state of the swap after ``warm`` seconds
+    (robots on the move, cells that bind): the target "128 robots step in under 5 ms"."""
+    from ...core.fleet_step import FleetStep
+    from ...sim.batch import simulate_batch
+
+    scene = _scene(n, seed, None)
+    fleet = scene.fleet()
+    ctrls = scene.controllers(fleet)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        bt = simulate_batch(ctrls, scene.x0, warm, scene.dt, fleet=fleet, goal_tol=GOAL_TOL, progress=False)
+    step = FleetStep.of(ctrls, fleet)
+    if step is None:
+        raise MininavError("the swap's controllers do not share one design: no array step to time")
+    X, Tau, t = bt.x_final, bt.tau_final, float(bt.t[-1])
+    times = []
+    for _ in range(reps):
+        fleet.observe(t, X[:, :2])
+        begin = time.perf_counter()
+        step.control(t, X, Tau)
+        times.append(time.perf_counter() - begin)
+    return dict(n=n, warm=warm, reps=reps, median_ms=1e3 * float(np.median(times)), min_ms=1e3 * min(times))
 
 
 def run_orca(n: int, seed: int) -> dict:
@@ -104,7 +134,8 @@ def run_orca(n: int, seed: int) -> dict:
         contact_pairs=int(res.contacts),
         deadlocked=int(deadlocked(np.asarray(res.t), Z, arrived).sum()),
         makespan=float(res.makespan) if arrived.all() else math.nan, min_gap=float(res.min_gap),
-        step_ms=1e3 * res.wall_time / max(1, len(res.t) - 1), broken=[], error=None,
+        step_ms=1e3 * res.wall_time / max(1, len(res.t) - 1), control_ms=math.nan, vectorized=False,
+        broken=[], error=None,
     )  # fmt: skip
 
 
@@ -140,6 +171,7 @@ def run_swap(sizes, seeds: int = 5, ring: float | None = None) -> dict:
                 contacts=sum(r["contacts"] for r in mine), deadlocked=sum(r["deadlocked"] for r in mine),
                 makespan=float(np.median(spans)) if spans else math.nan,
                 step_ms=float(np.median([r["step_ms"] for r in mine])) if mine else math.nan,
+                control_ms=float(np.median([r["control_ms"] for r in mine])) if mine else math.nan,
                 errors=sum(1 for r in rows if r["n"] == n and r["method"] == method and r["error"]),
             )  # fmt: skip
     return dict(
@@ -163,18 +195,20 @@ def format_swap(report: dict) -> str:
         f"unicycles of radius 0.2 m at up to 2 m/s, 10 Hz, arcs {report.get('ring', 0.7):g} radius from the "
         f"centre, arrival within {GOAL_TOL:g} m",
         f"{'method':<14}{'runs':>6}{'complete':>10}{'contacts':>10}{'deadlocked':>12}{'makespan':>10}"
-        f"{'step ms':>9}{'errors':>8}",
+        f"{'step ms':>9}{'control ms':>12}{'errors':>8}",
     ]
     for name, s in report["summary"].items():
         lines.append(
             f"{name:<14}{s['runs']:>6d}{s['complete']:>10d}{s['contacts']:>10d}{s['deadlocked']:>12d}"
-            f"{_f(s['makespan'], '.1f'):>10}{_f(s['step_ms'], '.2f'):>9}{s['errors']:>8d}"
+            f"{_f(s['makespan'], '.1f'):>10}{_f(s['step_ms'], '.2f'):>9}{_f(s.get('control_ms'), '.2f'):>12}"
+            f"{s['errors']:>8d}"
         )
     lines += [
         "",
         "complete: runs where every robot arrived; contacts: robots whose disc touched another's; "
         "deadlocked: robots not arrived that moved < 1 cm over the last 5 s (summed over runs); "
-        "makespan: median last arrival of the complete runs [s]; step: wall time per fleet step.",
+        "makespan: median last arrival of the complete runs [s]; step: wall time per fleet step (its "
+        "integration and checks included); control: of it, the controllers' share (the fleet's array step).",
         f"wall time {report['wall_time']:.1f} s",
     ]
     return "\n".join(lines)
