@@ -92,6 +92,25 @@ def test_every_cell_at_once_is_each_robots_own_cell():
     assert np.allclose(fleet.cell_distance(Z[rows], rows), one[rows], rtol=0.0, atol=1e-12)
 
 
+@pytest.mark.parametrize("spread", [0.05, 0.5, 50.0], ids=["near", "a neighbour away", "far"])
+def test_a_cell_distance_from_the_nearest_half_planes_is_the_distance_to_all(spread):
+    # 30 robots: each query tries the 12 nearest half-planes first; points near the robot are decided
+    # there, points far from it need every half-plane, and both give each cell's own distance.
+    rng = np.random.default_rng(11)
+    P = np.c_[np.repeat(np.arange(6.0), 5), np.tile(np.arange(5.0), 6)] * 1.3 + rng.normal(0, 0.1, (30, 2))
+    fleet = mn.Fleet(P, 0.2)
+    fleet.observe(1.0, P)
+    Z = P + rng.normal(0.0, spread, P.shape)
+    ZK = P[:, None, :] + rng.normal(0.0, spread, (30, 4, 2))
+    one = np.array([fleet.outside_cell(i, 1.0).distance(Z[i]) for i in range(30)])
+    many = np.array([fleet.outside_cell(i, 1.0).distance(ZK[i]) for i in range(30)])
+    tol = 1e-12 * (1.0 + spread)
+    assert np.allclose(fleet.cell_distance(Z), one, rtol=0.0, atol=tol)
+    assert np.allclose(fleet.cell_distance(ZK), many, rtol=0.0, atol=tol)
+    rows = np.array([29, 3, 3, 17])
+    assert np.allclose(fleet.cell_distance(Z[rows], rows), one[rows], rtol=0.0, atol=tol)
+
+
 def _packed_samples(n=12, trials=20, seed=5, pillar=False, bounds=True):
     """Samples of ``n`` swap robots scattered near their paths (cells that bind, holds that move)."""
     sc = scenarios.swap(n, seed=3)
