@@ -124,6 +124,7 @@ class Fleet:
         for q in range(P.shape[-1]):
             w = P[..., :, None, q] - P[..., None, :, q]
             sq = w * w if sq is None else sq + w * w
+        assert sq is not None  # (p >= 1: Fleet checks it)
         D = np.sqrt(sq)
         G = D - self.radii[:, None] - self.radii[None, :]
         diag = np.arange(G.shape[-1])
@@ -225,6 +226,7 @@ class Fleet:
         ``2 rho`` (and rounding), no other half-plane holds the minimum: the same terms, the same
         floats.  The other rows take every half-plane.
         """
+        assert self._near is not None
         c_near, parts_near, least, beyond = self._near
         P = self.positions
         idx = np.arange(len(self)) if rows is None else np.asarray(rows)

@@ -410,8 +410,9 @@ class UnicycleCertificate(_UnicycleEta, Certificate):
 
     certified = True  # by its maths: eq. (8) with alpha3 of Example 4 (NOTES E4)
 
-    #: :meth:`radial_level` over an array of radii, in fewer iterations (the same level to rounding).
-    radial_level_batch = _UnicycleEta._radial_batch
+    def radial_level_batch(self, r):
+        """:meth:`radial_level` over an array of radii, in fewer iterations (the same level to rounding)."""
+        return self._radial_batch(r)
 
     def __init__(self, gain: float = 20.0) -> None:
         self.system = Unicycle()
@@ -482,8 +483,9 @@ class ExtendedUnicycleCertificate(_UnicycleEta, Certificate):
         (``W >= V``).
     """
 
-    #: :meth:`radial_level` over an array of radii, in fewer iterations (the same level to rounding).
-    radial_level_batch = _UnicycleEta._radial_batch
+    def radial_level_batch(self, r):
+        """:meth:`radial_level` over an array of radii, in fewer iterations (the same level to rounding)."""
+        return self._radial_batch(r)
 
     def __init__(
         self, law: str = "backstepping", k: float = 1.0, gain: float = 20.0, mu: float = 1.0
