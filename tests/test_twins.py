@@ -744,11 +744,39 @@ def _design_rows(design, seed, N=14):
     return X, Tau, Ze, V, D, U, Uze
 
 
+def _unicycle_design_rows(seed, N=16):
+    """A unicycle's design at 10 Hz on the paper scene's path and circles, and rows near the path: some
+    inputs that pass as they are, some far from the law (the fitted root cuts them), some into a circle."""
+    sc = _scene("double_integrator")
+    design = SampledDesign(mn.Unicycle(), sc.path, sc.obstacles, UnicycleCertificate(), 0.1)
+    design.sigma, design.floor = 0.5, 1e-4
+    rng = np.random.default_rng(seed)
+    Tau = rng.uniform(0.0, sc.path.length, N)
+    Z = sc.path(Tau) + rng.normal(0.0, 0.05, (N, 2))
+    c, r = sc.obstacles.centers, sc.obstacles.radii
+    for k in range(3):  # just outside a circle, facing it
+        Z[k + 3] = [c[k][0] - r[k] - 0.05, c[k][1]]
+        Tau[k + 3] = float(sc.path.project(Z[k + 3]))
+    X = np.c_[Z, rng.uniform(-np.pi, np.pi, N)]
+    X[3:6, 2] = 0.0
+    Ze = sc.path(Tau)
+    V, _, Uze = design.certificate.evaluate_batch(X, Ze)
+    D = design.level.batch(X, Ze)
+    U = Uze + rng.normal(0.0, 0.3, Uze.shape)
+    U[0::5] = Uze[0::5]
+    U[1::5] = Uze[1::5] + rng.normal(0.0, 3.0, (len(U[1::5]), 2))
+    U[3:6] = [2.0, 0.0]  # full speed into the circle
+    return design, X, Ze, V, D, U, Uze
+
+
 def _hold_check_cases() -> list[Case]:
     cases = []
-    for kind, seed in (("paper", 700), ("damped", 701)):
-        design = _design(kind)
-        X, _, Ze, V, D, U, Uze = _design_rows(design, seed)
+    for kind, seed in (("paper", 700), ("damped", 701), ("unicycle", 702)):
+        if kind == "unicycle":
+            design, X, Ze, V, D, U, Uze = _unicycle_design_rows(seed)
+        else:
+            design = _design(kind)
+            X, _, Ze, V, D, U, Uze = _design_rows(design, seed)
         rows = np.ones(len(X), dtype=bool)
         rows[[2, 7]] = False  # left as they are
 

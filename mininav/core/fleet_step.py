@@ -12,8 +12,9 @@ the sample of every robot at once, with the stages' batched maths:
   and the box cap);
 * the nominal (the pursuit or path nominal toward each robot's own carrot, or the explicit law),
   saturated to the box, and the closed-form filter (:func:`~mininav.filter.batch.filter_batch_prepared`);
-* the hold check of the held interval (:meth:`~mininav.core.sampled.SampledDesign.hold_check`'s steps,
-  over the rows: the system's closed-form hold, ``hold_states_batch``), the passive check of a
+* the hold check of the held interval (the design's own
+  :meth:`~mininav.core.sampled.SampledDesign.hold_check_batch`, each row against its robot's cell,
+  on the system's closed-form hold, ``hold_states_batch``), the passive check of a
   system that rests anywhere (``rest_input_batch``) and the discrete governor
   (:meth:`~mininav.Governor.step_batch`, each row on its own path).
 
@@ -215,10 +216,13 @@ class FleetStep:
         Xn = np.full(X.shape, np.nan)
         if filt is None:
             ok, moved, Uh, Xl = self._clear(X[live], U[live], live)
-        else:
-            ok, moved, Uh, Xl = self._hold_check(
-                X[live], U[live], Ze[live], V[live], D[live], Uex[live], live
+        else:  # the design's own hold check over the rows, each against its robot's obstacles
+            rows_ = np.zeros(N, dtype=bool)
+            rows_[live] = True
+            Uh, Xl, ok, moved, _ = self.design.hold_check_batch(
+                X, U, Ze, V, D, Uex, rows_, clearance=self._hold_clearance
             )
+            Uh, Xl, ok, moved = Uh[live], Xl[live], ok[live], moved[live]
         rest = self.system.rest_input_batch(np.where(ok[:, None], Xl, 0.0))
         ok &= np.all(np.isfinite(rest), axis=1)
         good = live[ok]
@@ -265,63 +269,16 @@ class FleetStep:
         odd |= ~np.all(np.isfinite(Nu), axis=1)
         return Nu
 
-    def _hold_check(self, x, u, ze, V, d, uex, rows):
-        """:meth:`~mininav.core.sampled.SampledDesign.hold_check` (a nonlinear plant's branch) on the rows:
-        ``(ok, moved, U_held, X_next)``; the rows it fails are stepped on their own."""
-        design, hold = self.design, self.hold
-        sigma, floor = design.sigma, design.floor
-        k = len(rows)
-        ok, moved = np.zeros(k, dtype=bool), np.zeros(k, dtype=bool)
-        Uh, Xn = np.array(u, dtype=float), np.full(x.shape, np.nan)
-        if not k:
-            return ok, moved, Uh, Xn
-        S_ex = hold.states_batch(x, uex)
-        V_ex = self._value(S_ex[:, -1], ze)
-        cap = V - sigma * (V - V_ex)
-        cap = np.where(V <= d, np.where(d < cap, d, cap), cap)
-        cap = np.where(floor * d > cap, floor * d, cap)
-        du = u - uex
-        S1 = hold.states_batch(x, u)
-        V1 = self._value(S1[:, -1], ze)
-        clr1 = self._clearance(S1, u, rows)
-        first = (V1 <= cap) & (clr1 > 0.0)
-        ok[first], Xn[first] = True, S1[first, -1]
-        Sh = hold.states_batch(x, uex + 0.5 * du)
-        Vh = self._value(Sh[:, -1], ze)
-        fit = np.isfinite(V1) & np.all(np.isfinite(S_ex[:, -1]), axis=1)
-        c0, c1, c2 = V_ex, 4.0 * Vh - 3.0 * V_ex - V1, 2.0 * (V1 + V_ex - 2.0 * Vh)
-        lam = np.ones(k)
-        cut = fit & (c0 + c1 + c2 > cap) & (c2 > 0.0)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            disc = c1 * c1 - 4.0 * c2 * (c0 - cap)
-            root = (-c1 + np.sqrt(np.where(disc > 0.0, disc, 0.0))) / (2.0 * c2)
-        root = np.where(root < 1.0, root, 1.0)
-        root = np.where(root > 0.0, root, 0.0)
-        lam = np.where(cut, root * 0.9, lam)
-        limit = cap + 1e-12 * np.where(V > 1.0, V, 1.0)
-        pending = ~first & np.all(np.isfinite(S_ex[:, -1]), axis=1)
-        for _ in range(4):
-            pending &= ~(lam <= 1e-3)
-            p = np.flatnonzero(pending)
-            if not len(p):
-                break
-            lp = lam[p]
-            uc = np.where((lp == 1.0)[:, None], u[p], uex[p] + lp[:, None] * du[p])
-            S = hold.states_batch(x[p], uc)
-            Vn = self._value(S[:, -1], ze[p])
-            clr = self._clearance(S, uc, rows[p])
-            good = np.isfinite(Vn) & (Vn <= limit[p]) & (clr > 0.0)
-            g = p[good]
-            ok[g], moved[g], Uh[g], Xn[g] = True, lp[good] != 1.0, uc[good], S[good, -1]
-            pending[g] = False
-            lam[p] *= 0.5
-        return ok, moved, Uh, Xn
-
     def _clear(self, x, u, rows):
         """The passive check of an input held from ``x``: its interval clear of each robot's obstacles."""
         S = self.hold.states_batch(x, u)
         ok = self._clearance(S, u, rows) > 0.0
         return ok, np.zeros(len(rows), dtype=bool), np.array(u, dtype=float), S[:, -1]
+
+    def _hold_clearance(self, x0, S, U, rows):
+        """The ``clearance`` of :meth:`~mininav.core.sampled.SampledDesign.hold_check_batch` for a fleet:
+        each row against its robot's own cell (and the static obstacles)."""
+        return self._clearance(S, U, rows)
 
     def _clearance(self, S, U, rows):
         """Per row, a clearance of the held interval whose sign is that of

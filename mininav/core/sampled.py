@@ -401,14 +401,24 @@ class SampledDesign:
             return False
         return self.hold.linear and isinstance(self.certificate, DiscreteQuadraticCertificate)
 
-    def hold_check_batch(self, X, U, Ze, V, D, Uze, rows):
-        """:meth:`hold_check` on the rows ``rows`` (bool (N,)) of a :attr:`batchable` design.
+    def hold_check_batch(self, X, U, Ze, V, D, Uze, rows, clearance=None):
+        """:meth:`hold_check` on the rows ``rows`` (bool (N,)), row by row the same steps.
+
+        A linear plant with the DARE pair (a :attr:`batchable` design) moves a failed input toward the
+        explicit law by the exact root of its quadratic; a nonlinear plant first tries the filter's
+        own input, then the root of the quadratic fitted through the steps 0, 1/2 and 1, as
+        :meth:`hold_check` does.  ``clearance(x0, S, U, k)`` gives, for the held intervals ``S``
+        (k, J + 1, n) from the states ``x0`` under ``U`` of the rows ``k`` (indices into ``X``), a
+        clearance whose sign is that of :meth:`HoldModel.clearance`; default
+        :meth:`clearance_rows`, against the design's obstacles (robots that each see obstacles of
+        their own, a fleet, give theirs: :class:`~mininav.core.fleet_step.FleetStep`).
 
         Returns ``(U_held, X_next, ok, moved, detail)``: ``ok`` where an input passed, ``moved`` where
         it is not the filter's own (a step toward the explicit law), ``detail`` where none passed.
         Rows not in ``rows`` are left as they are (``ok`` False, ``X_next`` NaN).
         """
         cert, hold, sigma, floor = self.certificate, self.hold, self.sigma, self.floor
+        clear = self.clearance_rows if clearance is None else clearance
         N = len(X)
         Uh = U.copy()
         Xn = np.full(X.shape, np.nan)
@@ -418,30 +428,57 @@ class SampledDesign:
         idx = np.flatnonzero(rows)
         if not len(idx):
             return Uh, Xn, ok, moved, detail
+        discrete = isinstance(cert, DiscreteQuadraticCertificate)
+        if discrete:
+            value = lambda X_, Z_: cert.evaluate_batch(X_, Z_)[0]  # noqa: E731
+        else:
+            value = getattr(cert, "value_batch", None) or (lambda X_, Z_: cert.evaluate_batch(X_, Z_)[0])
         x, u, ze, v, d, uze = X[idx], U[idx], Ze[idx], V[idx], D[idx], Uze[idx]
         x_ex = hold.next_state_batch(x, uze)
-        V_ex = cert.evaluate_batch(x_ex, ze)[0]
+        ex_ok = np.all(np.isfinite(x_ex), axis=1)
+        V_ex = value(x_ex, ze)
+        if not discrete:  # a failed hold: V_ze(x_ex) is V itself (hold_check)
+            V_ex = np.where(ex_ok, V_ex, v)
         cap = v - sigma * (v - V_ex)
         cap = np.where(v <= d, _pmin(cap, d), cap)
         with np.errstate(invalid="ignore"):
             cap = _pmax(cap, floor * d)
         du = u - uze
-        a = x_ex - ze @ cert.Ex.T
-        b = du @ cert.Bd.T
-        Pa, Pb = a @ cert.P.T, b @ cert.P.T
-        c0, c1, c2 = (a * Pa).sum(axis=1), 2.0 * (a * Pb).sum(axis=1), (b * Pb).sum(axis=1)
+        pending = np.ones(len(idx), dtype=bool)
+        if discrete:  # V_ze(x_{k+1}) = c0 + c1 lam + c2 lam^2 along u_ze + lam du, exactly
+            a = x_ex - ze @ cert.Ex.T
+            b = du @ cert.Bd.T
+            Pa, Pb = a @ cert.P.T, b @ cert.P.T
+            c0, c1, c2 = (a * Pa).sum(axis=1), 2.0 * (a * Pb).sum(axis=1), (b * Pb).sum(axis=1)
+            fit, shrink = np.ones(len(idx), dtype=bool), 1.0 - 1e-9
+        else:  # the filter's own input first, then the quadratic through lam = 0, 1/2, 1
+            S1 = hold.states_batch(x, u)
+            V1 = value(S1[:, -1], ze)
+            tried = ex_ok & np.all(np.isfinite(S1[:, -1]), axis=1)
+            with np.errstate(invalid="ignore"):
+                first = tried & (V1 <= cap)
+            if first.any():
+                f = np.flatnonzero(first)
+                first[f] = clear(x[f], S1[f], u[f], idx[f]) > 0.0
+            g = idx[first]
+            ok[g], Xn[g] = True, S1[first, -1]
+            pending &= ~first
+            xh = hold.next_state_batch(x, uze + 0.5 * du)
+            Vh = value(xh, ze)
+            fit = tried & np.isfinite(V1) & np.all(np.isfinite(xh), axis=1)
+            c0, c1, c2 = V_ex, 4.0 * Vh - 3.0 * V_ex - V1, 2.0 * (V1 + V_ex - 2.0 * Vh)
+            shrink = 0.9
         lam = np.ones(len(idx))
-        cut = (c0 + c1 + c2 > cap) & (c2 > 0.0)
         with np.errstate(invalid="ignore", divide="ignore"):
+            cut = fit & (c0 + c1 + c2 > cap) & (c2 > 0.0)
             disc = c1 * c1 - 4.0 * c2 * (c0 - cap)
             root = (-c1 + np.sqrt(_pmax(disc, 0.0))) / (2.0 * c2)
         root = _pmax(np.zeros_like(root), _pmin(np.ones_like(root), root))
-        lam = np.where(cut, root * (1.0 - 1e-9), lam)
+        lam = np.where(cut, root * shrink, lam)
         # The last reason per row, as (kind, value), written out only for the rows that fail.
-        kind = np.where(lam < 1.0, 1, 0)
-        value = np.where(lam < 1.0, c0 + c1 + c2, np.nan)
+        kind = np.where(fit & (lam < 1.0), 1, 0)
+        value_at = np.where(fit & (lam < 1.0), c0 + c1 + c2, np.nan)
         lam0 = lam.copy()
-        pending = np.ones(len(idx), dtype=bool)
         limit = cap + 1e-12 * _pmax(np.ones_like(v), v)
         for _ in range(4):
             pending &= ~(lam <= 1e-3)
@@ -451,17 +488,17 @@ class SampledDesign:
             lp = lam[p]
             uc = np.where((lp == 1.0)[:, None], u[p], uze[p] + lp[:, None] * du[p])
             S = hold.states_batch(x[p], uc)
-            Vn = cert.evaluate_batch(S[:, -1], ze[p])[0]
-            ends = hold.end_clearance_batch(self.obstacles, x[p], S[:, -1], uc)
-            clr = np.full(len(p), -np.inf) if ends is None else np.array(ends, dtype=float)
-            grid = ~(clr > 0.0)  # the two ends first: the grid only where their bound does not pass
-            if grid.any():
-                clr[grid] = hold.clearance_batch(self.obstacles, S[grid], uc[grid])
-            high = ~np.isfinite(Vn) | (Vn > limit[p])
-            blocked = ~high & ~(clr > 0.0)
-            good = ~high & ~blocked
-            kind[p[high]], value[p[high]] = 2, Vn[high]
-            kind[p[blocked]], value[p[blocked]] = 3, clr[blocked]
+            # a linear plant's hold is never "not integrated" (hold_check: its Vn is above the cap)
+            held = np.ones(len(p), dtype=bool) if hold.linear else np.all(np.isfinite(S), axis=(1, 2))
+            Vn = value(S[:, -1], ze[p])
+            clr = clear(x[p], S, uc, idx[p])
+            with np.errstate(invalid="ignore"):
+                high = held & (~np.isfinite(Vn) | (Vn > limit[p]))
+            blocked = held & ~high & ~(clr > 0.0)
+            good = held & ~high & ~blocked
+            kind[p[~held]], value_at[p[~held]] = 4, np.nan
+            kind[p[high]], value_at[p[high]] = 2, Vn[high]
+            kind[p[blocked]], value_at[p[blocked]] = 3, clr[blocked]
             g = p[good]
             Uh[idx[g]] = uc[good]
             Xn[idx[g]] = S[good, -1]
@@ -471,13 +508,28 @@ class SampledDesign:
             lam[p] *= 0.5
         texts = {
             0: lambda i: _NO_INPUT,
-            1: lambda i: _decrease_detail(value[i], cap[i], lam0[i]),
-            2: lambda i: _above_detail(value[i], cap[i]),
-            3: lambda i: _clearance_detail(value[i]),
+            1: lambda i: _decrease_detail(value_at[i], cap[i], lam0[i]),
+            2: lambda i: _above_detail(value_at[i], cap[i]),
+            3: lambda i: _clearance_detail(value_at[i]),
+            4: lambda i: _text("the held interval could not be integrated"),
         }
         for i in np.flatnonzero(~ok[idx]):
             detail[idx[i]] = texts[int(kind[i])](i)
         return Uh, Xn, ok, moved, detail
+
+    def clearance_rows(self, x0, S, U, rows=None) -> np.ndarray:
+        """The default ``clearance`` of :meth:`hold_check_batch`: per held interval ``S`` (k, J + 1, n)
+        from ``x0`` under ``U``, against the design's obstacles; the bound from its two ends first
+        (:meth:`HoldModel.end_clearance_batch`: where positive, the grid's is too), the grid's
+        (:meth:`HoldModel.clearance_batch`) where that does not pass.  ``rows`` is not used (every row
+        sees the same obstacles)."""
+        hold = self.hold
+        ends = hold.end_clearance_batch(self.obstacles, x0, S[:, -1], U)
+        clr = np.full(len(S), -np.inf) if ends is None else np.array(ends, dtype=float)
+        grid = ~(clr > 0.0)
+        if grid.any():
+            clr[grid] = hold.clearance_batch(self.obstacles, S[grid], U[grid])
+        return clr
 
     def finish_batch(
         self, governor, level, X, Tau, U, V, D, Ze, Uze, checked, fallback_box=None
