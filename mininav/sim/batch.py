@@ -112,8 +112,9 @@ def simulate_batch(
         keeps to its buffered cell (Concepts, "Robots among robots").  Controllers of one design
         (:meth:`~mininav.PathFollowingController.same_design`: they differ only in their paths,
         cells and nominals' paths) step as one array step
-        (:class:`~mininav.core.fleet_step.FleetStep`, ``vectorized`` True, the per-robot answers to
-        rounding); others step one by one (``vectorized`` False).  A contact with another robot
+        (:class:`~mininav.core.fleet_step.FleetStep`, the per-robot answers to rounding; ``vectorized``
+        True when no row left it for its own controller); others step one by one (``vectorized``
+        False).  A contact with another robot
         breaks ``"clearance"``.  Needs ``record="all"``, ``every=1`` and no ``nominal``.
 
     Returns

@@ -75,8 +75,9 @@ def simulate_fleet(
     are checked there, except those that only a fleet has.
 
     Controllers of one design (:meth:`~mininav.PathFollowingController.same_design`) step as one array
-    step (:class:`~mininav.core.fleet_step.FleetStep`; ``vectorized`` True), others robot by robot;
-    ``batched=False`` steps them robot by robot in any case (the same answers, to rounding)."""
+    step (:class:`~mininav.core.fleet_step.FleetStep`; ``vectorized`` True when no row ever left it
+    for its own controller), others robot by robot; ``batched=False`` steps them robot by robot in
+    any case (the same answers, to rounding)."""
     ctrls = list(controllers)
     check_fleet(ctrls, fleet)
     N = len(ctrls)
@@ -107,6 +108,7 @@ def simulate_fleet(
     governor, lengths = ctrls[0].governor, np.array([c.path.length for c in ctrls])
     reasons: Counter = Counter()
     control_time = 0.0  # seconds in the controllers' steps
+    looped = array_step is None  # a robot stepped on its own controller
     sub = 1 if sample_dt is None else max(1, int(math.ceil(dt / sample_dt - 1e-9)))
     n_holds = max(1, int(math.ceil(t_final / dt - 1e-9)))
     K = n_holds + 1
@@ -135,6 +137,7 @@ def simulate_fleet(
                 rec["V"][:, k], rec["d"][:, k], rec["status"][:, k] = step.V, step.d, step.status
                 rec["fallback"][:, k], rec["code"][:, k] = step.fallback, step.code
                 reasons.update(step.code[step.fallback].tolist())
+                looped |= bool(step.looped.any())
             else:
                 U, tau_dot = np.empty((N, m)), np.empty(N)
                 for i, c in enumerate(ctrls):
@@ -183,7 +186,7 @@ def simulate_fleet(
     return BatchTrajectory(
         t=t_grid, **rec, x_final=X, tau_final=Tau, summary=summary,
         wall_time=time.perf_counter() - start, steps=K, control_time=control_time,
-        vectorized=array_step is not None,
+        vectorized=not looped,
         fallback_reasons=dict(reasons),
         broken=broken, dt=dt, every=1, endpoint=endpoint,
         path_length=np.array([c.path.length for c in ctrls]),
