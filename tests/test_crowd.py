@@ -146,7 +146,7 @@ def test_the_recommended_controller():
     uni = mn.scenarios.crowd(0, 3, "unicycle").controller()
     di = mn.scenarios.crowd(0, 3, "double_integrator").controller()
     assert uni.dt == pytest.approx(0.1) and di.dt == pytest.approx(0.1)
-    assert isinstance(uni.nominal, mn.PurePursuit) and uni.c == pytest.approx(100.0)
+    assert isinstance(uni.nominal, mn.PurePursuit) and uni.c == pytest.approx(1000.0)
     assert (uni.nominal.speed, uni.nominal.turn_rate) == (2.0, 4.0)
     slow = mn.scenarios.crowd(0, 3, "unicycle").controller(bounds=([-1.0, -3.0], [1.0, 2.0]))
     assert (slow.nominal.speed, slow.nominal.turn_rate) == (1.0, 2.0)  # the pursuit keeps to the box given
