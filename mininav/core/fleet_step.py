@@ -254,7 +254,8 @@ class FleetStep:
 
     def _nominal(self, X, Uze, odd):
         """The nominal per row toward each robot's own carrot (``u_ze`` without one); rows whose nominal
-        fails its check are marked ``odd`` (their controllers record why)."""
+        fails its check (:meth:`~mininav.core.nominal.CheckedNominal.check_rows`) are marked ``odd``
+        (their controllers record why)."""
         nom = self.nominal
         if nom is None:
             return np.array(Uze, dtype=float)
@@ -266,7 +267,8 @@ class FleetStep:
             Nu = np.asarray(self.certificate.evaluate_batch(X, carrots)[2], dtype=float)
             if self.nominal_bounds is not None:
                 Nu = np.clip(Nu, *self.nominal_bounds)
-        odd |= ~np.all(np.isfinite(Nu), axis=1)
+        Nu, codes, _ = self.controllers[0].checked_nominal.check_rows(Nu, Uze)  # the nominal's own check
+        odd |= np.not_equal(codes, None)
         return Nu
 
     def _clear(self, x, u, rows):

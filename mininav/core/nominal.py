@@ -154,6 +154,17 @@ class CheckedNominal:
             raise InvalidArgumentError(
                 f"nominal(t, X) (nominal_batched=True) must return shape ({N}, {m}), got {Nu.shape}"
             )
+        Nu, codes, details = self.check_rows(Nu, Uze)
+        return Nu, codes, details, True
+
+    def check_rows(self, Nu: np.ndarray, Uze: np.ndarray):
+        """The check of :meth:`batch` on given nominal rows ``Nu`` (N, m), a copy: ``(Nu, codes,
+        details)``, the failed rows (non-finite, or larger than ``NU_OVERFLOW max(1, |u_ze|)``) holding
+        ``u_ze`` with their codes and details (``strict``: raises instead)."""
+        N = Nu.shape[0]
+        Nu = np.array(Nu, dtype=float)
+        codes = np.full(N, None, dtype=object)
+        details = np.full(N, None, dtype=object)
         with np.errstate(over="ignore", invalid="ignore"):
             size = _rownorm(Nu)
             finite = np.all(np.isfinite(Nu), axis=1)
@@ -169,4 +180,4 @@ class CheckedNominal:
                 codes[i] = "nominal_nonfinite"
                 details[i] = overflow_detail(size[i]) if finite[i] else reason_text("nominal_nonfinite")
             Nu[bad] = Uze[bad]
-        return Nu, codes, details, True
+        return Nu, codes, details
