@@ -171,12 +171,12 @@ class CheckedNominal:
             small = (size <= NU_OVERFLOW) | (size <= NU_OVERFLOW * np.maximum(1.0, _rownorm(Uze)))
         bad = ~(finite & small)
         if bad.any():
-            i = int(np.flatnonzero(bad)[0])
             if self.strict:
+                first = int(np.flatnonzero(bad)[0])
                 raise InvalidArgumentError(
-                    f"nominal(t, X) returned a non-finite or overflowing input in row {i}"
+                    f"nominal(t, X) returned a non-finite or overflowing input in row {first}"
                 )
-            for i in np.flatnonzero(bad):
+            for i in np.flatnonzero(bad).tolist():
                 codes[i] = "nominal_nonfinite"
                 details[i] = overflow_detail(size[i]) if finite[i] else reason_text("nominal_nonfinite")
             Nu[bad] = Uze[bad]
