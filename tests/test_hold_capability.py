@@ -182,3 +182,32 @@ def test_the_shipped_designs_do_not_warn():
     for scene, dt in ((EU, 0.1), (mn.scenarios.paper("double_integrator"), 0.05)):
         _, seen = _hold_warnings(lambda s=scene, h=dt: s.controller(solver=None, dt=h))
         assert seen == []
+
+
+@pytest.mark.parametrize("name", ["double_integrator", "unicycle"])
+def test_the_end_speed_bounds_the_outputs_speed_over_the_whole_hold(name):
+    # L of the ends-first clearance (HoldModel.end_speeds_batch): at least |z'| anywhere in the hold,
+    # and attained at an end, up to the linear plant's inflation (the unicycle's |z'| = |v|).
+    system = mn.DoubleIntegrator() if name == "double_integrator" else mn.Unicycle()
+    hold = HoldModel(system, 0.1, points=200)
+    rng = np.random.default_rng(4)
+    X0 = rng.normal(0.0, 1.0, (6, system.n))
+    U = rng.normal(0.0, 2.0, (6, system.m))
+    S = hold.states_batch(X0, U)
+    L = hold.end_speeds_batch(X0, S[:, -1], U)
+    Z = system.h_batch(S.reshape(-1, system.n)).reshape(6, 201, -1)
+    speed = np.linalg.norm(np.diff(Z, axis=1), axis=2) / (0.1 / 200)  # chords: at most the speed
+    assert np.all(speed <= L[:, None] * (1.0 + 1e-9) + 1e-12)
+    # tight: the larger end speed, inflated for a linear plant by at most e^{|A| h} (10 % here)
+    slack = 1.0 if name == "unicycle" else math.exp(float(np.linalg.norm(system.A, 2)) * 0.1)
+    assert np.all(L <= np.max(speed, axis=1) * slack * (1.0 + 1e-3))
+
+
+def test_no_end_speed_without_a_speed_bound():
+    system = mn.ControlAffineSystem(
+        f=lambda x: np.zeros(2), g=lambda x: np.eye(2), h=lambda x: x.copy(), n=2, m=2, p=2
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        hold = HoldModel(system, 0.1)
+    assert hold.end_speeds_batch(np.zeros((2, 2)), np.ones((2, 2)), np.ones((2, 2))) is None

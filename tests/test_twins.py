@@ -1231,7 +1231,10 @@ TWINS: dict[str, tuple[str, Callable[[], list[Case]]]] = {
 
 #: Public ``*_batch`` / ``batch`` names that are not twins of a scalar original, each with its reason.
 NOT_TWINS: dict[str, str] = {
-    # (none today: every public batch method and function of mininav has a scalar original above)
+    "HoldModel.end_speeds_batch": (
+        "the speed bound L of end_clearance_batch (a registered twin), which the scalar end_clearance "
+        "computes inline on the sampled hot path; its own bound is tested in tests/test_hold_capability.py"
+    ),
 }
 
 #: Cases whose twin disagrees with its original beyond rounding (defects): {(twin, case label): reason}.

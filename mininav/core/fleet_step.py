@@ -220,7 +220,7 @@ class FleetStep:
             rows_ = np.zeros(N, dtype=bool)
             rows_[live] = True
             Uh, Xl, ok, moved, _ = self.design.hold_check_batch(
-                X, U, Ze, V, D, Uex, rows_, clearance=self._hold_clearance
+                X, U, Ze, V, D, Uex, rows_, distance=self._distance
             )
             Uh, Xl, ok, moved = Uh[live], Xl[live], ok[live], moved[live]
         rest = self.system.rest_input_batch(np.where(ok[:, None], Xl, 0.0))
@@ -272,41 +272,11 @@ class FleetStep:
         return Nu
 
     def _clear(self, x, u, rows):
-        """The passive check of an input held from ``x``: its interval clear of each robot's obstacles."""
+        """The passive check of an input held from ``x``: its interval clear of each robot's obstacles
+        (:meth:`~mininav.core.sampled.SampledDesign.clearance_rows`)."""
         S = self.hold.states_batch(x, u)
-        ok = self._clearance(S, u, rows) > 0.0
+        ok = self.design.clearance_rows(x, S, u, rows, self._distance) > 0.0
         return ok, np.zeros(len(rows), dtype=bool), np.array(u, dtype=float), S[:, -1]
-
-    def _hold_clearance(self, x0, S, U, rows):
-        """The ``clearance`` of :meth:`~mininav.core.sampled.SampledDesign.hold_check_batch` for a fleet:
-        each row against its robot's own cell (and the static obstacles)."""
-        return self._clearance(S, U, rows)
-
-    def _clearance(self, S, U, rows):
-        """Per row, a clearance of the held interval whose sign is that of
-        :meth:`~mininav.model.discrete.HoldModel.clearance` against the robot's obstacles (``-inf``
-        where the hold is not finite): only the sign is used.
-
-        The two ends first: with ``L`` the largest grid speed (a bound on ``|z'|`` over the whole
-        hold) and ``dist`` 1-Lipschitz, ``(dist_0 + dist_J - L h) / 2`` is at most every grid
-        step's ``(dist_j + dist_{j+1} - L_j delta) / 2``, so where it is positive (beyond rounding)
-        the grid's minimum is too; the grid's distances are computed only where it is not.
-        """
-        finite = np.all(np.isfinite(S), axis=(1, 2))
-        k, J1, n = S.shape
-        Z = self.system.h_batch(S.reshape(-1, n)).reshape(k, J1, -1)
-        Z = np.where(finite[:, None, None], Z, 0.0)
-        sp = self.hold.speeds_batch(S, U)
-        ends = self._distance(Z[:, [0, -1]], rows)
-        with np.errstate(invalid="ignore"):
-            end = 0.5 * (ends[:, 0] + ends[:, 1] - np.max(sp, axis=1) * self.h)
-            sure = end > 1e-12 * (1.0 + np.abs(ends[:, 0]) + np.abs(ends[:, 1]))
-        clr = np.where(sure, end, -np.inf)
-        grid = np.flatnonzero(finite & ~sure)
-        if len(grid):
-            dist = self._distance(Z[grid], rows[grid])
-            clr[grid] = self.hold.clearance_from(dist, S[grid], U[grid])
-        return np.where(finite, clr, -np.inf)
 
     def _margin(self, Xn):
         """The discrete governor's test per row (:meth:`~mininav.core.sampled.SampledDesign.finish`):

@@ -401,24 +401,26 @@ class SampledDesign:
             return False
         return self.hold.linear and isinstance(self.certificate, DiscreteQuadraticCertificate)
 
-    def hold_check_batch(self, X, U, Ze, V, D, Uze, rows, clearance=None):
+    def hold_check_batch(self, X, U, Ze, V, D, Uze, rows, distance=None):
         """:meth:`hold_check` on the rows ``rows`` (bool (N,)), row by row the same steps.
 
         A linear plant with the DARE pair (a :attr:`batchable` design) moves a failed input toward the
         explicit law by the exact root of its quadratic; a nonlinear plant first tries the filter's
         own input, then the root of the quadratic fitted through the steps 0, 1/2 and 1, as
-        :meth:`hold_check` does.  ``clearance(x0, S, U, k)`` gives, for the held intervals ``S``
-        (k, J + 1, n) from the states ``x0`` under ``U`` of the rows ``k`` (indices into ``X``), a
-        clearance whose sign is that of :meth:`HoldModel.clearance`; default
-        :meth:`clearance_rows`, against the design's obstacles (robots that each see obstacles of
-        their own, a fleet, give theirs: :class:`~mininav.core.fleet_step.FleetStep`).
+        :meth:`hold_check` does.  The held intervals are judged by :meth:`clearance_rows`, against
+        the design's obstacles, or with ``distance(Z, k)`` (the distances of the outputs ``Z``
+        (k, ..., p) of the rows ``k``, indices into ``X``, each to its own obstacles: robots that
+        each see obstacles of their own, a fleet's, :class:`~mininav.core.fleet_step.FleetStep`).
 
         Returns ``(U_held, X_next, ok, moved, detail)``: ``ok`` where an input passed, ``moved`` where
         it is not the filter's own (a step toward the explicit law), ``detail`` where none passed.
         Rows not in ``rows`` are left as they are (``ok`` False, ``X_next`` NaN).
         """
         cert, hold, sigma, floor = self.certificate, self.hold, self.sigma, self.floor
-        clear = self.clearance_rows if clearance is None else clearance
+
+        def clear(x0, S, U_, k):
+            return self.clearance_rows(x0, S, U_, k, distance)
+
         N = len(X)
         Uh = U.copy()
         Xn = np.full(X.shape, np.nan)
@@ -517,18 +519,45 @@ class SampledDesign:
             detail[idx[i]] = texts[int(kind[i])](i)
         return Uh, Xn, ok, moved, detail
 
-    def clearance_rows(self, x0, S, U, rows=None) -> np.ndarray:
-        """The default ``clearance`` of :meth:`hold_check_batch`: per held interval ``S`` (k, J + 1, n)
-        from ``x0`` under ``U``, against the design's obstacles; the bound from its two ends first
-        (:meth:`HoldModel.end_clearance_batch`: where positive, the grid's is too), the grid's
-        (:meth:`HoldModel.clearance_batch`) where that does not pass.  ``rows`` is not used (every row
-        sees the same obstacles)."""
-        hold = self.hold
-        ends = hold.end_clearance_batch(self.obstacles, x0, S[:, -1], U)
-        clr = np.full(len(S), -np.inf) if ends is None else np.array(ends, dtype=float)
-        grid = ~(clr > 0.0)
-        if grid.any():
-            clr[grid] = hold.clearance_batch(self.obstacles, S[grid], U[grid])
+    def clearance_rows(self, x0, S, U, rows=None, distance=None) -> np.ndarray:
+        """Per held interval ``S`` (k, J + 1, n) from ``x0`` under ``U``, a clearance whose sign is that of
+        :meth:`HoldModel.clearance` (``-inf`` where the hold is not finite): the bound from its two
+        ends first (:meth:`HoldModel.end_clearance`: where positive, the grid's is too), the grid's
+        (:meth:`HoldModel.clearance_from`) where that does not pass.
+
+        ``distance(Z, rows)``: the distances of the outputs ``Z`` (k, ..., p), row ``j`` to the
+        obstacles of ``rows[j]`` (a fleet's robots, each its own cell); default the design's
+        obstacles for every row.
+        """
+        hold, system = self.hold, self.system
+        k = len(S)
+        if distance is None:
+            obstacles = self.obstacles
+            if len(obstacles) == 0:
+                return np.full(k, np.inf)
+
+            def distance(Z, _rows):
+                flat = Z.reshape(-1, Z.shape[-1])
+                return np.asarray(obstacles.distance(flat), dtype=float).reshape(Z.shape[:-1])
+
+        idx = np.arange(k) if rows is None else np.asarray(rows)
+        clr = np.full(k, -np.inf)
+        fin = np.flatnonzero(np.all(np.isfinite(S), axis=(1, 2)))  # a failed hold is never clear
+        if not len(fin):
+            return clr
+        x0, S, U = x0[fin], S[fin], U[fin]
+        L = hold.end_speeds_batch(x0, S[:, -1], U)
+        if L is not None:  # the two ends first: the grid only where their bound does not pass
+            ends = distance(
+                system.h_batch(np.concatenate((x0, S[:, -1]))).reshape(2, len(fin), -1).swapaxes(0, 1),
+                idx[fin],
+            )
+            clr[fin] = 0.5 * (ends[:, 0] + ends[:, 1] - L * hold.h)
+        grid = np.flatnonzero(~(clr[fin] > 0.0))
+        if len(grid):
+            J1, n = S.shape[1], S.shape[2]
+            Z = system.h_batch(S[grid].reshape(-1, n)).reshape(len(grid), J1, -1)
+            clr[fin[grid]] = hold.clearance_from(distance(Z, idx[fin][grid]), S[grid], U[grid])
         return clr
 
     def finish_batch(

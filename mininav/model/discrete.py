@@ -400,19 +400,21 @@ class HoldModel:
         N = X0.shape[0]
         if len(obstacles) == 0:
             return np.full(N, np.inf)
-        if self.linear:
-            s0 = np.linalg.norm(X0 @ self._CA.T + U @ self._CB.T, axis=1)
-            s1 = np.linalg.norm(X1 @ self._CA.T + U @ self._CB.T, axis=1)
-            L = np.maximum(s0, s1) if self._affine_speed else np.maximum(s0, s1) * self._hold_growth
-        elif self.speed_bounded:
-            L = np.empty(N)
-            for i in range(N):
-                sp = self.system.hold_speeds(np.stack((X0[i], X1[i])), U[i], self.h)
-                if sp is None:
-                    return None
-                L[i] = float(np.max(sp))
-        else:
+        L = self.end_speeds_batch(X0, X1, U)
+        if L is None:
             return None
         Z = self.system.h_batch(np.concatenate((X0, X1)))
         dist = np.asarray(obstacles.distance(Z), dtype=float)
         return 0.5 * (dist[:N] + dist[N:] - L * self.h)
+
+    def end_speeds_batch(self, X0: np.ndarray, X1: np.ndarray, U: np.ndarray) -> np.ndarray | None:
+        """``L`` of :meth:`end_clearance` per row, ``(N,)``: the larger end speed (inflated by
+        ``e^{|A| h}`` for a linear plant whose ``z'`` is not affine in ``t``), or None (no speed bound)."""
+        if self.linear:
+            s0 = np.linalg.norm(X0 @ self._CA.T + U @ self._CB.T, axis=1)
+            s1 = np.linalg.norm(X1 @ self._CA.T + U @ self._CB.T, axis=1)
+            return np.maximum(s0, s1) if self._affine_speed else np.maximum(s0, s1) * self._hold_growth
+        if not self.speed_bounded:
+            return None
+        sp = self.system.hold_speeds_batch(np.stack((X0, X1), axis=1), U, self.h)
+        return None if sp is None else np.max(np.asarray(sp, dtype=float), axis=1)
