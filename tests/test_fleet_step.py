@@ -236,3 +236,22 @@ def test_the_array_step_needs_the_fleets_sample():
     assert step is not None
     with pytest.raises(mn.InvalidArgumentError, match="fleet.observe"):
         step.control(0.3, sc.x0, np.zeros(3))
+
+
+def test_an_explicit_fleet_steps_as_its_robots_do():
+    # solver=None: the explicit law in the box, its hold checked only by the passive check
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mn.MininavWarning)
+        ctrls, fleet, samples = _packed_samples(trials=12)
+        ctrls = [c.replace(solver=None, nominal=None) for c in ctrls]
+        assert all(c.explicit_box is not None and c.filter is None for c in ctrls)
+        for t, X, tau in samples:
+            fleet.observe(t, X[:, :2])
+            step = FleetStep.of(ctrls, fleet)
+            assert step is not None
+            out = step.control(t, X, tau)
+            for i, c in enumerate(ctrls):
+                o = c.control(t, X[i], float(tau[i]))
+                assert np.allclose(out.U[i], o.u, rtol=0.0, atol=5e-12), (t, i)
+                assert abs(out.tau_dot[i] - o.tau_dot) <= 1e-11 * max(1.0, abs(o.tau_dot)), (t, i)
+                assert out.status[i] == "explicit"

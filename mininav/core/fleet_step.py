@@ -11,11 +11,12 @@ the sample of every robot at once, with the stages' batched maths:
   (:meth:`~mininav.Fleet.cell_distance`, the margin table per row, :class:`~mininav.core.safety.TableRows`,
   and the box cap);
 * the nominal (the pursuit or path nominal toward each robot's own carrot, or the explicit law),
-  saturated to the box, and the closed-form filter (:func:`~mininav.filter.batch.filter_batch_prepared`);
+  saturated to the box, and the closed-form filter of Remark 5
+  (:func:`~mininav.filter.batch.filter_batch_prepared`);
 * the hold check of the held interval (the design's own
   :meth:`~mininav.core.sampled.SampledDesign.hold_check_batch`, each row against its robot's cell,
   on the system's closed-form hold, ``hold_states_batch``), the passive check of a
-  system that rests anywhere (``rest_input_batch``) and the discrete governor
+  system that rests anywhere (``rest_input_batch``) and the discrete governor of eq. (19)
   (:meth:`~mininav.Governor.step_batch`, each row on its own path).
 
 Every row whose step leaves that common road (a nominal that fails its check, a filter that falls

@@ -170,7 +170,8 @@ class Path:
 
 
 class PathStack:
-    """``N`` paths row by row: row ``i`` of every call is ``paths[i]``'s answer (N robots, N paths).
+    """``N`` normalized paths (Def. 1) row by row: row ``i`` of every call is ``paths[i]``'s answer
+    (N robots, N paths).
 
     The paths' tables are padded to the longest (a padded piece is ``s*`` with direction 0, a padded
     segment repeats the last one), so a call is one gather over the rows; element by element the

@@ -537,7 +537,8 @@ class Unicycle(ControlAffineSystem):
         return out
 
     def hold_states_batch(self, X, U, t):
-        """:meth:`hold_states` per row, the same arithmetic over ``(N, len(t))`` at once."""
+        """:meth:`hold_states` per row (eq. 6 under a held input), the same arithmetic over
+        ``(N, len(t))`` at once."""
         if not inherits(self, Unicycle, "f", "g", "hold_states"):
             return super().hold_states_batch(X, U, t)
         X, U, t = np.asarray(X, dtype=float), np.asarray(U, dtype=float), np.asarray(t, dtype=float)

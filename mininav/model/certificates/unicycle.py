@@ -411,7 +411,8 @@ class UnicycleCertificate(_UnicycleEta, Certificate):
     certified = True  # by its maths: eq. (8) with alpha3 of Example 4 (NOTES E4)
 
     def radial_level_batch(self, r):
-        """:meth:`radial_level` over an array of radii, in fewer iterations (the same level to rounding)."""
+        """:meth:`radial_level` (NOTES E6) over an array of radii, in fewer iterations (the same level to
+        rounding)."""
         return self._radial_batch(r)
 
     def __init__(self, gain: float = 20.0) -> None:
